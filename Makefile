@@ -1,0 +1,35 @@
+# Every target bootstraps .venv/ on a fresh clone: only python3.11, pip and make are needed.
+PYTHON ?= python3.11
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+export OPENBLAS_NUM_THREADS ?= 1
+export DIFFPROCAM_DATA ?= $(abspath ../shared/data)
+export JAX_COMPILATION_CACHE_DIR ?= $(abspath .cache/jax)
+
+.PHONY: install test demo bench lint clean
+
+install: $(STAMP)
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e '.[dev]'
+	touch $(STAMP)
+
+test: $(STAMP)
+	@# pytest exits 5 when it collected nothing: report that as a failure, not a pass.
+	$(PY) -m pytest -q; rc=$$?; if [ $$rc -eq 5 ]; then echo 'make test: pytest collected no tests' >&2; exit 1; fi; exit $$rc
+
+demo: $(STAMP)
+	$(VENV)/bin/diffprocam demo --out out/demo
+
+bench: $(STAMP)
+	$(PY) -m bench
+
+lint: $(STAMP)
+	$(VENV)/bin/ruff check diffprocam runtime tests bench experiments
+	$(VENV)/bin/ruff format --check diffprocam runtime tests bench experiments
+
+clean:
+	rm -rf $(VENV) out .cache

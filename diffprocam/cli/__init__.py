@@ -1,0 +1,40 @@
+"""The ``diffprocam`` command line (structure of DESIGN §3).
+
+Each subcommand lives in its own module with ``register(subparsers)``; the module's handler returns an
+exit code. Errors that users can fix are raised as :class:`CommandError` (or any ``ValueError`` /
+``OSError`` subclass) and printed as one line on stderr with exit code 2.
+"""
+
+import argparse
+import importlib
+import sys
+
+# Modules providing subcommands, in the order `--help` lists them.
+_COMMAND_MODULES = ("info", "convert")
+
+
+class CommandError(Exception):
+    """A user-facing error: printed as one line, exit code 2."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="diffprocam",
+        description="Differentiable projector-camera calibration, simulation and projection mapping.",
+    )
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    for name in _COMMAND_MODULES:
+        importlib.import_module(f"diffprocam.cli.{name}").register(subparsers)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.handler(args) or 0)
+    except (CommandError, ValueError, OSError) as error:
+        print(f"diffprocam {args.command}: error: {error}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"diffprocam {args.command}: interrupted", file=sys.stderr)
+        return 130

@@ -1,0 +1,93 @@
+"""Brown–Conrady lens distortion in OpenCV's parameterisation, and its inverse.
+
+On normalised image coordinates ``(x, y) = (X/Z, Y/Z)`` with ``r² = x² + y²`` the distorted point is
+
+    x' = x·(1 + k1 r² + k2 r⁴ + k3 r⁶)/(1 + k4 r² + k5 r⁴ + k6 r⁶) + 2 p1 x y + p2 (r² + 2x²)
+    y' = y·(1 + k1 r² + k2 r⁴ + k3 r⁶)/(1 + k4 r² + k5 r⁴ + k6 r⁶) + p1 (r² + 2y²) + 2 p2 x y
+
+with coefficients in OpenCV order ``(k1, k2, p1, p2, k3[, k4, k5, k6])`` — 5 (the "plumb bob" model) or
+8 (the rational model). There is no closed-form inverse; :func:`undistort_normalized` runs Newton's
+method on the 2×2 system to convergence (OpenCV's ``undistortPoints`` stops after 5 fixed-point steps
+by default, which is off by tenths of a pixel at the corners of a strongly distorted lens).
+"""
+
+import jax
+import jax.numpy as jnp
+from jaxtyping import Array, Float
+
+SUPPORTED_COEFFICIENT_COUNTS = (5, 8)
+_NEWTON_MAX_STEPS = 50
+
+
+def _padded(dist: Float[Array, " n"]) -> Float[Array, " 8"]:
+    return jnp.concatenate([dist, jnp.zeros(8 - dist.shape[-1], dtype=dist.dtype)])
+
+
+def distort_normalized(xy: Float[Array, "*batch 2"], dist: Float[Array, " n"]) -> Float[Array, "*batch 2"]:
+    """Apply distortion to undistorted normalised coordinates.
+
+    **Arguments:** ``xy``: ``(*batch, 2)`` normalised coordinates; ``dist``: 5 or 8 coefficients.
+
+    **Returns:** distorted normalised coordinates, ``(*batch, 2)``.
+    """
+    k1, k2, p1, p2, k3, k4, k5, k6 = _padded(dist)
+    x, y = xy[..., 0], xy[..., 1]
+    r2 = x * x + y * y
+    radial = (1 + r2 * (k1 + r2 * (k2 + r2 * k3))) / (1 + r2 * (k4 + r2 * (k5 + r2 * k6)))
+    xd = x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x)
+    yd = y * radial + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y
+    return jnp.stack([xd, yd], axis=-1)
+
+
+def _newton_step(xy, target, dist):
+    residual, pullback = jax.linearize(lambda p: distort_normalized(p, dist), xy)
+    # The 2×2 Jacobian from two tangent evaluations, solved in closed form (batch-friendly).
+    e_x = jnp.zeros_like(xy).at[..., 0].set(1.0)
+    e_y = jnp.zeros_like(xy).at[..., 1].set(1.0)
+    col_x, col_y = pullback(e_x), pullback(e_y)
+    a, c = col_x[..., 0], col_x[..., 1]
+    b, d = col_y[..., 0], col_y[..., 1]
+    r = target - residual
+    det = a * d - b * c
+    dx = (d * r[..., 0] - b * r[..., 1]) / det
+    dy = (a * r[..., 1] - c * r[..., 0]) / det
+    return xy + jnp.stack([dx, dy], axis=-1)
+
+
+def undistort_normalized(
+    xy_distorted: Float[Array, "*batch 2"], dist: Float[Array, " n"], tolerance: float | None = None
+) -> Float[Array, "*batch 2"]:
+    """Invert :func:`distort_normalized` by Newton's method, iterated to convergence.
+
+    The iteration runs under ``stop_gradient`` until every point moves less than ``tolerance``
+    (default: 4 ulp of the dtype, relative) or 50 steps; one final differentiable Newton step then
+    gives exact first derivatives with respect to ``xy_distorted`` and ``dist`` (implicit function
+    theorem: at the fixed point the step's derivative is ``−J⁻¹ ∂f/∂θ``).
+
+    **Arguments:** ``xy_distorted``: ``(*batch, 2)``; ``dist``: 5 or 8 coefficients.
+
+    **Returns:** undistorted normalised coordinates, ``(*batch, 2)``. Points outside the region where
+    the model is invertible (beyond the fold of a strongly negative k1) come back as NaN.
+    """
+    eps = jnp.finfo(xy_distorted.dtype).eps
+    tol = 4 * eps if tolerance is None else tolerance
+    target = jax.lax.stop_gradient(xy_distorted)
+    dist_fixed = jax.lax.stop_gradient(dist)
+
+    def not_done(state):
+        step, _, delta = state
+        return (step < _NEWTON_MAX_STEPS) & (delta > tol)
+
+    def iterate(state):
+        step, xy, _ = state
+        new = _newton_step(xy, target, dist_fixed)
+        delta = jnp.max(jnp.abs(new - xy) / (1.0 + jnp.abs(xy)), initial=0.0)
+        return step + 1, new, jnp.where(jnp.isfinite(delta), delta, 0.0)
+
+    _, xy, _ = jax.lax.while_loop(not_done, iterate, (0, target, jnp.asarray(jnp.inf, target.dtype)))
+    xy = jax.lax.stop_gradient(xy)
+    xy = _newton_step(xy, xy_distorted, dist)
+    # Reject points where Newton converged onto the wrong branch or not at all.
+    error = jnp.linalg.norm(distort_normalized(xy, dist) - xy_distorted, axis=-1)
+    ok = error <= 1e3 * eps * (1.0 + jnp.linalg.norm(xy_distorted, axis=-1))
+    return jnp.where(ok[..., None], xy, jnp.nan)

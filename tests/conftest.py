@@ -1,0 +1,35 @@
+"""Test configuration: float64, strict promotion, single-threaded BLAS, the shared data folder."""
+
+import os
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import pathlib
+
+import jax
+import pytest
+
+jax.config.update("jax_enable_x64", True)
+jax.config.update("jax_numpy_rank_promotion", "raise")
+
+try:
+    import torch
+
+    torch.set_num_threads(1)
+except ImportError:  # the [torch] extra is optional
+    pass
+
+ROOT = pathlib.Path(__file__).resolve().parent.parent
+
+
+def data_dir() -> pathlib.Path:
+    return pathlib.Path(os.environ.get("DIFFPROCAM_DATA", ROOT.parent / "shared" / "data"))
+
+
+@pytest.fixture(scope="session")
+def shared_data() -> pathlib.Path:
+    """The real-data folder (``DIFFPROCAM_DATA``, default ``../shared/data``); skips when absent."""
+    path = data_dir()
+    if not path.is_dir():
+        pytest.skip(f"shared data not found at {path} (set DIFFPROCAM_DATA to the shared/data folder)")
+    return path
