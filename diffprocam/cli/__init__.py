@@ -10,7 +10,7 @@ import importlib
 import sys
 
 # Modules providing subcommands, in the order `--help` lists them.
-_COMMAND_MODULES = ("info", "convert")
+_COMMAND_MODULES = ("info", "convert", "simulate", "calibrate", "fit", "warp", "patterns", "demo")
 
 
 class CommandError(Exception):
@@ -24,7 +24,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for name in _COMMAND_MODULES:
-        importlib.import_module(f"diffprocam.cli.{name}").register(subparsers)
+        try:
+            module = importlib.import_module(f"diffprocam.cli.{name}")
+        except ModuleNotFoundError as error:
+            if error.name != f"diffprocam.cli.{name}":
+                raise
+            continue  # a subcommand whose module has not landed yet is simply not offered
+        module.register(subparsers)
     return parser
 
 

@@ -12,3 +12,4 @@ from .lie import so3_exp as so3_exp
 from .lie import so3_log as so3_log
 from .transform import RigidTransform as RigidTransform
 from .rig import ProcamRig as ProcamRig
+from .direct import DirectMatrix as DirectMatrix

@@ -42,21 +42,30 @@ def _is_concrete(x) -> bool:
     return not isinstance(x, jax.core.Tracer)
 
 
+def _require_last_axis(array, size: int, name: str, meaning: str):
+    array = jnp.asarray(array)
+    if array.ndim == 0 or array.shape[-1] != size:
+        raise ValueError(f"{name}: expected shape (..., {size}) of {meaning}, got {array.shape}")
+    return array
+
+
 class Camera(eqx.Module):
     """A pinhole camera with Brown–Conrady distortion (OpenCV's model).
 
-    **Fields:** ``fx, fy, cx, cy, skew``: intrinsics in pixels (scalars, or batched arrays);
+    **Fields:** ``fx, fy, cx, cy, skew``: intrinsics in pixels (scalars);
     ``dist``: distortion coefficients in OpenCV order, 5 or 8; ``width, height``: image size in pixels.
 
-    All methods are pure, jittable and vmappable; ``width``/``height`` are static.
+    All methods are pure and jittable; points carry any batch shape. Several cameras (a batch of
+    candidate calibrations, say) are handled with ``jax.vmap`` over a stacked Camera; ``width`` and
+    ``height`` are static.
     """
 
-    fx: Float[Array, "*batch"]
-    fy: Float[Array, "*batch"]
-    cx: Float[Array, "*batch"]
-    cy: Float[Array, "*batch"]
-    skew: Float[Array, "*batch"]
-    dist: Float[Array, "*batch n"]
+    fx: Float[Array, ""]
+    fy: Float[Array, ""]
+    cx: Float[Array, ""]
+    cy: Float[Array, ""]
+    skew: Float[Array, ""]
+    dist: Float[Array, " n"]
     width: int = eqx.field(static=True)
     height: int = eqx.field(static=True)
 
@@ -93,7 +102,7 @@ class Camera(eqx.Module):
         return cls(K[0, 0], K[1, 1], K[0, 2], K[1, 2], width, height, dist=dist, skew=K[0, 1], dtype=dtype)
 
     @property
-    def K(self) -> Float[Array, "*batch 3 3"]:
+    def K(self) -> Float[Array, "3 3"]:
         """The intrinsic matrix ``[[fx, s, cx], [0, fy, cy], [0, 0, 1]]``."""
         zero, one = jnp.zeros_like(self.fx), jnp.ones_like(self.fx)
         return jnp.stack(
@@ -136,17 +145,22 @@ class Camera(eqx.Module):
 
         Points with ``Z ≤ 0`` are behind the device; their pixels are meaningless (callers test ``Z``).
         """
+        points = _require_last_axis(points, 3, "points", "(X, Y, Z) in metres")
         return self.pixel_from_normalized(points[..., :2] / points[..., 2:3])
 
     def unproject(self, uv: Float[Array, "*batch 2"], depth: Float[Array, "*batch"]) -> Float[Array, "*batch 3"]:
         """3-D point at pixel ``uv`` and z-depth ``depth`` (metres, not ray length)."""
+        uv = _require_last_axis(uv, 2, "uv", "pixel coordinates (u, v)")
+        depth = jnp.asarray(depth)
+        if depth.shape != uv.shape[:-1]:
+            raise ValueError(f"depth: expected shape {uv.shape[:-1]} to match uv {uv.shape}, got {depth.shape}")
         xy = self.normalized_from_pixel(uv)
-        depth = jnp.asarray(depth, dtype=xy.dtype)
+        depth = depth.astype(xy.dtype)
         return jnp.concatenate([xy * depth[..., None], depth[..., None]], axis=-1)
 
     def rays(self, uv: Float[Array, "*batch 2"]) -> Float[Array, "*batch 3"]:
         """Unit direction of the ray through each pixel, in this device's frame."""
-        xy = self.normalized_from_pixel(uv)
+        xy = self.normalized_from_pixel(_require_last_axis(uv, 2, "uv", "pixel coordinates (u, v)"))
         direction = jnp.concatenate([xy, jnp.ones_like(xy[..., :1])], axis=-1)
         return direction / jnp.linalg.norm(direction, axis=-1, keepdims=True)
 
@@ -188,7 +202,7 @@ class Projector(Camera):
         return cls(f, f, cx, cy, width, height, dist=dist, dtype=dtype)
 
     @property
-    def lens_shift(self) -> Float[Array, "*batch 2"]:
+    def lens_shift(self) -> Float[Array, " 2"]:
         """Principal-point offset from the image centre as a fraction of the image size, ``(sx, sy)``.
 
         ``sy = 0.5`` means the principal point lies on the bottom edge; values beyond 0.5 are normal for
@@ -199,6 +213,6 @@ class Projector(Camera):
         return jnp.stack([sx, sy], axis=-1)
 
     @property
-    def throw_ratio(self) -> Float[Array, "*batch"]:
+    def throw_ratio(self) -> Float[Array, ""]:
         """Throw distance / image width, ``fx / width``."""
         return self.fx / self.width

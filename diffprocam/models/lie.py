@@ -53,7 +53,7 @@ def so3_exp(omega: Float[Array, "*batch 3"]) -> Float[Array, "*batch 3 3"]:
     theta_sq = jnp.sum(omega * omega, axis=-1)
     a, b, _ = _rodrigues_coefficients(theta_sq)
     w = hat(omega)
-    eye = jnp.eye(3, dtype=omega.dtype)
+    eye = jnp.broadcast_to(jnp.eye(3, dtype=omega.dtype), w.shape)
     return eye + a[..., None, None] * w + b[..., None, None] * (w @ w)
 
 
@@ -109,7 +109,7 @@ def se3_exp(xi: Float[Array, "*batch 6"]) -> tuple[Float[Array, "*batch 3 3"], F
     a, b, c = _rodrigues_coefficients(theta_sq)
     w = hat(omega)
     w2 = w @ w
-    eye = jnp.eye(3, dtype=xi.dtype)
+    eye = jnp.broadcast_to(jnp.eye(3, dtype=xi.dtype), w.shape)
     R = eye + a[..., None, None] * w + b[..., None, None] * w2
     V = eye + b[..., None, None] * w + c[..., None, None] * w2
     return R, jnp.einsum("...ij,...j->...i", V, v)
@@ -124,6 +124,6 @@ def se3_log(R: Float[Array, "*batch 3 3"], t: Float[Array, "*batch 3"]) -> Float
     safe_sq = jnp.where(small, 1.0, theta_sq)
     d = jnp.where(small, 1.0 / 12.0 + theta_sq / 720.0, (1.0 - a / (2.0 * b)) / safe_sq)
     w = hat(omega)
-    eye = jnp.eye(3, dtype=R.dtype)
+    eye = jnp.broadcast_to(jnp.eye(3, dtype=R.dtype), w.shape)
     V_inv = eye - 0.5 * w + d[..., None, None] * (w @ w)
     return jnp.concatenate([jnp.einsum("...ij,...j->...i", V_inv, t), omega], axis=-1)

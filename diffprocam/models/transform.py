@@ -77,4 +77,5 @@ class RigidTransform(eqx.Module):
 
     def apply(self, points: Float[Array, "*batch 3"]) -> Float[Array, "*batch 3"]:
         """Map points of frame b into frame a; the transform's batch broadcasts against the points'."""
-        return jnp.einsum("...ij,...j->...i", self.R, points) + self.t
+        rotated = jnp.einsum("...ij,...j->...i", self.R, points)
+        return rotated + jnp.broadcast_to(self.t, rotated.shape)

@@ -1,0 +1,274 @@
+"""``diffprocam info FILE``: what a calibration, manifest or camera file holds, in a few lines."""
+
+import argparse
+import json
+import math
+import pathlib
+from collections import Counter
+
+import numpy as np
+
+from ..io import (
+    Calibration,
+    CaptureManifest,
+    DirectCalibration,
+    PatternManifest,
+    TrifocalCalibration,
+    load,
+)
+from ..io.opencv_storage import TRANSLATION_UNITS
+from . import CommandError
+from .arguments import image_size
+
+EXAMPLES = """examples:
+  diffprocam info rig.json
+  diffprocam info camera.yml --json
+  diffprocam info calibration_result.xml --projector 1024x768 --unit mm   # a procam-calibration result
+"""
+
+
+def add_load_options(parser: argparse.ArgumentParser) -> None:
+    """``--projector`` and ``--unit``: what procam-calibration XML files leave out."""
+    group = parser.add_argument_group("for procam-calibration XML results (which do not store these)")
+    group.add_argument(
+        "--projector", type=image_size, metavar="WxH", help="projector resolution, e.g. 1024x768"
+    )
+    group.add_argument("--unit", choices=tuple(TRANSLATION_UNITS), help="unit of the stored translation")
+
+
+def load_with_options(args: argparse.Namespace, path):
+    options = {}
+    if args.projector is not None:
+        options["projector_size"] = args.projector
+    if args.unit is not None:
+        options["translation_unit"] = args.unit
+    try:
+        return load(path, **options)
+    except TypeError as error:
+        raise CommandError(
+            f"{path}: --projector/--unit apply to procam-calibration XML files only ({error})"
+        ) from None
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "info",
+        help="summarise a calibration, manifest, OpenCV or ROS camera file",
+        description="Print what FILE holds: devices, intrinsics, lens shift, pose, errors, views.",
+        epilog=EXAMPLES,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument(
+        "file", metavar="FILE", help="a diffprocam JSON file, capture folder, OpenCV or ROS YAML"
+    )
+    parser.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
+    add_load_options(parser)
+    parser.set_defaults(handler=run)
+
+
+def _device(device) -> dict:
+    out = {
+        "width": device.width,
+        "height": device.height,
+        "fx": float(device.fx),
+        "fy": float(device.fy),
+        "cx": float(device.cx),
+        "cy": float(device.cy),
+        "dist": np.asarray(device.dist, dtype=np.float64).tolist(),
+    }
+    if float(device.skew) != 0.0:
+        out["skew"] = float(device.skew)
+    return out
+
+
+def rotation_angle_deg(R: np.ndarray) -> float:
+    """Angle of a rotation matrix, accurate near 0 and π (atan2 of the sine and cosine parts)."""
+    R = np.asarray(R, dtype=np.float64)
+    sine = 0.5 * np.linalg.norm([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    cosine = 0.5 * (np.trace(R) - 1.0)
+    return math.degrees(math.atan2(sine, cosine))
+
+
+def summarize_calibration(calibration: Calibration) -> dict:
+    out = {"kind": "calibration", "camera": _device(calibration.camera)}
+    if calibration.projector is not None:
+        projector = calibration.projector
+        out["projector"] = _device(projector)
+        out["projector"]["lens_shift"] = np.asarray(projector.lens_shift, dtype=np.float64).tolist()
+        out["projector"]["throw_ratio"] = float(projector.throw_ratio)
+        pose = calibration.T_projector_camera
+        out["T_projector_camera"] = {
+            "baseline_mm": 1000.0 * float(np.linalg.norm(np.asarray(pose.t))),
+            "rotation_deg": rotation_angle_deg(pose.R),
+            "t_m": np.asarray(pose.t, dtype=np.float64).tolist(),
+        }
+    if calibration.rms_px:
+        out["rms_px"] = {key: float(value) for key, value in calibration.rms_px.items()}
+    if calibration.std:
+        out["std"] = calibration.std
+    if calibration.views is not None:
+        out["views"] = len(calibration.views)
+    return out
+
+
+def summarize_direct(direct: DirectCalibration) -> dict:
+    out = {
+        "kind": "direct",
+        "model": direct.model,
+        "projector": {"width": direct.projector_width, "height": direct.projector_height},
+        "M": direct.M.tolist(),
+        "M_frobenius_norm": float(np.linalg.norm(direct.M)),
+    }
+    for key in ("rms_px", "inliers", "n"):
+        if getattr(direct, key) is not None:
+            out[key] = getattr(direct, key)
+    if direct.distortion is not None:
+        out["distortion"] = direct.distortion
+    return out
+
+
+def summarize_trifocal(trifocal: TrifocalCalibration) -> dict:
+    out = {"kind": "trifocal", "T_frobenius_norm": float(np.linalg.norm(trifocal.T))}
+    for key in ("rms_px", "inliers", "n"):
+        if getattr(trifocal, key) is not None:
+            out[key] = getattr(trifocal, key)
+    return out
+
+
+def summarize_patterns(manifest: PatternManifest) -> dict:
+    bits = {}
+    for image in manifest.images:
+        if image.axis is not None and image.bit is not None:
+            bits.setdefault(image.axis, set()).add(image.bit)
+    return {
+        "kind": "patterns",
+        "pattern_kind": manifest.kind,
+        "projector": {"width": manifest.projector_width, "height": manifest.projector_height},
+        "images": len(manifest.images),
+        "roles": dict(Counter(image.role for image in manifest.images)),
+        "bits": {axis: sorted(values) for axis, values in sorted(bits.items())},
+        "inverted": sum(image.inverted for image in manifest.images),
+    }
+
+
+def summarize_capture(capture: CaptureManifest, capture_dir: pathlib.Path) -> dict:
+    missing = [
+        str(capture.image_path(capture_dir, view, image))
+        for view in capture.views
+        for image in capture.patterns.images
+        if not capture.image_path(capture_dir, view, image).is_file()
+    ]
+    return {
+        "kind": "capture",
+        "projector": {"width": capture.projector_width, "height": capture.projector_height},
+        "board": capture.board,
+        "views": len(capture.views),
+        "patterns": summarize_patterns(capture.patterns),
+        "images_expected": len(capture.views) * len(capture.patterns.images),
+        "images_missing": len(missing),
+        "first_missing": missing[:3],
+    }
+
+
+def summarize(record, path) -> dict:
+    """A JSON-ready summary of any record :func:`diffprocam.io.load` returns."""
+    path = pathlib.Path(path)
+    if isinstance(record, Calibration):
+        return summarize_calibration(record)
+    if isinstance(record, DirectCalibration):
+        return summarize_direct(record)
+    if isinstance(record, TrifocalCalibration):
+        return summarize_trifocal(record)
+    if isinstance(record, PatternManifest):
+        return summarize_patterns(record)
+    if isinstance(record, CaptureManifest):
+        return summarize_capture(record, path if path.is_dir() else path.parent)
+    raise CommandError(f"{path}: nothing to summarise in a {type(record).__name__}")
+
+
+def _device_line(name: str, device: dict) -> str:
+    dist = ", ".join(f"{k:+.4g}" for k in device["dist"])
+    skew = f"  skew {device['skew']:.4g}" if "skew" in device else ""
+    return (
+        f"{name:<10} {device['width']}x{device['height']}  fx {device['fx']:.2f}  fy {device['fy']:.2f}"
+        f"  cx {device['cx']:.2f}  cy {device['cy']:.2f}{skew}\n"
+        f"{'':<10} distortion ({len(device['dist'])}): [{dist}]"
+    )
+
+
+def format_summary(summary: dict, path) -> str:
+    """The human-readable text of :func:`summarize`'s output."""
+    kind = summary["kind"]
+    lines = []
+    if kind == "calibration":
+        what = "camera + projector rig" if "projector" in summary else "camera"
+        lines.append(f"{path}: calibration ({what})")
+        lines.append(_device_line("camera", summary["camera"]))
+        if "projector" in summary:
+            projector = summary["projector"]
+            lines.append(_device_line("projector", projector))
+            sx, sy = projector["lens_shift"]
+            lines.append(
+                f"{'':<10} lens shift ({sx:+.3f}, {sy:+.3f}) of the image size, throw ratio {projector['throw_ratio']:.3f}"
+            )
+            pose = summary["T_projector_camera"]
+            lines.append(
+                f"T_projector_camera: baseline {pose['baseline_mm']:.1f} mm, rotation {pose['rotation_deg']:.2f} deg"
+            )
+    elif kind == "direct":
+        p = summary["projector"]
+        lines.append(
+            f"{path}: direct depth->projector matrix, model {summary['model']}, projector {p['width']}x{p['height']}"
+        )
+        lines.extend("  M: " + "  ".join(f"{m:+.6g}" for m in row) for row in summary["M"])
+        if "distortion" in summary:
+            lines.append(f"  projector distortion: {summary['distortion']}")
+    elif kind == "trifocal":
+        lines.append(
+            f"{path}: trifocal tensor (|T|_F = {summary['T_frobenius_norm']:.4g}) with 3 camera matrices"
+        )
+    elif kind in ("patterns", "capture"):
+        patterns = summary if kind == "patterns" else summary["patterns"]
+        p = summary["projector"]
+        if kind == "capture":
+            lines.append(
+                f"{path}: capture set, projector {p['width']}x{p['height']}, {summary['views']} views"
+            )
+            lines.append(f"  board: {json.dumps(summary['board'])}")
+            lines.append(
+                f"  images: {summary['images_expected']} expected, {summary['images_missing']} missing"
+            )
+            lines.extend(f"    missing: {name}" for name in summary["first_missing"])
+        else:
+            lines.append(f"{path}: pattern set, projector {p['width']}x{p['height']}")
+        roles = ", ".join(f"{role} {count}" for role, count in patterns["roles"].items())
+        lines.append(
+            f"  {patterns['pattern_kind']}: {patterns['images']} images ({roles}), {patterns['inverted']} inverted"
+        )
+        for axis, bits in patterns["bits"].items():
+            lines.append(f"  axis {axis}: bits {', '.join(map(str, bits))}")
+    if "rms_px" in summary:
+        rms = summary["rms_px"]
+        text = (
+            ", ".join(f"{key} {value:.4g} px" for key, value in rms.items())
+            if isinstance(rms, dict)
+            else f"{rms:.4g} px"
+        )
+        lines.append(f"RMS reprojection error: {text}")
+    if "inliers" in summary or "n" in summary:
+        lines.append(f"inliers: {summary.get('inliers', '?')} of {summary.get('n', '?')}")
+    if summary.get("std"):
+        lines.append(f"uncertainty (std) for: {', '.join(summary['std'])}")
+    if kind == "calibration" and "views" in summary:
+        lines.append(f"views: {summary['views']}")
+    return "\n".join(lines)
+
+
+def run(args: argparse.Namespace) -> int:
+    import jax
+
+    jax.config.update("jax_enable_x64", True)  # report stored values exactly
+    record = load_with_options(args, args.file)
+    summary = summarize(record, args.file)
+    print(json.dumps(summary, indent=2) if args.json else format_summary(summary, args.file))
+    return 0

@@ -1,0 +1,247 @@
+"""Camera calibration from views of a planar target: Zhang initialisation, then bundle adjustment.
+
+Given, per view, the detected corners ``(n, 2)`` in pixels and their board coordinates ``(n, 3)`` in metres
+(``Z = 0``), :func:`calibrate_camera`
+
+1. fits each view's board-to-image homography (normalised DLT),
+2. gets the intrinsics in closed form from the homographies (Zhang) and each board pose ``T_camera_board``
+   from its homography (planar PnP),
+3. refines intrinsics, distortion and all poses jointly with block Levenberg–Marquardt
+   (:mod:`diffprocam.fit.lm`: the poses are the blocks, eliminated by a Schur complement),
+
+minimising the reprojection error, the same objective as ``cv2.calibrateCamera``. Uncertainty is
+``σ² (JᵀJ)⁻¹`` with ``σ²`` the residual variance, as in ``cv2.calibrateCameraExtended``.
+
+The shared parameter vector is always ``(fx, fy, cx, cy, k1, k2, p1, p2, k3, k4, k5, k6)``; model options
+only fix entries (at zero, or at their initial value), so every option and every view count within a
+size bucket runs the same compiled solver. Views are padded to the bucket with copies of view 0 and
+masked out.
+"""
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Float
+
+from ..models import Camera, RigidTransform, distort_normalized, so3_exp, so3_log
+from .lm import LeastSquaresResult, make_block_problem, solve_block_least_squares
+from .robust import AbstractLoss
+from .zhang import board_homography, intrinsics_from_homographies, pose_from_homography
+
+INTRINSIC_NAMES = ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6")
+_VIEW_BUCKETS = (4, 8, 12, 16, 24, 32, 48, 64, 96, 128, 192, 256, 384, 512)
+
+
+@dataclasses.dataclass(frozen=True)
+class CameraModelOptions:
+    """Which camera parameters the calibration estimates (OpenCV's ``CALIB_*`` flags, as fields).
+
+    **Fields:**
+    - ``fix_k3``: keep ``k3 = 0`` (``CALIB_FIX_K3``); useful for lenses with little distortion.
+    - ``rational``: estimate ``k4, k5, k6`` too, 8 coefficients (``CALIB_RATIONAL_MODEL``).
+    - ``zero_tangent``: keep ``p1 = p2 = 0`` (``CALIB_ZERO_TANGENT_DIST``).
+    - ``fix_aspect``: keep ``fx / fy = aspect_ratio`` (``CALIB_FIX_ASPECT_RATIO``).
+    - ``aspect_ratio``: the ratio ``fx / fy`` used with ``fix_aspect`` (1 for square pixels).
+    - ``fix_principal_point``: keep ``(cx, cy)`` at the image centre (``CALIB_FIX_PRINCIPAL_POINT``).
+    """
+
+    fix_k3: bool = False
+    rational: bool = False
+    zero_tangent: bool = False
+    fix_aspect: bool = False
+    aspect_ratio: float = 1.0
+    fix_principal_point: bool = False
+
+    def free_mask(self) -> np.ndarray:
+        """``(12,)`` 1 where the parameter of :data:`INTRINSIC_NAMES` is estimated."""
+        free = np.ones(len(INTRINSIC_NAMES))
+        if self.fix_aspect:
+            free[1] = 0
+        if self.fix_principal_point:
+            free[2:4] = 0
+        if self.zero_tangent:
+            free[6:8] = 0
+        if self.fix_k3:
+            free[8] = 0
+        if not self.rational:
+            free[9:12] = 0
+        return free
+
+    @property
+    def n_dist(self) -> int:
+        return 8 if self.rational else 5
+
+
+_rvecs = jax.jit(so3_log)
+
+
+def _corner_residuals(theta, pose, data):
+    """Pixel error of one view's corners: project ``T_camera_board · X`` and subtract the detection."""
+    board, image, inv_aspect = data
+    points = board @ so3_exp(pose[:3]).T + pose[3:]
+    xd = distort_normalized(points[:, :2] / points[:, 2:3], theta[4:12])
+    fy = jnp.where(inv_aspect > 0, theta[0] * inv_aspect, theta[1])
+    uv = jnp.stack([theta[0] * xd[:, 0] + theta[2], fy * xd[:, 1] + theta[3]], axis=-1)
+    return uv - image
+
+
+@dataclasses.dataclass(frozen=True)
+class CameraCalibration:
+    """The result of :func:`calibrate_camera`.
+
+    **Fields:**
+    - ``camera``: the calibrated :class:`~diffprocam.models.Camera`.
+    - ``T_camera_board``: one pose per view (batched :class:`~diffprocam.models.RigidTransform`).
+    - ``rms``: reprojection RMS over all corners, pixels (``sqrt(Σ‖e‖²/N)``, OpenCV's definition).
+    - ``view_rms``: ``(m,)`` the same per view.
+    - ``std``: standard deviations ``{"fx", "fy", "cx", "cy", "dist": [...]}`` (0 for fixed parameters).
+    - ``pose_std``: ``(m, 6)`` standard deviations of ``(rvec, tvec)`` per view.
+    - ``outlier_views``: indices of views whose RMS exceeds ``3×`` the median view RMS.
+    - ``residuals``: ``(m, n, 2)`` reprojection errors, pixels (``n`` = most corners in a view; padding 0).
+    - ``solver``: the :class:`~diffprocam.fit.LeastSquaresResult` (convergence, covariance, iterations).
+    - ``options``: the :class:`CameraModelOptions` used.
+    """
+
+    camera: Camera
+    T_camera_board: RigidTransform
+    rms: float
+    view_rms: np.ndarray
+    std: dict
+    pose_std: np.ndarray
+    outlier_views: list
+    residuals: np.ndarray
+    solver: LeastSquaresResult
+    options: CameraModelOptions
+
+
+def _bucket(m: int) -> int:
+    return next((b for b in _VIEW_BUCKETS if b >= m), m)
+
+
+def _check_views(image_points, object_points):
+    if len(image_points) != len(object_points):
+        raise ValueError(f"got {len(image_points)} image point sets but {len(object_points)} object point sets")
+    if len(image_points) < 2:
+        raise ValueError(f"need at least 2 views of the board to calibrate, got {len(image_points)}")
+    images, boards = [], []
+    for i, (uv, xyz) in enumerate(zip(image_points, object_points, strict=True)):
+        uv = np.asarray(uv, np.float64).reshape(-1, 2)  # accepts OpenCV's (n, 1, 2)
+        xyz = np.asarray(xyz, np.float64).reshape(-1, 3)
+        if len(uv) != len(xyz):
+            raise ValueError(f"view {i}: {len(uv)} image points but {len(xyz)} board points")
+        if len(uv) < 4:
+            raise ValueError(f"view {i}: need at least 4 corners, got {len(uv)}")
+        if not (np.all(np.isfinite(uv)) and np.all(np.isfinite(xyz))):
+            raise ValueError(f"view {i}: corner coordinates must be finite")
+        if np.any(np.abs(xyz[:, 2]) > 1e-9 * max(1.0, np.abs(xyz).max())):
+            raise ValueError(f"view {i}: board points must lie in the plane Z = 0 (a planar target)")
+        if np.linalg.matrix_rank(xyz[:, :2] - xyz[:, :2].mean(0), tol=1e-9 * np.abs(xyz).max()) < 2:
+            raise ValueError(f"view {i}: board points are collinear; a plane needs points off one line")
+        images.append(uv)
+        boards.append(xyz)
+    return images, boards
+
+
+def initial_estimate(images, boards, width, height, options: CameraModelOptions):
+    """Zhang intrinsics and planar-PnP poses: ``(K (3, 3), poses (m, 6) as (rvec, tvec))``."""
+    Hs = np.stack([board_homography(xyz[:, :2], uv) for uv, xyz in zip(images, boards, strict=True)])
+    centre = ((width - 1) / 2, (height - 1) / 2) if options.fix_principal_point else None
+    K = intrinsics_from_homographies(Hs, width, height, principal_point=centre)
+    if options.fix_aspect:
+        f = np.sqrt(K[0, 0] * K[1, 1] * options.aspect_ratio)
+        K[0, 0], K[1, 1] = f, f / options.aspect_ratio
+    Rs, ts = zip(*(pose_from_homography(K, H) for H in Hs), strict=True)
+    rvecs = np.asarray(_rvecs(jnp.asarray(np.stack(Rs))))
+    return K, np.concatenate([rvecs, np.stack(ts)], axis=1)
+
+
+def calibrate_camera(
+    image_points: list[Float[np.ndarray, "n 2"]],
+    object_points: list[Float[np.ndarray, "n 3"]],
+    image_size: tuple[int, int],
+    options: CameraModelOptions = CameraModelOptions(),
+    *,
+    loss: AbstractLoss | None = None,
+    max_steps: int = 100,
+) -> CameraCalibration:
+    """Calibrate a camera from corner detections of a planar board in several views.
+
+    **Arguments:**
+    - ``image_points``: per view, detected corners ``(n, 2)`` or OpenCV's ``(n, 1, 2)``, pixels.
+    - ``object_points``: per view, the matching board points ``(n, 3)`` in metres with ``Z = 0``.
+    - ``image_size``: ``(width, height)`` in pixels.
+    - ``options``: the distortion model and fixed parameters (:class:`CameraModelOptions`).
+    - ``loss``: optional robust loss on each corner's error (pixels); plain least squares by default,
+      which is what OpenCV minimises.
+    - ``max_steps``: Levenberg–Marquardt step limit.
+
+    **Returns:** a :class:`CameraCalibration`.
+
+    **Raises:** ``ValueError`` for fewer than 2 views, fewer than 4 corners in a view, non-planar or
+    collinear board points, non-finite input; :class:`~diffprocam.fit.DegenerateViewsError` when the views
+    do not determine the focal length.
+    """
+    images, boards = _check_views(image_points, object_points)
+    width, height = int(image_size[0]), int(image_size[1])
+    K, poses = initial_estimate(images, boards, width, height, options)
+
+    m, n = len(images), max(len(uv) for uv in images)
+    m_pad = _bucket(m)
+    image_arr = np.zeros((m_pad, n, 2))
+    board_arr = np.zeros((m_pad, n, 3))
+    point_mask = np.zeros((m_pad, n))
+    pose_arr = np.repeat(poses[:1], m_pad, axis=0)
+    pose_arr[:m] = poses
+    for i in range(m_pad):
+        # Padding repeats real corners (of this view, or of view 0) so that every residual stays finite.
+        uv, xyz = (images[i], boards[i]) if i < m else (images[0], boards[0])
+        fill = np.arange(n) % len(uv)
+        image_arr[i], board_arr[i] = uv[fill], xyz[fill]
+        if i < m:
+            point_mask[i, : len(uv)] = 1.0
+    inv_aspect = np.full(m_pad, 1.0 / options.aspect_ratio if options.fix_aspect else 0.0)
+    block_mask = (np.arange(m_pad) < m).astype(np.float64)
+
+    theta0 = np.zeros(len(INTRINSIC_NAMES))
+    theta0[:4] = K[0, 0], K[1, 1], K[0, 2], K[1, 2]
+    problem = make_block_problem(
+        _corner_residuals,
+        (jnp.asarray(board_arr), jnp.asarray(image_arr), jnp.asarray(inv_aspect)),
+        len(INTRINSIC_NAMES),
+        6,
+        point_mask=point_mask,
+        block_mask=block_mask,
+        shared_free=options.free_mask(),
+        loss=loss,
+    )
+    result = solve_block_least_squares(problem, theta0, pose_arr, max_steps=max_steps)
+    return _package(result, m, width, height, options)
+
+
+def _package(result: LeastSquaresResult, m: int, width: int, height: int, options: CameraModelOptions):
+    theta = np.asarray(result.shared)
+    std = np.asarray(result.shared_std)
+    fy, fy_std = theta[1], std[1]
+    if options.fix_aspect:
+        fy, fy_std = theta[0] / options.aspect_ratio, std[0] / options.aspect_ratio
+    nd = options.n_dist
+    camera = Camera(theta[0], fy, theta[2], theta[3], width, height, dist=theta[4 : 4 + nd])
+    poses = np.asarray(result.blocks[:m])
+    view_rms = np.asarray(result.block_rms[:m])
+    median = float(np.median(view_rms))
+    outliers = [int(i) for i in np.flatnonzero(view_rms > 3.0 * median)]
+    return CameraCalibration(
+        camera=camera,
+        T_camera_board=RigidTransform.from_rvec_tvec(jnp.asarray(poses[:, :3]), jnp.asarray(poses[:, 3:])),
+        rms=float(result.rms),
+        view_rms=view_rms,
+        std={"fx": float(std[0]), "fy": float(fy_std), "cx": float(std[2]), "cy": float(std[3]),
+             "dist": [float(s) for s in std[4 : 4 + nd]]},
+        pose_std=np.asarray(result.block_std[:m]),
+        outlier_views=outliers,
+        residuals=np.asarray(result.residuals[:m]),
+        solver=result,
+        options=options,
+    )

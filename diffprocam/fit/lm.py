@@ -1,0 +1,427 @@
+"""Levenberg–Marquardt for block-structured least squares, as an optimistix solver.
+
+Calibration problems share a few parameters between many independent groups of observations: a
+camera's intrinsics (shared) and one board pose per view (per block); a procam rig's two devices and
+their relative pose (shared) and the board poses (per block); a trifocal Gold Standard fit's cameras
+(shared) and one 3-D point per correspondence (per block). The Jacobian is then block-arrow shaped::
+
+    J = [ S₁  P₁          ]      S_i = ∂r_i/∂shared   (n·d × p)
+        [ S₂      P₂      ]      P_i = ∂r_i/∂block_i  (n·d × k)
+        [ ⋮           ⋱   ]
+
+and the normal equations ``JᵀJ δ = −Jᵀr`` have the arrow form ``[[A, B], [Bᵀ, C]]`` with ``A`` (p × p),
+``B = [B₁ … B_m]`` (p × k each) and ``C`` block-diagonal with ``m`` blocks of k × k. Eliminating the
+blocks (the Schur complement, as in bundle adjustment) leaves one p × p system,
+
+    (A − Σ Bᵢ Cᵢ⁻¹ Bᵢᵀ) δ_shared = −g_shared + Σ Bᵢ Cᵢ⁻¹ g_i,     δ_i = Cᵢ⁻¹ (−g_i − Bᵢᵀ δ_shared),
+
+so a step costs O(m (k³ + p k²) + p³) instead of the O((p + m k)³) of a dense solve — for a 40-view
+calibration that is the difference between milliseconds and seconds. The per-block Jacobians come from
+``jax.jacfwd`` of the caller's residual function, vmapped over blocks; callers write only that function.
+
+The optimistix pieces: :class:`BlockDampedNewtonDescent` forms the blocks at each accepted point and
+solves the damped system ``(JᵀJ + λ D) δ = −Jᵀr`` with Marquardt's scaling ``D = diag(JᵀJ)`` (which
+makes the step invariant to the units of each parameter: focal lengths in pixels, rotations in radians);
+:class:`BlockLevenbergMarquardt` pairs it with optimistix's classical trust region, which sets
+``λ = 1/step_size``. :func:`solve_block_least_squares` runs ``optx.least_squares`` and returns a
+:class:`LeastSquaresResult` with the covariance of the estimate.
+
+Fixed parameters are masked, not removed, so that one compiled solver serves every model variant: their
+Jacobian columns are zeroed and their diagonal set to one, which makes their step exactly zero. Padding
+blocks and padding observations (``block_mask``, ``point_mask``) let problems of different sizes share a
+compiled solver. A Gaussian prior ``N(μ, σ²)`` on a shared parameter adds the residual ``(θ − μ)/σ``.
+"""
+
+import equinox as eqx
+import jax
+import jax.flatten_util
+import jax.numpy as jnp
+import lineax as lx
+import optimistix as optx
+from jaxtyping import Array, Bool, Float, Int, PyTree, Scalar
+
+from .robust import AbstractLoss, TrivialLoss
+
+Params = tuple[Float[Array, " p"], Float[Array, "m k"]]
+
+
+class BlockProblem(eqx.Module):
+    """A least-squares problem whose residuals come in blocks that share some parameters.
+
+    **Fields:**
+    - ``residual_fn(shared, block, data) -> (n, d)``: the residuals of one block — ``n`` observations of
+      dimension ``d`` (a corner's pixel error: ``d = 2``) — from the shared parameters ``(p,)``, this
+      block's parameters ``(k,)`` and this block's slice of ``data``. Pass a module-level function:
+      it is part of the compiled program's identity.
+    - ``data``: a pytree of arrays with leading axis ``m`` (one slice per block).
+    - ``point_mask``: ``(m, n)``, 1 for real observations and 0 for padding.
+    - ``block_mask``: ``(m,)``, 1 for real blocks and 0 for padding blocks.
+    - ``loss``: robust loss on each observation's squared norm (default: plain least squares).
+    - ``shared_free``, ``block_free``: ``(p,)``, ``(k,)``; 1 where a parameter is estimated, 0 where it
+      stays at its initial value.
+    - ``prior_mean``, ``prior_inv_std``: ``(p,)`` Gaussian prior on the shared parameters; an inverse
+      standard deviation of 0 means no prior.
+    """
+
+    residual_fn: object
+    data: PyTree
+    point_mask: Float[Array, "m n"]
+    block_mask: Float[Array, " m"]
+    shared_free: Float[Array, " p"]
+    block_free: Float[Array, " k"]
+    prior_mean: Float[Array, " p"]
+    prior_inv_std: Float[Array, " p"]
+    loss: AbstractLoss = TrivialLoss()
+
+    def raw_block_residuals(self, shared, block, data):
+        return self.residual_fn(shared, block, data)
+
+    def _weighted(self, raw, point_mask):
+        s = jnp.sum(raw * raw, axis=-1)
+        return raw * (self.loss.weight(s) * point_mask)[..., None]
+
+    def block_residuals(self, shared, block, data, point_mask, block_mask):
+        """Robustly weighted, masked residuals of one block, flattened to ``(n·d,)``."""
+        raw = self.residual_fn(shared, block, data)
+        return jnp.ravel(self._weighted(raw, point_mask) * block_mask)
+
+    def prior_residuals(self, shared: Float[Array, " p"]) -> Float[Array, " p"]:
+        return (shared - self.prior_mean) * self.prior_inv_std
+
+    def residuals(self, y: Params, args=None):
+        """All residuals as the pytree optimistix minimises: ``((m, n·d), (p,))``."""
+        del args
+        shared, blocks = y
+        per_block = jax.vmap(self.block_residuals, in_axes=(None, 0, 0, 0, 0))(
+            shared, blocks, self.data, self.point_mask, self.block_mask
+        )
+        return per_block, self.prior_residuals(shared)
+
+    def observation_residuals(self, y: Params) -> Float[Array, "m n d"]:
+        """Unweighted residuals of every observation, zero at padding."""
+        shared, blocks = y
+        raw = jax.vmap(self.residual_fn, in_axes=(None, 0, 0))(shared, blocks, self.data)
+        return raw * (self.point_mask * self.block_mask[:, None])[..., None]
+
+
+class NormalEquations(eqx.Module):
+    """The arrow-shaped ``JᵀJ`` and ``Jᵀr`` of a :class:`BlockProblem`, fixed parameters masked out.
+
+    **Fields:** ``A`` ``(p, p)``; ``B`` ``(m, p, k)``; ``C`` ``(m, k, k)``; ``g_shared`` ``(p,)``;
+    ``g_blocks`` ``(m, k)``.
+    """
+
+    A: Float[Array, "p p"]
+    B: Float[Array, "m p k"]
+    C: Float[Array, "m k k"]
+    g_shared: Float[Array, " p"]
+    g_blocks: Float[Array, "m k"]
+
+
+def normal_equations(problem: BlockProblem, y: Params) -> NormalEquations:
+    """Form the normal equations from per-block Jacobians (``jacfwd``, vmapped over blocks)."""
+    shared, blocks = y
+    jac_fn = jax.jacfwd(problem.block_residuals, argnums=(0, 1))
+
+    def one_block(block, data, point_mask, block_mask):
+        r = problem.block_residuals(shared, block, data, point_mask, block_mask)
+        J_s, J_b = jac_fn(shared, block, data, point_mask, block_mask)
+        return J_s.T @ J_s, J_s.T @ J_b, J_b.T @ J_b, J_s.T @ r, J_b.T @ r
+
+    AA, B, C, gs, gb = jax.vmap(one_block)(blocks, problem.data, problem.point_mask, problem.block_mask)
+    prior = problem.prior_residuals(shared)
+    A = jnp.sum(AA, axis=0) + jnp.diag(problem.prior_inv_std**2)
+    g_shared = jnp.sum(gs, axis=0) + problem.prior_inv_std * prior
+
+    ms, mb = problem.shared_free, problem.block_free
+    A = A * ms[:, None] * ms[None, :] + jnp.diag(1.0 - ms)
+    B = B * ms[None, :, None] * mb[None, None, :]
+    # Padding blocks have zero Jacobians; an identity keeps their (irrelevant) solve well posed.
+    pad = 1.0 - problem.block_mask
+    C = C * mb[None, :, None] * mb[None, None, :] + jnp.diag(1.0 - mb)[None] + pad[:, None, None] * jnp.eye(
+        mb.shape[0], dtype=C.dtype
+    )
+    return NormalEquations(A, B, C, g_shared * ms, gb * mb[None, :])
+
+
+def _schur_solve(eq: NormalEquations, A, C):
+    """Solve ``[[A, B], [Bᵀ, C]] δ = −g`` by eliminating the blocks; also returns ``S`` and ``C⁻¹``."""
+    k = C.shape[-1]
+    if k:
+        C_chol = jnp.linalg.cholesky(C)
+        C_inv = jax.vmap(lambda L: jax.scipy.linalg.cho_solve((L, True), jnp.eye(k, dtype=L.dtype)))(C_chol)
+        BC = jnp.einsum("mpk,mkl->mpl", eq.B, C_inv)  # Bᵢ Cᵢ⁻¹
+        S = A - jnp.einsum("mpk,mqk->pq", BC, eq.B)
+        rhs = -eq.g_shared + jnp.einsum("mpk,mk->p", BC, eq.g_blocks)
+    else:
+        C_inv = C
+        S = A
+        rhs = -eq.g_shared
+    if S.shape[0]:
+        S_chol = jnp.linalg.cholesky(S)
+        d_shared = jax.scipy.linalg.cho_solve((S_chol, True), rhs)
+    else:
+        S_chol = S
+        d_shared = rhs
+    if k:
+        d_blocks = jnp.einsum("mkl,ml->mk", C_inv, -eq.g_blocks - jnp.einsum("mpk,p->mk", eq.B, d_shared))
+    else:
+        d_blocks = eq.g_blocks
+    return d_shared, d_blocks, S_chol, C_inv
+
+
+def _damped_diagonal(H_diag):
+    """Marquardt's scaling ``D = diag(JᵀJ)``, floored so that unobservable directions stay damped."""
+    floor = 1e-12 * jnp.maximum(jnp.max(H_diag, initial=0.0), 1.0)
+    return jnp.maximum(H_diag, floor)
+
+
+class _BlockDescentState(eqx.Module):
+    equations: NormalEquations
+
+
+class BlockDampedNewtonDescent(optx.AbstractDescent):
+    """The Levenberg–Marquardt step of a :class:`BlockProblem`, solved by a Schur complement.
+
+    ``query`` forms the block normal equations at each accepted point; ``step`` solves
+    ``(JᵀJ + λ D) δ = −Jᵀr`` with ``λ = λ₀/step_size`` and ``D = diag(JᵀJ)`` (Marquardt). The trust
+    region starts at ``step_size = 1``; ``λ₀ = 10⁻³`` (Marquardt's and MINPACK's customary start) makes
+    the first step nearly Gauss–Newton, which a reasonable initial estimate deserves.
+    """
+
+    problem: BlockProblem
+    lambda_0: float = 1e-3
+
+    def init(self, y, f_info_struct):
+        shared, blocks = y
+        p, (m, k) = shared.shape[0], blocks.shape
+        dtype = shared.dtype
+        zeros = NormalEquations(
+            jnp.zeros((p, p), dtype),
+            jnp.zeros((m, p, k), dtype),
+            jnp.zeros((m, k, k), dtype),
+            jnp.zeros((p,), dtype),
+            jnp.zeros((m, k), dtype),
+        )
+        return _BlockDescentState(zeros)
+
+    def query(self, y, f_info, state):
+        del f_info, state
+        return _BlockDescentState(normal_equations(self.problem, y))
+
+    def step(self, step_size: Scalar, state: _BlockDescentState):
+        eq = state.equations
+        tiny = jnp.finfo(step_size.dtype).eps
+        lam = self.lambda_0 * jnp.where(step_size > tiny, 1.0 / jnp.where(step_size > tiny, step_size, 1.0), 1 / tiny)
+        A = eq.A + lam * jnp.diag(_damped_diagonal(jnp.diag(eq.A)))
+        C_diag = jnp.diagonal(eq.C, axis1=-2, axis2=-1)
+        C = eq.C + lam * jax.vmap(jnp.diag)(_damped_diagonal(C_diag))
+        d_shared, d_blocks, _, _ = _schur_solve(eq, A, C)
+        finite = jnp.all(jnp.isfinite(d_shared)) & jnp.all(jnp.isfinite(d_blocks))
+        result = optx.RESULTS.where(finite, optx.RESULTS.successful, optx.RESULTS.nonfinite)
+        d_shared = jnp.where(finite, d_shared, 0.0)
+        d_blocks = jnp.where(finite, d_blocks, 0.0)
+        return (d_shared, d_blocks), result
+
+
+class BlockLevenbergMarquardt(optx.AbstractGaussNewton):
+    """Levenberg–Marquardt on a :class:`BlockProblem`: :class:`BlockDampedNewtonDescent` + a trust region.
+
+    **Arguments:** ``problem``; ``rtol``, ``atol``: optimistix's Cauchy termination (relative and absolute
+    change of the parameters and the residuals between accepted steps); ``norm``: norm for that test.
+    """
+
+    rtol: float
+    atol: float
+    norm: object
+    descent: BlockDampedNewtonDescent
+    search: optx.ClassicalTrustRegion
+    verbose: object
+
+    def __init__(
+        self,
+        problem: BlockProblem,
+        rtol: float = 1e-10,
+        atol: float = 1e-12,
+        norm=optx.max_norm,
+        lambda_0: float = 1e-3,
+    ):
+        self.rtol = rtol
+        self.atol = atol
+        self.norm = norm
+        self.descent = BlockDampedNewtonDescent(problem, lambda_0)
+        self.search = optx.ClassicalTrustRegion()
+        self.verbose = lambda **kwargs: None
+
+
+class LeastSquaresResult(eqx.Module):
+    """The outcome of :func:`solve_block_least_squares`.
+
+    **Fields:**
+    - ``shared`` ``(p,)``, ``blocks`` ``(m, k)``: the estimate.
+    - ``converged``: True when the tolerance test was met (``result`` says why not otherwise).
+    - ``result``: optimistix's ``RESULTS`` item; :attr:`reason` renders it.
+    - ``iterations``: number of solver steps (accepted and rejected).
+    - ``cost``: ``½ Σ ρ(‖rᵢ‖²)`` at the estimate (robust cost; plain SSE/2 without a loss).
+    - ``rms``: ``sqrt(Σ‖rᵢ‖² / N)`` over the N real observations, unweighted (OpenCV's RMS).
+    - ``block_rms`` ``(m,)``: the same per block (0 for padding).
+    - ``residuals`` ``(m, n, d)``: unweighted residual of every observation (0 at padding).
+    - ``sigma2``: residual variance ``Σ r² / (N·d − free parameters)``.
+    - ``shared_cov`` ``(p, p)``: covariance ``σ² [(JᵀJ)⁻¹]_shared`` (0 for fixed parameters).
+    - ``shared_std`` ``(p,)``, ``block_std`` ``(m, k)``: standard deviations.
+    """
+
+    shared: Float[Array, " p"]
+    blocks: Float[Array, "m k"]
+    converged: Bool[Array, ""]
+    result: optx.RESULTS
+    iterations: Int[Array, ""]
+    cost: Float[Array, ""]
+    rms: Float[Array, ""]
+    block_rms: Float[Array, " m"]
+    residuals: Float[Array, "m n d"]
+    sigma2: Float[Array, ""]
+    shared_cov: Float[Array, "p p"]
+    shared_std: Float[Array, " p"]
+    block_std: Float[Array, "m k"]
+
+    @property
+    def reason(self) -> str:
+        """Why the solver stopped, in words."""
+        if bool(self.converged):
+            return "converged: parameter and residual changes below tolerance"
+        return optx.RESULTS[self.result] or "stopped"
+
+
+def covariance(problem: BlockProblem, y: Params, sigma2):
+    """Covariance of the estimate, ``σ² (JᵀJ)⁻¹``, from the Schur complement.
+
+    The shared block is ``σ² S⁻¹`` with ``S = A − Σ Bᵢ Cᵢ⁻¹ Bᵢᵀ``; block i's own covariance is
+    ``σ² (Cᵢ⁻¹ + Cᵢ⁻¹ Bᵢᵀ S⁻¹ Bᵢ Cᵢ⁻¹)``. Fixed parameters get zero variance.
+
+    **Returns:** ``(shared_cov (p, p), block_var (m, k))``.
+    """
+    eq = normal_equations(problem, y)
+    _, _, S_chol, C_inv = _schur_solve(eq, eq.A, eq.C)
+    p, k = eq.A.shape[0], eq.C.shape[-1]
+    if p:
+        S_inv = jax.scipy.linalg.cho_solve((S_chol, True), jnp.eye(p, dtype=eq.A.dtype))
+    else:
+        S_inv = eq.A
+    ms, mb = problem.shared_free, problem.block_free
+    shared_cov = sigma2 * S_inv * ms[:, None] * ms[None, :]
+    if k:
+        CB = jnp.einsum("mkl,mpl->mkp", C_inv, eq.B)  # Cᵢ⁻¹ Bᵢᵀ
+        block_var = jnp.diagonal(C_inv, axis1=-2, axis2=-1) + jnp.einsum("mkp,pq,mkq->mk", CB, S_inv, CB)
+        block_var = sigma2 * block_var * mb[None, :] * problem.block_mask[:, None]
+    else:
+        block_var = jnp.zeros(eq.g_blocks.shape, eq.A.dtype)
+    return shared_cov, block_var
+
+
+@eqx.filter_jit
+def _solve(problem: BlockProblem, y0: Params, rtol, atol, max_steps: int):
+    solver = BlockLevenbergMarquardt(problem, rtol=rtol, atol=atol)
+    sol = optx.least_squares(problem.residuals, solver, y0, max_steps=max_steps, throw=False)
+    y = sol.value
+    weighted, prior = problem.residuals(y)
+    cost = 0.5 * (jnp.sum(weighted**2) + jnp.sum(prior**2))
+    raw = problem.observation_residuals(y)
+    valid = problem.point_mask * problem.block_mask[:, None]
+    n_obs = jnp.sum(valid)
+    sq = jnp.sum(raw**2, axis=-1)
+    rms = jnp.sqrt(jnp.sum(sq) / n_obs)
+    block_rms = jnp.sqrt(jnp.sum(sq, axis=1) / jnp.maximum(jnp.sum(valid, axis=1), 1.0))
+    n_free = jnp.sum(problem.shared_free) + jnp.sum(problem.block_free) * jnp.sum(problem.block_mask)
+    dof = n_obs * raw.shape[-1] - n_free
+    sigma2 = jnp.sum(weighted**2) / jnp.maximum(dof, 1.0)
+    shared_cov, block_var = covariance(problem, y, sigma2)
+    return LeastSquaresResult(
+        shared=y[0],
+        blocks=y[1],
+        converged=sol.result == optx.RESULTS.successful,
+        result=sol.result,
+        iterations=sol.stats["num_steps"],
+        cost=cost,
+        rms=rms,
+        block_rms=block_rms,
+        residuals=raw,
+        sigma2=sigma2,
+        shared_cov=shared_cov,
+        shared_std=jnp.sqrt(jnp.diag(shared_cov)),
+        block_std=jnp.sqrt(block_var),
+    )
+
+
+def solve_block_least_squares(
+    problem: BlockProblem,
+    shared0: Float[Array, " p"],
+    blocks0: Float[Array, "m k"],
+    *,
+    rtol: float = 1e-10,
+    atol: float = 1e-12,
+    max_steps: int = 100,
+) -> LeastSquaresResult:
+    """Minimise a :class:`BlockProblem` from ``(shared0, blocks0)`` with block Levenberg–Marquardt.
+
+    **Arguments:** ``problem``; ``shared0`` ``(p,)`` and ``blocks0`` ``(m, k)``: the starting point (fixed
+    parameters keep these values); ``rtol``, ``atol``: termination tolerances; ``max_steps``: the most
+    solver steps before giving up (``converged`` is then False).
+
+    **Returns:** a :class:`LeastSquaresResult`. Jitted: problems with the same shapes, residual function
+    and loss reuse one compiled program.
+    """
+    if not jax.config.jax_enable_x64:
+        raise RuntimeError(
+            "fitting needs float64: call jax.config.update('jax_enable_x64', True) before fitting"
+        )
+    shared0 = jnp.asarray(shared0, dtype=jnp.float64)
+    blocks0 = jnp.asarray(blocks0, dtype=jnp.float64)
+    return _solve(problem, (shared0, blocks0), jnp.asarray(rtol), jnp.asarray(atol), max_steps)
+
+
+def make_block_problem(
+    residual_fn,
+    data: PyTree,
+    n_shared: int,
+    n_block: int,
+    *,
+    point_mask=None,
+    block_mask=None,
+    shared_free=None,
+    block_free=None,
+    prior_mean=None,
+    prior_std=None,
+    loss: AbstractLoss | None = None,
+) -> BlockProblem:
+    """Build a :class:`BlockProblem` with defaults: everything free, no padding, no prior, plain loss.
+
+    ``point_mask`` defaults to the observation count of ``residual_fn`` on the first block (found by
+    ``jax.eval_shape``); ``prior_std`` uses ``inf`` for "no prior" on a parameter.
+    """
+    m = jax.tree_util.tree_leaves(data)[0].shape[0]
+    f64 = jnp.float64
+    if point_mask is None:
+        first = jax.tree_util.tree_map(lambda a: a[0], data)
+        out = jax.eval_shape(residual_fn, jnp.zeros(n_shared, f64), jnp.zeros(n_block, f64), first)
+        point_mask = jnp.ones((m, out.shape[0]), f64)
+    ones = lambda n: jnp.ones(n, f64)  # noqa: E731
+    prior_inv_std = jnp.zeros(n_shared, f64) if prior_std is None else 1.0 / jnp.asarray(prior_std, f64)
+    return BlockProblem(
+        residual_fn=residual_fn,
+        data=data,
+        point_mask=jnp.asarray(point_mask, f64),
+        block_mask=ones(m) if block_mask is None else jnp.asarray(block_mask, f64),
+        shared_free=ones(n_shared) if shared_free is None else jnp.asarray(shared_free, f64),
+        block_free=ones(n_block) if block_free is None else jnp.asarray(block_free, f64),
+        prior_mean=jnp.zeros(n_shared, f64) if prior_mean is None else jnp.asarray(prior_mean, f64),
+        prior_inv_std=prior_inv_std,
+        loss=TrivialLoss() if loss is None else loss,
+    )
+
+
+def dense_jacobian(problem: BlockProblem, y: Params) -> Float[Array, "N P"]:
+    """The full Jacobian of :meth:`BlockProblem.residuals` as one matrix (columns: shared, then blocks)."""
+    flat, unravel = jax.flatten_util.ravel_pytree(y)
+    fn = lambda v: jax.flatten_util.ravel_pytree(problem.residuals(unravel(v)))[0]  # noqa: E731
+    return lx.JacobianLinearOperator(lambda v, _: fn(v), flat).as_matrix()

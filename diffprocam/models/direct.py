@@ -1,0 +1,128 @@
+"""The direct depth→projector matrix of the Kinect report, with an optional projector-side radial term.
+
+A depth camera pixel ``(x_c, y_c)`` with z-depth ``d_c`` (metres) is the 3-D point ``K_c⁻¹ q`` with
+``q = [x_c·d_c, y_c·d_c, d_c, 1]``; a projector maps it to ``K_p [R | t]`` of that point. The product is
+one 3×4 matrix ``M`` applied to ``q``, with no intrinsics needed (report §4.3):
+
+    (a, b, c) = M q,        p = (a / c, b / c),
+
+``c`` being the projector's depth (up to scale). A 3×4 matrix cannot bend lines, so a projector lens'
+radial distortion is modelled on top, about a centre ``c_d`` with a fixed length scale ``s``:
+
+    p_d = c_d + (p − c_d)(1 + k₁ r² + k₂ r⁴ + …),   r = |p − c_d| / s.
+
+With ``c_d`` the projector's principal point and ``s`` its focal length this is exactly OpenCV's radial
+model (``k₁, k₂, k₃``) for square pixels. The depth camera is assumed distortion-free (or its depth
+image undistorted) so that ``q`` is linear in the 3-D point.
+"""
+
+import equinox as eqx
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, ArrayLike, Float
+
+
+class DirectMatrix(eqx.Module):
+    """Camera pixel + depth → projector pixel through a 3×4 matrix and an optional radial term.
+
+    **Fields:** ``M`` (3×4, stored with ``‖M‖_F = 1`` and positive projector depth, but any scale
+    works); ``center`` (2,) and ``scale`` (scalar) of the radial term, in projector pixels; ``k`` (m,)
+    radial coefficients (``m = 0``: none); ``width``, ``height``: projector size in pixels (static).
+
+    Pure, jittable, differentiable in every field and input.
+    """
+
+    M: Float[Array, "3 4"]
+    center: Float[Array, " 2"]
+    scale: Float[Array, ""]
+    k: Float[Array, " m"]
+    width: int = eqx.field(static=True)
+    height: int = eqx.field(static=True)
+
+    def __init__(self, M: ArrayLike, width: int, height: int, center=None, scale=None, k=None, dtype=None):
+        dtype = dtype or jnp.result_type(float)
+        self.M = jnp.asarray(M, dtype=dtype)
+        self.center = jnp.asarray(
+            center if center is not None else ((width - 1) / 2, (height - 1) / 2), dtype=dtype
+        )
+        self.scale = jnp.asarray(scale if scale is not None else default_distortion_scale(width, height), dtype=dtype)
+        self.k = jnp.ravel(jnp.asarray(k if k is not None else np.zeros(0), dtype=dtype))
+        self.width = int(width)
+        self.height = int(height)
+
+    def __check_init__(self):
+        if self.M.shape != (3, 4):
+            raise ValueError(f"M: expected a 3x4 matrix, got shape {self.M.shape}")
+        if self.center.shape != (2,):
+            raise ValueError(f"center: expected 2 values, got shape {self.center.shape}")
+        if self.width <= 0 or self.height <= 0:
+            raise ValueError(f"projector size must be positive, got {self.width}x{self.height}")
+
+    @property
+    def has_distortion(self) -> bool:
+        """Whether a radial term is present (``k`` non-empty)."""
+        return self.k.shape[0] > 0
+
+    def homogeneous(self, uv: Float[Array, "*batch 2"], depth: Float[Array, "*batch"]) -> Float[Array, "*batch 3"]:
+        """``M q`` for ``q = [x_c·d_c, y_c·d_c, d_c, 1]``: the homogeneous (undistorted) projector pixel."""
+        return direct_homogeneous(self.M, uv, depth)
+
+    def projector_depth(self, uv: Float[Array, "*batch 2"], depth: Float[Array, "*batch"]) -> Float[Array, "*batch"]:
+        """The third row ``M₃·q``: the projector depth up to the scale of ``M``; ≤ 0 means behind it."""
+        return self.homogeneous(uv, depth)[..., 2]
+
+    def undistorted(self, uv: Float[Array, "*batch 2"], depth: Float[Array, "*batch"]) -> Float[Array, "*batch 2"]:
+        """The projector pixel of the pinhole part alone (before the radial term)."""
+        h = self.homogeneous(uv, depth)
+        return h[..., :2] / h[..., 2:3]
+
+    def distort(self, p: Float[Array, "*batch 2"]) -> Float[Array, "*batch 2"]:
+        """Apply the radial term to undistorted projector pixels ``p``."""
+        return radial_distort(p, self.center, self.scale, self.k)
+
+    def __call__(self, uv: Float[Array, "*batch 2"], depth: Float[Array, "*batch"]) -> Float[Array, "*batch 2"]:
+        """Projector pixel ``(x_p, y_p)`` of camera pixel ``uv`` at z-depth ``depth`` (metres)."""
+        return self.distort(self.undistorted(uv, depth))
+
+    def distortion_dict(self) -> dict | None:
+        """The radial term as ``{"center": [cx, cy], "scale": s, "k": [...]}`` (``diffprocam.direct/1``)."""
+        if not self.has_distortion:
+            return None
+        return {
+            "center": [float(v) for v in np.asarray(self.center)],
+            "scale": float(self.scale),
+            "k": [float(v) for v in np.asarray(self.k)],
+        }
+
+    @classmethod
+    def from_distortion_dict(cls, M: ArrayLike, width: int, height: int, distortion: dict | None, dtype=None):
+        """Inverse of :meth:`distortion_dict`: build from a file's ``M``, size and ``distortion`` entry."""
+        if not distortion:
+            return cls(M, width, height, dtype=dtype)
+        return cls(M, width, height, distortion["center"], distortion["scale"], distortion["k"], dtype=dtype)
+
+
+def default_distortion_scale(width: int, height: int) -> float:
+    """Length scale ``s`` of the radial term: half the projector image diagonal, so ``r ≲ 1`` on screen."""
+    return 0.5 * float(np.hypot(width, height))
+
+
+def direct_homogeneous(
+    M: Float[Array, "3 4"], uv: Float[Array, "*batch 2"], depth: Float[Array, "*batch"]
+) -> Float[Array, "*batch 3"]:
+    """``M q`` with ``q = [x_c·d_c, y_c·d_c, d_c, 1]`` for camera pixels ``uv`` and z-depths ``depth``."""
+    depth = jnp.asarray(depth, dtype=M.dtype)
+    q = jnp.concatenate([uv * depth[..., None], depth[..., None], jnp.ones_like(depth)[..., None]], axis=-1)
+    return q @ M.T
+
+
+def radial_distort(
+    p: Float[Array, "*batch 2"], center: Float[Array, " 2"], scale: Float[Array, ""], k: Float[Array, " m"]
+) -> Float[Array, "*batch 2"]:
+    """``c + (p − c)(1 + k₁ r² + k₂ r⁴ + …)`` with ``r = |p − c| / scale``; the identity for empty ``k``."""
+    d = p - center
+    r2 = jnp.sum(d * d, axis=-1, keepdims=True) / scale**2
+    poly = jnp.zeros_like(r2)
+    for i in reversed(range(k.shape[0])):  # Horner: k1 r² + k2 r⁴ + …
+        poly = (poly + k[i]) * r2
+    return center + d * (1.0 + poly)
