@@ -15,7 +15,7 @@ import numpy as np
 from diffprocam.models import Camera, Projector, RigidTransform
 
 CAMERA = Camera(365.0, 365.0, 255.5, 211.5, 512, 424)
-PROJECTOR = Projector.from_throw_ratio(1280, 800, 1.0, lens_shift=(0.0, 0.5), dist=(0.08, -0.03, 0.0, 0.0, 0.0))
+PROJECTOR = Projector.from_throw_ratio(1280, 800, 1.0, lens_shift=(0.0, 0.5), dist=(0.05, -0.02, 0.0, 0.0, 0.0))
 _ANGLE = np.deg2rad(10.0)
 T_PROJECTOR_CAMERA = RigidTransform.from_rvec_tvec(np.array([_ANGLE, 0.03, 0.0]), np.array([-0.15, 0.25, 0.02]))
 # Board planes n·X = c in camera coordinates (unit normals, c in metres).

@@ -142,7 +142,9 @@ def test_unproject_derivatives_agree(where):
 
     # With respect to the pixel itself as well.
     d_uv = jax.jacrev(lambda q: _camera_from_vector(PARAMS).unproject(q, jnp.asarray(1.7)))(uv)
-    numeric_uv = _central_difference(lambda q: _camera_from_vector(PARAMS).unproject(q, 1.7), uv, jnp.full(2, 1e-4))
+    numeric_uv = _central_difference(
+        lambda q: _camera_from_vector(PARAMS).unproject(q, 1.7), uv, jnp.full(2, 1e-4)
+    )
     np.testing.assert_allclose(d_uv, numeric_uv, rtol=1e-6, atol=1e-10)
 
 

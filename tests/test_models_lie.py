@@ -48,7 +48,9 @@ def test_so3_exp_equals_rodrigues_and_log_inverts_it(direction, angle):
 
 
 @settings(max_examples=80, deadline=None)
-@given(direction=directions, angle=angles, translation=hnp.arrays(np.float64, 3, elements=st.floats(-3.0, 3.0)))
+@given(
+    direction=directions, angle=angles, translation=hnp.arrays(np.float64, 3, elements=st.floats(-3.0, 3.0))
+)
 def test_se3_log_inverts_exp(direction, angle, translation):
     xi = np.concatenate([translation, _axis_angle(direction, min(angle, np.pi - 1e-4))])
     np.testing.assert_allclose(np.asarray(_se3_round_trip(jnp.asarray(xi))), xi, atol=1e-9)
@@ -60,7 +62,8 @@ def _check_derivatives(fn, x):
     fn = jax.jit(fn)
     step = 1e-6
     numeric = jnp.stack(
-        [(fn(x + step * e) - fn(x - step * e)) / (2 * step) for e in jnp.eye(x.shape[0], dtype=x.dtype)], axis=-1
+        [(fn(x + step * e) - fn(x - step * e)) / (2 * step) for e in jnp.eye(x.shape[0], dtype=x.dtype)],
+        axis=-1,
     )
     assert np.all(np.isfinite(forward)) and np.all(np.isfinite(reverse))
     np.testing.assert_allclose(forward, reverse, atol=1e-12)
@@ -74,7 +77,9 @@ def test_so3_derivatives_are_finite_and_agree(omega):
     _check_derivatives(lambda w: so3_log(so3_exp(w)), omega)
 
 
-@pytest.mark.parametrize("xi", [np.zeros(6), [0.1, -0.2, 0.3, 0.0, 0.0, 0.0], [0.1, -0.2, 0.3, 0.4, 0.1, -0.7]])
+@pytest.mark.parametrize(
+    "xi", [np.zeros(6), [0.1, -0.2, 0.3, 0.0, 0.0, 0.0], [0.1, -0.2, 0.3, 0.4, 0.1, -0.7]]
+)
 def test_se3_derivatives_are_finite_and_agree(xi):
     xi = jnp.asarray(xi, dtype=jnp.float64)
     _check_derivatives(lambda v: jnp.concatenate([a.ravel() for a in se3_exp(v)]), xi)
@@ -90,11 +95,15 @@ def test_frame_naming_composes_like_the_subscripts():
     np.testing.assert_allclose(
         T_world_board.apply(p_board), T_world_camera.apply(T_camera_board.apply(p_board)), atol=1e-12
     )
-    np.testing.assert_allclose(T_world_board.matrix(), T_world_camera.matrix() @ T_camera_board.matrix(), atol=1e-12)
+    np.testing.assert_allclose(
+        T_world_board.matrix(), T_world_camera.matrix() @ T_camera_board.matrix(), atol=1e-12
+    )
     identity = T_world_board @ T_world_board.inverse()
     np.testing.assert_allclose(identity.matrix(), np.eye(4), atol=1e-12)
     np.testing.assert_allclose(RigidTransform.from_matrix(T_world_board.matrix()).R, T_world_board.R)
-    np.testing.assert_allclose(RigidTransform.exp(T_world_board.log()).matrix(), T_world_board.matrix(), atol=1e-12)
+    np.testing.assert_allclose(
+        RigidTransform.exp(T_world_board.log()).matrix(), T_world_board.matrix(), atol=1e-12
+    )
 
 
 def test_transform_matches_opencv_pose_convention():

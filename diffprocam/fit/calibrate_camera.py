@@ -28,7 +28,8 @@ from jaxtyping import Float
 from ..models import Camera, RigidTransform, distort_normalized, so3_exp, so3_log
 from .lm import LeastSquaresResult, make_block_problem, solve_block_least_squares
 from .robust import AbstractLoss
-from .zhang import board_homography, intrinsics_from_homographies, pose_from_homography
+from .linear import apply_homogeneous, hartley_normalization, homography_core
+from .zhang import intrinsics_from_homographies, pose_from_homography
 
 INTRINSIC_NAMES = ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6")
 _VIEW_BUCKETS = (4, 8, 12, 16, 24, 32, 48, 64, 96, 128, 192, 256, 384, 512)
@@ -144,9 +145,31 @@ def _check_views(image_points, object_points):
     return images, boards
 
 
+_batched_homography_core = jax.jit(jax.vmap(homography_core))
+
+
+def board_homographies(images, boards) -> np.ndarray:
+    """Board-to-image homographies ``(m, 3, 3)`` by the normalised DLT, views of equal size batched.
+
+    Same algorithm as :func:`diffprocam.fit.linear.homography_dlt` (Hartley normalisation, SVD), run
+    as one vmapped call per corner count instead of one call per view.
+    """
+    Hs = np.zeros((len(images), 3, 3))
+    for n in sorted({len(uv) for uv in images}):
+        idx = [i for i, uv in enumerate(images) if len(uv) == n]
+        T_src = np.stack([hartley_normalization(boards[i][:, :2]) for i in idx])
+        T_dst = np.stack([hartley_normalization(images[i]) for i in idx])
+        src = np.stack([apply_homogeneous(T, boards[i][:, :2]) for T, i in zip(T_src, idx, strict=True)])
+        dst = np.stack([apply_homogeneous(T, images[i]) for T, i in zip(T_dst, idx, strict=True)])
+        Hn = np.asarray(_batched_homography_core(jnp.asarray(src), jnp.asarray(dst)))
+        H = np.linalg.solve(T_dst, Hn @ T_src)
+        Hs[idx] = H / H[:, 2:3, 2:3]
+    return Hs
+
+
 def initial_estimate(images, boards, width, height, options: CameraModelOptions):
     """Zhang intrinsics and planar-PnP poses: ``(K (3, 3), poses (m, 6) as (rvec, tvec))``."""
-    Hs = np.stack([board_homography(xyz[:, :2], uv) for uv, xyz in zip(images, boards, strict=True)])
+    Hs = board_homographies(images, boards)
     centre = ((width - 1) / 2, (height - 1) / 2) if options.fix_principal_point else None
     K = intrinsics_from_homographies(Hs, width, height, principal_point=centre)
     if options.fix_aspect:

@@ -43,6 +43,7 @@ from .linear import (
     direct_points,
     hartley_normalization,
     projection_core,
+    transfer_residual,
     whitening_normalization,
 )
 from .ransac import ransac
@@ -86,12 +87,6 @@ def _projection_minimal(qn, pn):
 
 def _affine_minimal(cn, pn):
     return affine_core(cn, pn)
-
-
-def _transfer_residual(P, src, dst):
-    """|π(P src) − dst| for homogeneous ``src`` (n, k) and ``dst`` (n, 3), in ``dst``'s units."""
-    h = src @ P.T
-    return jnp.linalg.norm(h[:, :2] / h[:, 2:3] - dst[:, :2], axis=1)
 
 
 def _unpack(y, const):
@@ -169,7 +164,7 @@ def fit_direct_matrix(
         data = (apply_homogeneous(T1, uv_c), pn)
         if robust:
             found = ransac(
-                _affine_minimal, _transfer_residual, data, 3, thr_n, refit=affine_core,
+                _affine_minimal, transfer_residual, data, 3, thr_n, refit=affine_core,
                 confidence=confidence, max_iterations=max_iterations, seed=seed,
             )  # fmt: skip
             An, inliers, iterations = np.asarray(found.model), found.inliers, found.iterations
@@ -186,7 +181,7 @@ def fit_direct_matrix(
     data = (apply_homogeneous(T3, q), pn)
     if robust:
         found = ransac(
-            _projection_minimal, _transfer_residual, data, 6, thr_n, refit=projection_core,
+            _projection_minimal, transfer_residual, data, 6, thr_n, refit=projection_core,
             confidence=confidence, max_iterations=max_iterations, seed=seed,
         )  # fmt: skip
         Mn, inliers, iterations = np.asarray(found.model), found.inliers, found.iterations

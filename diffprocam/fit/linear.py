@@ -271,6 +271,12 @@ def affine_core(src: Float[Array, "n 3"], dst: Float[Array, "n 3"]) -> Float[Arr
     return jnp.concatenate([top, jnp.array([[0.0, 0.0, 1.0]], dtype=top.dtype)], axis=0)
 
 
+def transfer_residual(P: Float[Array, "3 k"], src: Float[Array, "n k"], dst: Float[Array, "n 3"]) -> Float[Array, " n"]:
+    """``|π(P src) − dst|`` for homogeneous ``src`` and ``dst`` (last entry 1), in ``dst``'s units."""
+    h = src @ P.T
+    return jnp.linalg.norm(h[:, :2] / h[:, 2:3] - dst[:, :2], axis=1)
+
+
 # ---------------------------------------------------------------------------------------------------
 # Public solvers
 
@@ -282,7 +288,8 @@ def _finish_projection(P: np.ndarray, X: np.ndarray) -> np.ndarray:
     return -P if np.median(depth) < 0 else P
 
 
-def _finish_homography(H: np.ndarray) -> np.ndarray:
+def normalize_homography(H: np.ndarray) -> np.ndarray:
+    """``H / H[2, 2]`` (OpenCV's convention), or ``H / ‖H‖_F`` when ``H[2, 2]`` vanishes."""
     if abs(H[2, 2]) > 1e-12 * np.linalg.norm(H):
         return H / H[2, 2]
     return H / np.linalg.norm(H)
@@ -307,7 +314,7 @@ def homography_dlt(src: Float[ArrayLike, "n 2"], dst: Float[ArrayLike, "n 2"]) -
     check_not_collinear(dst, "dst")
     T1, T2 = hartley_normalization(src), hartley_normalization(dst)
     Hn = np.asarray(homography_core(jnp.asarray(apply_homogeneous(T1, src)), jnp.asarray(apply_homogeneous(T2, dst))))
-    return _finish_homography(np.linalg.solve(T2, Hn @ T1))
+    return normalize_homography(np.linalg.solve(T2, Hn @ T1))
 
 
 def projection_dlt(points: Float[ArrayLike, "n 3"], uv: Float[ArrayLike, "n 2"]) -> np.ndarray:
@@ -344,7 +351,11 @@ def _projection_dlt_checked(X: np.ndarray, uv: np.ndarray) -> np.ndarray:
 
 
 def direct_matrix_dlt(
-    uv_c: Float[ArrayLike, "n 2"], depth: Float[ArrayLike, " n"], uv_p: Float[ArrayLike, "n 2"]
+    uv_c: Float[ArrayLike, "n 2"],
+    depth: Float[ArrayLike, " n"],
+    uv_p: Float[ArrayLike, "n 2"],
+    *,
+    normalize: bool = True,
 ) -> np.ndarray:
     """The Kinect report's direct matrix ``M`` by normalised DLT (its §4.3.2, with Hartley normalisation).
 
@@ -354,7 +365,9 @@ def direct_matrix_dlt(
     ``M₁·q − x_p M₃·q = 0``, ``M₂·q − y_p M₃·q = 0``.
 
     **Arguments:** ``uv_c``: ``(n, 2)`` depth-camera pixels; ``depth``: ``(n,)`` z-depths in metres
-    (positive, finite); ``uv_p``: ``(n, 2)`` projector pixels; ``n ≥ 6``.
+    (positive, finite); ``uv_p``: ``(n, 2)`` projector pixels; ``n ≥ 6``; ``normalize``: ``False``
+    solves in raw pixel/metre coordinates exactly as the report does (kept to reproduce its numbers:
+    the depth column is then 10³ smaller than the others and the fit is markedly worse).
 
     **Returns:** ``M`` (3×4), ``‖M‖_F = 1``, sign making projector depth ``M₃·q`` positive.
 
@@ -369,6 +382,9 @@ def direct_matrix_dlt(
     check_depth_range(depth)
     q = direct_points(uv_c, depth)
     check_not_coplanar(q, "camera points (x_c*d_c, y_c*d_c, d_c)")
+    if not normalize:
+        M = np.asarray(projection_core(jnp.asarray(apply_homogeneous(np.eye(4), q)), jnp.asarray(apply_homogeneous(np.eye(3), uv_p))))
+        return _finish_projection(M, q)
     return _projection_dlt_checked(q, uv_p)
 
 

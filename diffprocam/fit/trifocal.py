@@ -85,10 +85,10 @@ def _normalising_similarity(x: Float[Array, "n 2"], w: Float[Array, " n"]):
     """Hartley's similarity: weighted centroid to the origin, mean distance √2. Returns ``(H, x̂, s)``."""
     total = jnp.sum(w)
     centre = jnp.sum(w[:, None] * x, axis=0) / total
-    mean_distance = jnp.sum(w * jnp.linalg.norm(x - centre, axis=1)) / total
+    mean_distance = jnp.sum(w * jnp.linalg.norm(x - centre[None], axis=1)) / total
     s = jnp.sqrt(2.0) / mean_distance
     H = jnp.array([[s, 0.0, -s * centre[0]], [0.0, s, -s * centre[1]], [0.0, 0.0, 1.0]])
-    return H, (x - centre) * s, s
+    return H, (x - centre[None]) * s, s
 
 
 def _homogeneous(x):

@@ -137,29 +137,3 @@ def pose_from_homography(
     R = U @ np.diag([1.0, 1.0, np.linalg.det(U @ Vt)]) @ Vt
     return R, t
 
-
-def _hartley(points: np.ndarray) -> np.ndarray:
-    centre = points.mean(axis=0)
-    scale = np.sqrt(2.0) / max(np.mean(np.linalg.norm(points - centre, axis=1)), 1e-300)
-    return np.array([[scale, 0.0, -scale * centre[0]], [0.0, scale, -scale * centre[1]], [0.0, 0.0, 1.0]])
-
-
-def board_homography(
-    board_xy: Float[np.ndarray, "n 2"], image_uv: Float[np.ndarray, "n 2"]
-) -> Float[np.ndarray, "3 3"]:
-    """The homography ``image ∝ H · (X, Y, 1)`` by the normalised DLT (Hartley), ``n ≥ 4``."""
-    src, dst = np.asarray(board_xy, np.float64), np.asarray(image_uv, np.float64)
-    Ts, Td = _hartley(src), _hartley(dst)
-    s = src @ Ts[:2, :2].T + Ts[:2, 2]
-    d = dst @ Td[:2, :2].T + Td[:2, 2]
-    one, zero = np.ones(len(s)), np.zeros((len(s), 3))
-    sh = np.column_stack([s, one])
-    rows = np.concatenate(
-        [
-            np.column_stack([sh, zero, -d[:, :1] * sh]),
-            np.column_stack([zero, sh, -d[:, 1:] * sh]),
-        ]
-    )
-    Hn = np.linalg.svd(rows)[2][-1].reshape(3, 3)
-    H = np.linalg.solve(Td, Hn @ Ts)
-    return H / H[2, 2]

@@ -45,9 +45,10 @@ def _board_from_json(field: Field) -> dict:
     board["kind"] = field.get("kind").string(max_length=64)
     if field.has("inner_corners"):
         corners = field.get("inner_corners")
-        if len(corners.items(2)) != 2:
+        items = corners.items()
+        if len(items) != 2:
             raise corners.expected("two integers >= 2 (columns, rows)")
-        board["inner_corners"] = [item.integer(minimum=2, maximum=1000) for item in corners.items(2)]
+        board["inner_corners"] = [item.integer(minimum=2, maximum=1000) for item in items]
     if field.has("square_m"):
         board["square_m"] = field.get("square_m").number(positive=True)
     return board

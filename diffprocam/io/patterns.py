@@ -90,7 +90,7 @@ def patterns_from_json(root: Field) -> PatternManifest:
     if not images:
         raise root.get("images").error("expected at least one image")
     for image, item in zip(images, root.get("images").items(MAX_IMAGES), strict=True):
-        limit = (width if image.axis == "x" else height).bit_length()
+        limit = max(1, ((width if image.axis == "x" else height) - 1).bit_length())
         if image.bit is not None and image.bit >= limit:
             raise item.get("bit").error(
                 f"expected a bit below {limit} for a {width}x{height} projector's {image.axis} axis, got {image.bit}"

@@ -3,6 +3,7 @@
 from .camera import Camera as Camera
 from .camera import InvalidModelError as InvalidModelError
 from .camera import Projector as Projector
+from .direct import DirectMatrix as DirectMatrix
 from .distortion import distort_normalized as distort_normalized
 from .distortion import undistort_normalized as undistort_normalized
 from .lie import hat as hat
@@ -10,6 +11,5 @@ from .lie import se3_exp as se3_exp
 from .lie import se3_log as se3_log
 from .lie import so3_exp as so3_exp
 from .lie import so3_log as so3_log
-from .transform import RigidTransform as RigidTransform
 from .rig import ProcamRig as ProcamRig
-from .direct import DirectMatrix as DirectMatrix
+from .transform import RigidTransform as RigidTransform

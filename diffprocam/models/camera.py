@@ -148,12 +148,16 @@ class Camera(eqx.Module):
         points = _require_last_axis(points, 3, "points", "(X, Y, Z) in metres")
         return self.pixel_from_normalized(points[..., :2] / points[..., 2:3])
 
-    def unproject(self, uv: Float[Array, "*batch 2"], depth: Float[Array, "*batch"]) -> Float[Array, "*batch 3"]:
+    def unproject(
+        self, uv: Float[Array, "*batch 2"], depth: Float[Array, "*batch"]
+    ) -> Float[Array, "*batch 3"]:
         """3-D point at pixel ``uv`` and z-depth ``depth`` (metres, not ray length)."""
         uv = _require_last_axis(uv, 2, "uv", "pixel coordinates (u, v)")
         depth = jnp.asarray(depth)
         if depth.shape != uv.shape[:-1]:
-            raise ValueError(f"depth: expected shape {uv.shape[:-1]} to match uv {uv.shape}, got {depth.shape}")
+            raise ValueError(
+                f"depth: expected shape {uv.shape[:-1]} to match uv {uv.shape}, got {depth.shape}"
+            )
         xy = self.normalized_from_pixel(uv)
         depth = depth.astype(xy.dtype)
         return jnp.concatenate([xy * depth[..., None], depth[..., None]], axis=-1)

@@ -71,9 +71,7 @@ class RigidTransform(eqx.Module):
         """Composition: ``T_a_b @ T_b_c = T_a_c``."""
         if not isinstance(other, RigidTransform):
             return NotImplemented
-        return RigidTransform(
-            self.R @ other.R, jnp.einsum("...ij,...j->...i", self.R, other.t) + self.t
-        )
+        return RigidTransform(self.R @ other.R, jnp.einsum("...ij,...j->...i", self.R, other.t) + self.t)
 
     def apply(self, points: Float[Array, "*batch 3"]) -> Float[Array, "*batch 3"]:
         """Map points of frame b into frame a; the transform's batch broadcasts against the points'."""

@@ -347,4 +347,4 @@ def occluded(scene: tuple, points: Float[Array, "*batch 3"], targets: Float[Arra
     direction = delta / length[..., None]
     start = points + 1e-5 * direction
     ts = jnp.stack([p.intersect(start, direction)[0] for p in scene])
-    return jnp.any(ts < (length - 2e-5), axis=0)
+    return jnp.any(ts < (length - 2e-5)[None], axis=0)
