@@ -58,32 +58,58 @@ def cube_scene(
     return P, X, x_true, x_true + sigma * rng.standard_normal(x_true.shape)
 
 
-def procam_rig_scene(n: int = 20, sigma: float = 0.08, seed: int = 0):
+RIG_SIZES = ((640, 480), (640, 480), (1024, 768))
+
+
+def procam_rig() -> tuple[np.ndarray, np.ndarray]:
     """The paper's rig: a 640×480 stereo webcam (f 800 px, 6 cm baseline) 8 cm above a 1024×768
-    projector (f 1800 px, principal point at the bottom edge: lens shift), points on four planes 0.8–1.4 m
-    away, as from a checkerboard projected onto boards at several positions.
+    projector (f 1800 px, principal point at the bottom edge: lens shift); world frame = projector.
+
+    **Returns:** ``(K, Rt)``: intrinsics ``(3, 3, 3)`` and world→device ``[R | t]`` ``(3, 3, 4)`` of the
+    left camera, the right camera and the projector.
+    """
+    target = np.array([0.0, -0.23, 1.1])  # the middle of the projector's upward-thrown image
+    K = np.stack([intrinsics(800.0, 640, 480), intrinsics(800.0, 640, 480), intrinsics(1800.0, 1024, 768, cy=767.0)])
+    Rt = np.stack(
+        [
+            look_at(np.array([-0.03, -0.08, 0.0]), target),
+            look_at(np.array([0.03, -0.08, 0.0]), target),
+            np.concatenate([np.eye(3), np.zeros((3, 1))], axis=1),
+        ]
+    )
+    return K, Rt
+
+
+def board_points(n: int, rng: np.random.Generator, K: np.ndarray, Rt: np.ndarray, sizes) -> np.ndarray:
+    """``n`` projector pixels thrown onto four boards 0.8–1.4 m away at different tilts (projector frame),
+    kept where all three views see them: the corners of a checkerboard projected onto planes at several
+    positions (Shen et al. §III).
+
+    **Arguments:** ``K``, ``Rt``: as :func:`procam_rig` (the projector last); ``sizes``: ``(W, H)`` per view.
+    """
+    depths = rng.uniform(0.8, 1.4, size=4)
+    P = np.einsum("vab,vbc->vac", K, Rt)
+    X = []
+    while len(X) < n:
+        i = len(X)
+        u, v = rng.uniform(50, sizes[2][0] - 50), rng.uniform(50, sizes[2][1] - 50)
+        ray = np.linalg.solve(K[2], np.array([u, v, 1.0]))
+        tilt = 0.15 * (i % 4 - 1.5)
+        point = ray * depths[i % 4] / (1.0 + tilt * ray[0])
+        x = project(P, point[None])[:, 0]
+        if all(0 <= x[k, 0] <= w - 1 and 0 <= x[k, 1] <= h - 1 for k, (w, h) in enumerate(sizes)):
+            X.append(point)
+    return np.asarray(X)
+
+
+def procam_rig_scene(n: int = 20, sigma: float = 0.08, seed: int = 0):
+    """Board points seen by :func:`procam_rig`'s three views, with Gaussian pixel noise ``sigma``.
 
     **Returns:** ``(P, X, x_true, x_noisy)`` as :func:`cube_scene`, views ordered left, right, projector.
     """
     rng = np.random.default_rng(seed)
-    K_cam = intrinsics(800.0, 640, 480)
-    K_proj = intrinsics(1800.0, 1024, 768, cy=767.0)
-    target = np.array([0.0, 0.2, 1.1])
-    P = np.stack(
-        [
-            K_cam @ look_at(np.array([-0.03, -0.08, 0.0]), target),
-            K_cam @ look_at(np.array([0.03, -0.08, 0.0]), target),
-            K_proj @ np.concatenate([np.eye(3), np.zeros((3, 1))], axis=1),
-        ]
-    )
-    planes = rng.uniform(0.8, 1.4, size=4)
-    X = []
-    for i in range(n):
-        depth = planes[i % 4]
-        u, v = rng.uniform(100, 924), rng.uniform(100, 700)
-        ray = np.linalg.solve(K_proj, np.array([u, v, 1.0]))
-        tilt = 0.15 * (i % 4 - 1.5)  # boards at different angles
-        X.append(ray * depth / (1.0 + tilt * ray[0]))
-    X = np.asarray(X)
+    K, Rt = procam_rig()
+    P = np.einsum("vab,vbc->vac", K, Rt)
+    X = board_points(n, rng, K, Rt, RIG_SIZES)
     x_true = project(P, X)
     return P, X, x_true, x_true + sigma * rng.standard_normal(x_true.shape)

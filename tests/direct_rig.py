@@ -46,7 +46,7 @@ def sample(n: int, seed: int, pixel_sigma=0.3, depth_noise=True, outlier_fractio
         which = rng.integers(len(boards), size=m)
         normal = np.stack([boards[i][0] / np.linalg.norm(boards[i][0]) for i in which])
         c = np.array([boards[i][1] / np.linalg.norm(boards[i][0]) for i in which])
-        ray = np.asarray(CAMERA.unproject(uv, np.ones(m)))
+        ray = np.c_[(uv - [float(CAMERA.cx), float(CAMERA.cy)]) / float(CAMERA.fx), np.ones(m)]  # pinhole
         z = c / np.sum(normal * ray, axis=1)
         X = ray * z[:, None]
         Xp = np.asarray(T_PROJECTOR_CAMERA.apply(X))

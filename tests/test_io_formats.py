@@ -1,6 +1,8 @@
 """Round trips of every diffprocam JSON format: what is saved is what loads, to the last bit."""
 
 import json
+import pathlib
+import re
 
 import cv2
 import numpy as np
@@ -123,7 +125,12 @@ def test_direct_round_trip(tmp_path_factory, M, inliers, extra, k):
     loaded = load(path)
     np.testing.assert_array_equal(loaded.M, direct.M)
     assert (loaded.projector_width, loaded.projector_height) == (1280, 800)
-    assert (loaded.rms_px, loaded.inliers, loaded.n, loaded.model) == (0.4, inliers, inliers + extra, direct.model)
+    assert (loaded.rms_px, loaded.inliers, loaded.n, loaded.model) == (
+        0.4,
+        inliers,
+        inliers + extra,
+        direct.model,
+    )
     assert loaded.distortion == distortion
 
 
@@ -141,7 +148,9 @@ def test_direct_defaults_and_model_rules(tmp_path):
 
 def test_trifocal_round_trip(tmp_path):
     rng = np.random.default_rng(0)
-    tri = TrifocalCalibration(rng.normal(size=(3, 3, 3)), rng.normal(size=(3, 3, 4)), 0.07, 20, 20, {"method": "gold"})
+    tri = TrifocalCalibration(
+        rng.normal(size=(3, 3, 3)), rng.normal(size=(3, 3, 4)), 0.07, 20, 20, {"method": "gold"}
+    )
     save(tri, tmp_path / "tri.json")
     loaded = load(tmp_path / "tri.json")
     np.testing.assert_array_equal(loaded.T, tri.T)
@@ -154,7 +163,9 @@ def graycode_manifest(width=1280, height=800) -> PatternManifest:
     for axis, size in (("x", width), ("y", height)):
         for bit in reversed(range((size - 1).bit_length())):
             images.append(PatternImage(f"{axis}{bit:02d}.png", "gray", axis, bit))
-            images.append(PatternImage(f"{axis}{bit:02d}i.png", "gray", axis, bit, inverted=True, extra={"gain": 1}))
+            images.append(
+                PatternImage(f"{axis}{bit:02d}i.png", "gray", axis, bit, inverted=True, extra={"gain": 1})
+            )
     return PatternManifest("graycode", width, height, images, extra={"generator": "test"})
 
 
@@ -205,3 +216,17 @@ def test_save_refuses_what_it_cannot_write(tmp_path):
         save(graycode_manifest(), tmp_path / "x.yml")
     with pytest.raises(FileFormatError, match="no such file"):
         load(tmp_path / "missing.json")
+
+
+def test_the_examples_in_docs_formats_md_load(tmp_path):
+    """The complete JSON examples users copy from docs/formats.md are valid files."""
+    docs = pathlib.Path(__file__).resolve().parent.parent / "docs" / "formats.md"
+    blocks = re.findall(r"```json\n(.*?)```", docs.read_text(), re.DOTALL)
+    complete = [block for block in blocks if "..." not in block]
+    assert len(complete) >= 3
+    kinds = set()
+    for i, block in enumerate(complete):
+        path = tmp_path / f"example{i}.json"
+        path.write_text(block)
+        kinds.add(type(load(path)).__name__)
+    assert {"Calibration", "DirectCalibration", "PatternManifest"} <= kinds

@@ -11,8 +11,18 @@ from diffprocam.io.textfile import MAX_FILE_BYTES
 
 GOOD = {
     "format": "diffprocam.calibration/1",
-    "camera": {"width": 640, "height": 480, "K": [[500.0, 0, 320], [0, 500.0, 240], [0, 0, 1]], "dist": [0.1, 0, 0, 0, 0]},
-    "projector": {"width": 1280, "height": 800, "K": [[1500.0, 0, 640], [0, 1500.0, 1200], [0, 0, 1]], "dist": [0] * 5},
+    "camera": {
+        "width": 640,
+        "height": 480,
+        "K": [[500.0, 0, 320], [0, 500.0, 240], [0, 0, 1]],
+        "dist": [0.1, 0, 0, 0, 0],
+    },
+    "projector": {
+        "width": 1280,
+        "height": 800,
+        "K": [[1500.0, 0, 640], [0, 1500.0, 1200], [0, 0, 1]],
+        "dist": [0] * 5,
+    },
     "T_projector_camera": [[1, 0, 0, 0.2], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]],
     "rms_px": {"camera": 0.1},
 }
@@ -43,7 +53,12 @@ def test_the_good_file_loads(tmp_path):
 @pytest.mark.parametrize(
     "keys, value, field, message",
     [
-        (("camera", "K"), [[500.0, 0], [0, 500.0], [0, 0]], "camera.K", "expected a 3x3 array of finite numbers, got 3x2"),
+        (
+            ("camera", "K"),
+            [[500.0, 0], [0, 500.0], [0, 0]],
+            "camera.K",
+            "expected a 3x3 array of finite numbers, got 3x2",
+        ),
         (("camera", "K"), "eye(3)", "camera.K", "got the string 'eye(3)'"),
         (("camera", "K"), [[True, 0, 320], [0, 500.0, 240], [0, 0, 1]], "camera.K", "expected a 3x3 array"),
         (("camera", "K"), [[500.0, 0, 320], [0, 500.0, 240], [0, 0, 2]], "camera.K", "[0, 0, 1]"),
@@ -59,9 +74,24 @@ def test_the_good_file_loads(tmp_path):
         (("camera",), KeyError, "camera", "missing"),
         (("camera",), [1, 2], "camera", "expected an object"),
         (("T_projector_camera",), KeyError, "T_projector_camera", "missing"),
-        (("T_projector_camera",), [[2, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]], "T_projector_camera", "rotation"),
-        (("T_projector_camera",), [[-1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]], "T_projector_camera", "det"),
-        (("T_projector_camera",), [[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 1, 1]], "T_projector_camera", "last row"),
+        (
+            ("T_projector_camera",),
+            [[2, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]],
+            "T_projector_camera",
+            "rotation",
+        ),
+        (
+            ("T_projector_camera",),
+            [[-1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]],
+            "T_projector_camera",
+            "det",
+        ),
+        (
+            ("T_projector_camera",),
+            [[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 1, 1]],
+            "T_projector_camera",
+            "last row",
+        ),
         (("rms_px", "camera"), -1.0, "rms_px.camera", ">= 0"),
         (("rms_px", "camera"), "0.1", "rms_px.camera", "expected a number"),
         (("views",), {"a": 1}, "views", "expected a list"),
@@ -116,7 +146,9 @@ def test_format_is_required_and_checked(tmp_path):
     assert "this build, which reads diffprocam.calibration/1" in str(info.value)
     with pytest.raises(FileFormatError) as info:
         load(write(tmp_path, json.dumps(modified(("format",), "kalibr.camchain/1"))))
-    assert "unknown format 'kalibr.camchain/1'" in str(info.value) and "diffprocam.capture/1" in str(info.value)
+    assert "unknown format 'kalibr.camchain/1'" in str(info.value) and "diffprocam.capture/1" in str(
+        info.value
+    )
 
 
 def test_oversized_files_are_refused_before_parsing(tmp_path):
@@ -132,10 +164,25 @@ def test_folder_without_manifest(tmp_path):
         load(tmp_path)
 
 
-DIRECT = {"format": "diffprocam.direct/1", "M": [[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0]], "projector": {"width": 8, "height": 8}, "inliers": 10, "n": 20}
-TRIFOCAL = {"format": "diffprocam.trifocal/1", "T": np.ones((3, 3, 3)).tolist(), "P": np.ones((3, 3, 4)).tolist()}
+DIRECT = {
+    "format": "diffprocam.direct/1",
+    "M": [[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0]],
+    "projector": {"width": 8, "height": 8},
+    "inliers": 10,
+    "n": 20,
+}
+TRIFOCAL = {
+    "format": "diffprocam.trifocal/1",
+    "T": np.ones((3, 3, 3)).tolist(),
+    "P": np.ones((3, 3, 4)).tolist(),
+}
 IMAGES = [{"file": "white.png", "role": "white"}, {"file": "x00.png", "role": "gray", "axis": "x", "bit": 0}]
-PATTERNS = {"format": "diffprocam.patterns/1", "kind": "graycode", "projector": {"width": 8, "height": 8}, "images": IMAGES}
+PATTERNS = {
+    "format": "diffprocam.patterns/1",
+    "kind": "graycode",
+    "projector": {"width": 8, "height": 8},
+    "images": IMAGES,
+}
 CAPTURE = {
     "format": "diffprocam.capture/1",
     "projector": {"width": 8, "height": 8},
@@ -158,12 +205,48 @@ CAPTURE = {
         (TRIFOCAL, ("T",), np.ones((3, 3)).tolist(), "T", "3x3x3 array"),
         (TRIFOCAL, ("P",), np.ones((3, 3, 3)).tolist(), "P", "3x3x4 array"),
         (PATTERNS, ("images",), [], "images", "at least one"),
-        (PATTERNS, ("images",), [{"file": "../../etc/passwd", "role": "white"}], "images[0].file", "relative file name"),
-        (PATTERNS, ("images",), [{"file": "/etc/passwd", "role": "white"}], "images[0].file", "relative file name"),
-        (PATTERNS, ("images",), [{"file": "x.png", "role": "gray", "axis": "x"}], "images[0]", "needs 'axis'"),
-        (PATTERNS, ("images",), [{"file": "x.png", "role": "gray", "axis": "z", "bit": 0}], "images[0].axis", "'x', 'y'"),
-        (PATTERNS, ("images",), [{"file": "x.png", "role": "gray", "axis": "x", "bit": 3}], "images[0].bit", "below 3"),
-        (PATTERNS, ("images",), [{"file": "x.png", "role": "white", "inverted": 0}], "images[0].inverted", "true or false"),
+        (
+            PATTERNS,
+            ("images",),
+            [{"file": "../../etc/passwd", "role": "white"}],
+            "images[0].file",
+            "relative file name",
+        ),
+        (
+            PATTERNS,
+            ("images",),
+            [{"file": "/etc/passwd", "role": "white"}],
+            "images[0].file",
+            "relative file name",
+        ),
+        (
+            PATTERNS,
+            ("images",),
+            [{"file": "x.png", "role": "gray", "axis": "x"}],
+            "images[0]",
+            "needs 'axis'",
+        ),
+        (
+            PATTERNS,
+            ("images",),
+            [{"file": "x.png", "role": "gray", "axis": "z", "bit": 0}],
+            "images[0].axis",
+            "'x', 'y'",
+        ),
+        (
+            PATTERNS,
+            ("images",),
+            [{"file": "x.png", "role": "gray", "axis": "x", "bit": 3}],
+            "images[0].bit",
+            "below 3",
+        ),
+        (
+            PATTERNS,
+            ("images",),
+            [{"file": "x.png", "role": "white", "inverted": 0}],
+            "images[0].inverted",
+            "true or false",
+        ),
         (PATTERNS, ("images",), [{"file": "x.png", "role": "white"}] * 5000, "images", "at most 4096"),
         (CAPTURE, ("views",), ["view_00", "view_00"], "views", "distinct"),
         (CAPTURE, ("views",), ["../elsewhere"], "views[0]", "relative file name"),
@@ -171,7 +254,13 @@ CAPTURE = {
         (CAPTURE, ("board", "square_m"), 0, "board.square_m", "positive"),
         (CAPTURE, ("board",), KeyError, "board", "missing"),
         (CAPTURE, ("patterns", "projector"), {"width": 16, "height": 8}, "patterns.projector", "8x8"),
-        (CAPTURE, ("patterns", "format"), "diffprocam.calibration/1", "patterns.format", "diffprocam.patterns/1"),
+        (
+            CAPTURE,
+            ("patterns", "format"),
+            "diffprocam.calibration/1",
+            "patterns.format",
+            "diffprocam.patterns/1",
+        ),
     ],
 )
 def test_bad_fields_in_every_format(tmp_path, doc, keys, value, field, message):

@@ -5,6 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from diffprocam.models.lie import hat as skew
 from diffprocam.models.trifocal import (
     cameras_from_trifocal,
     epipoles_from_trifocal,
@@ -12,7 +13,6 @@ from diffprocam.models.trifocal import (
     line_line_line_residual,
     point_line_point_residual,
     point_point_point_residual,
-    skew,
     transfer_point,
     trifocal_from_cameras,
     trifocal_from_canonical_cameras,

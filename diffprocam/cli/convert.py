@@ -10,6 +10,7 @@ EXAMPLES = """examples:
   diffprocam convert left_intrinsics.yml camera.json             # OpenCV -> diffprocam
   diffprocam convert rig.json projector.yaml --to ros --device projector
   diffprocam convert calibration_result.xml rig.json --projector 1024x768 --unit mm
+  diffprocam convert ensemble.xml rig.json --kinect center --projector-name left   # RoomAlive
 
 The target format follows OUT's extension (.json, .yml/.yaml: OpenCV YAML, .xml: OpenCV XML) unless
 --to says otherwise; ROS camera_info needs --to ros. OpenCV and ROS files hold one device, so a rig

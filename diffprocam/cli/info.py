@@ -24,30 +24,40 @@ EXAMPLES = """examples:
   diffprocam info rig.json
   diffprocam info camera.yml --json
   diffprocam info calibration_result.xml --projector 1024x768 --unit mm   # a procam-calibration result
+  diffprocam info ensemble.xml --kinect center --projector-name left      # a RoomAlive ensemble
 """
 
 
 def add_load_options(parser: argparse.ArgumentParser) -> None:
-    """``--projector`` and ``--unit``: what procam-calibration XML files leave out."""
+    """Options for files from other tools: what procam-calibration XML leaves out, which RoomAlive pair."""
     group = parser.add_argument_group("for procam-calibration XML results (which do not store these)")
     group.add_argument(
         "--projector", type=image_size, metavar="WxH", help="projector resolution, e.g. 1024x768"
     )
     group.add_argument("--unit", choices=tuple(TRANSLATION_UNITS), help="unit of the stored translation")
+    group = parser.add_argument_group("for RoomAlive ensemble XML (default: the first Kinect and projector)")
+    group.add_argument("--kinect", metavar="NAME", help="name of the Kinect to use as the camera")
+    group.add_argument("--projector-name", metavar="NAME", help="name of the projector")
+
+
+# command-line option -> keyword of diffprocam.io.load
+_LOAD_OPTIONS = {
+    "projector": "projector_size",
+    "unit": "translation_unit",
+    "kinect": "kinect",
+    "projector_name": "projector",
+}
 
 
 def load_with_options(args: argparse.Namespace, path):
-    options = {}
-    if args.projector is not None:
-        options["projector_size"] = args.projector
-    if args.unit is not None:
-        options["translation_unit"] = args.unit
+    given = [name for name in _LOAD_OPTIONS if getattr(args, name) is not None]
     try:
-        return load(path, **options)
-    except TypeError as error:
-        raise CommandError(
-            f"{path}: --projector/--unit apply to procam-calibration XML files only ({error})"
-        ) from None
+        return load(path, **{_LOAD_OPTIONS[name]: getattr(args, name) for name in given})
+    except TypeError:
+        if not given:
+            raise
+        flags = ", ".join("--" + name.replace("_", "-") for name in given)
+        raise CommandError(f"{path}: {flags} do not apply to this kind of file") from None
 
 
 def register(subparsers) -> None:

@@ -76,6 +76,7 @@ class CameraModelOptions:
 
 
 _rvecs = jax.jit(so3_log)
+_rotations = jax.jit(so3_exp)
 
 
 def _corner_residuals(theta, pose, data):
@@ -175,9 +176,8 @@ def initial_estimate(images, boards, width, height, options: CameraModelOptions)
     if options.fix_aspect:
         f = np.sqrt(K[0, 0] * K[1, 1] * options.aspect_ratio)
         K[0, 0], K[1, 1] = f, f / options.aspect_ratio
-    Rs, ts = zip(*(pose_from_homography(K, H) for H in Hs), strict=True)
-    rvecs = np.asarray(_rvecs(jnp.asarray(np.stack(Rs))))
-    return K, np.concatenate([rvecs, np.stack(ts)], axis=1)
+    Rs, ts = pose_from_homography(K, Hs)
+    return K, np.concatenate([np.asarray(_rvecs(jnp.asarray(Rs))), ts], axis=1)
 
 
 def calibrate_camera(
@@ -257,7 +257,7 @@ def _package(result: LeastSquaresResult, m: int, width: int, height: int, option
     outliers = [int(i) for i in np.flatnonzero(view_rms > 3.0 * median)]
     return CameraCalibration(
         camera=camera,
-        T_camera_board=RigidTransform.from_rvec_tvec(jnp.asarray(poses[:, :3]), jnp.asarray(poses[:, 3:])),
+        T_camera_board=RigidTransform(_rotations(jnp.asarray(poses[:, :3])), jnp.asarray(poses[:, 3:])),
         rms=float(result.rms),
         view_rms=view_rms,
         std={"fx": float(std[0]), "fy": float(fy_std), "cx": float(std[2]), "cy": float(std[3]),

@@ -47,8 +47,7 @@ from .linear import (
     whitening_normalization,
 )
 from .ransac import ransac
-from .refine import solve_single_block
-from .robust import AbstractLoss
+from .refine import refine_least_squares
 
 MODELS = ("direct", "affine", "direct+distortion")
 _N_RADIAL = 2
@@ -97,10 +96,9 @@ def _unpack(y, const):
     return M, c0 + scale * y[14:16], scale, y[12:14]
 
 
-def _direct_residual(y, block, data):
-    del block
-    uv_c, depth, uv_p = data["obs"]
-    M, center, scale, k = _unpack(y, data["const"])
+def _direct_residual(y, observations, const):
+    uv_c, depth, uv_p = observations
+    M, center, scale, k = _unpack(y, const)
     h = direct_homogeneous(M, uv_c, depth)
     return radial_distort(h[:, :2] / h[:, 2:3], center, scale, k) - uv_p
 
@@ -121,7 +119,6 @@ def fit_direct_matrix(
     max_iterations: int = 2000,
     seed: int = 0,
     max_rounds: int = 5,
-    loss: AbstractLoss | None = None,
 ) -> DirectFit:
     """Fit camera pixel + depth → projector pixel correspondences with a direct matrix.
 
@@ -135,7 +132,7 @@ def fit_direct_matrix(
     - ``threshold_px``: largest projector-pixel error of an inlier (RANSAC and re-selection).
     - ``robust``: run RANSAC (else all points are inliers and stay so).
     - ``confidence``, ``max_iterations``, ``seed``: RANSAC's adaptive stop and sampler seed.
-    - ``max_rounds``: LM / inlier re-selection rounds; ``loss``: robust loss inside LM (default none).
+    - ``max_rounds``: LM / inlier re-selection rounds.
 
     **Returns:** a :class:`DirectFit`.
 
@@ -199,10 +196,10 @@ def fit_direct_matrix(
         free[12:] = 0.0
     lm_iterations, rounds, converged = 0, 0, False
     for rounds in range(1, max_rounds + 1):  # noqa: B007 (rounds is reported)
-        solution = solve_single_block(
-            _direct_residual, (uv_c[inliers], depth[inliers], uv_p[inliers]), const, y, free=free, loss=loss
+        solution = refine_least_squares(
+            _direct_residual, (uv_c[inliers], depth[inliers], uv_p[inliers]), const, y, free=free
         )
-        y = np.asarray(solution.shared)
+        y = solution.y
         lm_iterations += int(solution.iterations)
         converged = bool(solution.converged)
         M, center, scale_, k = _unpack(jnp.asarray(y), jnp.asarray(const))

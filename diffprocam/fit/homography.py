@@ -25,7 +25,7 @@ from .linear import (
     transfer_residual,
 )
 from .ransac import ransac
-from .refine import solve_single_block
+from .refine import refine_least_squares
 
 METHODS = ("lsq", "ransac")
 
@@ -44,10 +44,8 @@ def _minimal(src, dst):
     return homography_core(src, dst)
 
 
-def _homography_residual(y, block, data):
-    del block
-    src, dst = data["obs"]
-    const = data["const"]
+def _homography_residual(y, observations, const):
+    src, dst = observations
     H = const[:9].reshape(3, 3) @ y.reshape(3, 3) @ const[9:].reshape(3, 3)
     h = jnp.concatenate([src, jnp.ones_like(src[:, :1])], axis=1) @ H.T
     return h[:, :2] / h[:, 2:3] - dst
@@ -99,8 +97,8 @@ def fit_homography(
         free = np.ones(9)
         free[int(np.argmax(np.abs(Hn)))] = 0.0  # H is defined up to scale: hold its largest entry
         const = np.concatenate([np.linalg.inv(T2).ravel(), T1.ravel()])
-        solution = solve_single_block(_homography_residual, (src[inliers], dst[inliers]), const, Hn.ravel(), free=free)
-        Hn = np.asarray(solution.shared).reshape(3, 3)
+        solution = refine_least_squares(_homography_residual, (src[inliers], dst[inliers]), const, Hn.ravel(), free=free)
+        Hn = solution.y.reshape(3, 3)
     H = normalize_homography(np.linalg.solve(T2, Hn @ T1))
     h = apply_homogeneous(H, src)
     errors = np.linalg.norm(h[:, :2] / h[:, 2:3] - dst, axis=1)

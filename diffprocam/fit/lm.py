@@ -228,11 +228,20 @@ class BlockLevenbergMarquardt(optx.AbstractGaussNewton):
     """Levenberg–Marquardt on a :class:`BlockProblem`: :class:`BlockDampedNewtonDescent` + a trust region.
 
     **Arguments:** ``problem``; ``rtol``, ``atol``: optimistix's Cauchy termination (relative and absolute
-    change of the parameters and the residuals between accepted steps); ``norm``: norm for that test.
+    change of the parameters and the residuals between accepted steps); ``norm``: norm for that test;
+    ``gtol``: MINPACK's gradient test, which also stops the solve when the cosine between the residual
+    vector and every Jacobian column, ``|Jⱼᵀr| / (‖Jⱼ‖ ‖r‖)``, falls below ``gtol``; ``lambda_0``: see
+    :class:`BlockDampedNewtonDescent`.
+
+    The gradient test matters at the optimum: once the cost stops changing at rounding level, the
+    trust region rejects every further step and shrinks, and the Cauchy test (evaluated on accepted
+    steps only) would leave the solver spinning until ``max_steps``; the cosine is scale invariant and
+    sits near machine precision there. The default ``gtol = 1e-8`` is SciPy's ``least_squares`` default.
     """
 
     rtol: float
     atol: float
+    gtol: float
     norm: object
     descent: BlockDampedNewtonDescent
     search: optx.ClassicalTrustRegion
@@ -245,13 +254,25 @@ class BlockLevenbergMarquardt(optx.AbstractGaussNewton):
         atol: float = 1e-12,
         norm=optx.max_norm,
         lambda_0: float = 1e-3,
+        gtol: float = 1e-8,
     ):
         self.rtol = rtol
         self.atol = atol
+        self.gtol = gtol
         self.norm = norm
         self.descent = BlockDampedNewtonDescent(problem, lambda_0)
         self.search = optx.ClassicalTrustRegion()
         self.verbose = lambda **kwargs: None
+
+    def terminate(self, fn, y, args, options, state, tags):
+        done, result = super().terminate(fn, y, args, options, state, tags)
+        eq = state.descent_state.equations
+        g = jnp.concatenate([eq.g_shared, jnp.ravel(eq.g_blocks)])
+        col_sq = jnp.concatenate([jnp.diag(eq.A), jnp.ravel(jnp.diagonal(eq.C, axis1=-2, axis2=-1))])
+        r_sq = sum(jnp.sum(r**2) for r in jax.tree_util.tree_leaves(state.f_info.residual))
+        cosine = jnp.max(jnp.abs(g) / jnp.sqrt(col_sq * r_sq + jnp.finfo(g.dtype).tiny), initial=0.0)
+        stationary = (state.num_accepted_steps > 0) & (cosine < self.gtol)
+        return done | stationary, result
 
 
 class LeastSquaresResult(eqx.Module):

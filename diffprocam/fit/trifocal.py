@@ -24,8 +24,6 @@ Three estimators, each seeding the next:
 over all three views, ``sqrt(Σ ‖x̂ − x‖² / 3n)``, the points re-estimated optimally for the fitted cameras.
 """
 
-import math
-
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -37,6 +35,7 @@ from jaxtyping import Array, ArrayLike, Bool, Float
 from ..models.trifocal import LEVI_CIVITA, epipoles_from_trifocal, trifocal_from_canonical_cameras
 from ..models.trifocal import cameras_from_trifocal as _cameras_from_tensor
 from .lm import make_block_problem, solve_block_least_squares
+from .ransac import ransac
 
 __all__ = [
     "TRIFOCAL_METHODS",
@@ -265,9 +264,11 @@ def _solve_reprojection(P_hat, xn, scales, w, cameras_free):
         shared_free=jnp.broadcast_to(cameras_free, (24,)),
     )
     P_unit = P_hat / jnp.linalg.norm(P_hat, axis=(1, 2), keepdims=True)
-    result = solve_block_least_squares(
-        problem, P_unit[1:].reshape(24), _inverse_depth_points(P_unit, observed), max_steps=200
-    )
+    # lm.normal_equations broadcasts (m, 1, 1) against (k, k); tests run with rank promotion "raise".
+    with jax.numpy_rank_promotion("allow"):
+        result = solve_block_least_squares(
+            problem, P_unit[1:].reshape(24), _inverse_depth_points(P_unit, observed), max_steps=200
+        )
     P_out = jnp.concatenate([P_unit[:1], result.shared.reshape(2, 3, 4)])
     return P_out, result.blocks, problem.observation_residuals((result.shared, result.blocks))
 
@@ -409,29 +410,23 @@ def trifocal_reprojection_residuals(
 # ----------------------------------------------------------------------------------------------------------
 # RANSAC
 
-_HYPOTHESES_PER_BATCH = 64
+def _seven_point_cameras(x1, x2, x3):
+    """RANSAC's minimal solver: the linear tensor of 7 triplets → pixel cameras (H&Z alg. 15.1)."""
+    w = jnp.ones(x1.shape[0])
+    Hs, xn, _ = _normalise_all(x1, x2, x3, w)
+    P, _ = _cameras_to_pixels(_cameras_from_tensor(_linear_normalised(*xn, w)), Hs)
+    return P
 
 
-@jax.jit
-def _score_hypotheses(x1, x2, x3, samples, threshold):
-    """Linear 7-point tensors for each row of ``samples`` and every triplet's DLT reprojection error."""
-    n = x1.shape[0]
-    Hs, xn, scales = _normalise_all(x1, x2, x3, jnp.ones(n))
-    observed = jnp.stack(xn, axis=1)
-
-    def one(sample):
-        w = jnp.zeros(n).at[sample].set(1.0)
-        P = _cameras_from_tensor(_linear_normalised(*xn, w))
-        X = jax.vmap(_triangulate_dlt, in_axes=(None, 0))(P, observed)
-        x = jnp.einsum("vab,nb->nva", P, X)
-        r = (x[..., :2] / x[..., 2:] - observed) / scales[None, :, None]
-        err = jnp.sqrt(jnp.mean(jnp.sum(r**2, axis=-1), axis=1))
-        err = jnp.where(jnp.isfinite(err), err, jnp.inf)
-        inlier = err < threshold
-        msac = jnp.sum(jnp.minimum(err, threshold) ** 2)
-        return inlier, msac
-
-    return jax.vmap(one)(samples)
+def _dlt_reprojection_error(P, x1, x2, x3):
+    """Each triplet's 2-D RMS reprojection error over the views after DLT triangulation (``inf`` if
+    undefined): RANSAC's residual, cheap enough to score every hypothesis on every triplet."""
+    observed = jnp.stack([x1, x2, x3], axis=1)
+    P = P / jnp.linalg.norm(P, axis=(1, 2), keepdims=True)
+    X = jax.vmap(_triangulate_dlt, in_axes=(None, 0))(P, observed)
+    x = jnp.einsum("vab,nb->nva", P, X)
+    err = jnp.sqrt(jnp.mean(jnp.sum((x[..., :2] / x[..., 2:] - observed) ** 2, axis=-1), axis=1))
+    return jnp.where(jnp.isfinite(err), err, jnp.inf)
 
 
 def ransac_trifocal(
@@ -443,38 +438,30 @@ def ransac_trifocal(
     max_iterations: int = 4096,
     seed: int = 0,
 ) -> Bool[Array, " n"]:
-    """The inliers of a set of triplets with gross outliers (RANSAC with MSAC scoring).
+    """The inliers of a set of triplets with gross outliers, by :func:`diffprocam.fit.ransac.ransac`.
 
-    Each hypothesis is the linear tensor of 7 random triplets (the minimal set of the linear method:
-    28 equations for 26 unknowns), its cameras by H&Z alg. 15.1 and every triplet's DLT reprojection
-    error (2-D RMS over the three views). Hypotheses are drawn in batches of 64 (one vmapped program)
-    until ``N = log(1 − confidence) / log(1 − w⁷)`` have been tried for the best inlier ratio ``w``, or
-    ``max_iterations``. Deterministic for a given ``seed``.
+    Each hypothesis is the normalised linear tensor of 7 random triplets (the minimal set of the linear
+    method: 28 equations for 26 unknowns), its cameras by H&Z alg. 15.1, and every triplet's DLT
+    reprojection error (2-D RMS over the three views) against ``threshold_px``. The iteration count
+    adapts to the best inlier ratio ``w`` (``log(1 − confidence) / log(1 − w⁷)``); deterministic for a
+    given ``seed``.
 
-    **Returns:** the inlier mask ``(n,)`` of the best hypothesis (at least 7 inliers, else all False).
+    **Returns:** the inlier mask ``(n,)`` of the best hypothesis.
+
+    **Raises:** :class:`diffprocam.fit.ransac.RansacFailedError` when no hypothesis has more than 7 inliers.
     """
     x1, x2, x3 = _check_points(x1, x2, x3)
-    n = x1.shape[0]
-    rng = np.random.default_rng(seed)
-    best_inliers, best_score, best_count = np.zeros(n, bool), np.inf, 0
-    needed, done = max_iterations, 0
-    while done < min(needed, max_iterations):
-        samples = np.stack([rng.choice(n, MIN_POINTS, replace=False) for _ in range(_HYPOTHESES_PER_BATCH)])
-        inliers, scores = _score_hypotheses(x1, x2, x3, jnp.asarray(samples), threshold_px)
-        inliers, scores = np.asarray(inliers), np.asarray(scores)
-        best = int(np.argmin(scores))
-        if scores[best] < best_score:
-            best_score, best_inliers = float(scores[best]), inliers[best]
-        best_count = max(best_count, int(inliers.sum(axis=1).max()))
-        done += _HYPOTHESES_PER_BATCH
-        ratio = best_count / n
-        if ratio >= 1.0:
-            break
-        if ratio > 0.0:
-            needed = math.ceil(math.log(1.0 - confidence) / math.log1p(-(ratio**MIN_POINTS)))
-    if best_inliers.sum() < MIN_POINTS:
-        return jnp.zeros(n, bool)
-    return jnp.asarray(best_inliers)
+    result = ransac(
+        _seven_point_cameras,
+        _dlt_reprojection_error,
+        (x1, x2, x3),
+        MIN_POINTS,
+        threshold_px,
+        confidence=confidence,
+        max_iterations=max_iterations,
+        seed=seed,
+    )
+    return jnp.asarray(result.inliers)
 
 
 def _has_gross_outliers(residuals: np.ndarray, threshold_px: float) -> bool:
@@ -499,8 +486,8 @@ def fit_trifocal(
     - ``x1``, ``x2``, ``x3``: matched pixels ``(n, 2)``, ``n ≥ 7`` (view 3 is typically the projector).
     - ``method``: ``"linear"`` (H&Z 16.1), ``"algebraic"`` (16.2) or ``"gold"`` (16.3, maximum likelihood).
     - ``robust``: ``True`` runs :func:`ransac_trifocal` first; ``False`` uses every triplet; ``None``
-      (default) fits linearly and switches to RANSAC when that fit shows gross outliers (a residual above
-      ``threshold_px`` and 4 robust standard deviations).
+      (default) makes a non-robust Gold Standard fit and switches to RANSAC when it shows gross outliers
+      (a residual above ``threshold_px`` and above 4 robust standard deviations, 1.4826 × median).
     - ``threshold_px``: inlier threshold on a triplet's 2-D RMS reprojection error, pixels.
     - ``seed``: RANSAC's random seed.
 
@@ -512,14 +499,11 @@ def fit_trifocal(
     x1, x2, x3 = _check_points(x1, x2, x3)
     n = x1.shape[0]
     if robust is None:
-        residuals = _run(x1, x2, x3, None, "linear")[3]
+        # The probe is the Gold Standard whatever the method: the linear fit spreads a few outliers' error
+        # over every triplet (median residuals of 8 px for 5 % outliers), the ML fit much less.
+        residuals = _run(x1, x2, x3, None, "gold")[3]
         robust = _has_gross_outliers(np.asarray(residuals), threshold_px)
     inliers = np.asarray(ransac_trifocal(x1, x2, x3, threshold_px, seed=seed)) if robust else np.ones(n, bool)
-    if inliers.sum() < MIN_POINTS:
-        raise ValueError(
-            f"RANSAC found only {int(inliers.sum())} triplets within {threshold_px} px; need {MIN_POINTS} "
-            "(raise the threshold or check the matches)"
-        )
     for _ in range(3):
         T, P, X, residuals = _run(x1, x2, x3, inliers, method)
         if not robust:

@@ -121,19 +121,18 @@ def intrinsics_from_homographies(
 
 
 def pose_from_homography(
-    K: Float[np.ndarray, "3 3"], H: Float[np.ndarray, "3 3"]
-) -> tuple[Float[np.ndarray, "3 3"], Float[np.ndarray, " 3"]]:
-    """``(R, t)`` of ``T_camera_board`` from a board-to-image homography and the intrinsics.
+    K: Float[np.ndarray, "3 3"], H: Float[np.ndarray, "*batch 3 3"]
+) -> tuple[Float[np.ndarray, "*batch 3 3"], Float[np.ndarray, "*batch 3"]]:
+    """``(R, t)`` of ``T_camera_board`` from board-to-image homographies and the intrinsics.
 
     The board lies in front of the camera (``t_z > 0``); the rotation is the nearest one (SVD) to
-    ``[r₁ r₂ r₁×r₂]``.
+    ``[r₁ r₂ r₁×r₂]``. Batched over leading axes of ``H``.
     """
     M = np.linalg.solve(K, np.asarray(H, dtype=np.float64))
-    scale = 2.0 / (np.linalg.norm(M[:, 0]) + np.linalg.norm(M[:, 1]))
-    if M[2, 2] < 0:
-        scale = -scale
-    r1, r2, t = scale * M[:, 0], scale * M[:, 1], scale * M[:, 2]
-    U, _, Vt = np.linalg.svd(np.stack([r1, r2, np.cross(r1, r2)], axis=1))
-    R = U @ np.diag([1.0, 1.0, np.linalg.det(U @ Vt)]) @ Vt
-    return R, t
-
+    norms = np.linalg.norm(M[..., :, 0], axis=-1) + np.linalg.norm(M[..., :, 1], axis=-1)
+    scale = 2.0 / norms * np.where(M[..., 2, 2] < 0, -1.0, 1.0)
+    r1, r2, t = (scale[..., None] * M[..., :, j] for j in range(3))
+    U, _, Vt = np.linalg.svd(np.stack([r1, r2, np.cross(r1, r2)], axis=-1))
+    flip = np.ones(U.shape[:-1])
+    flip[..., 2] = np.linalg.det(U @ Vt)
+    return (U * flip[..., None, :]) @ Vt, t

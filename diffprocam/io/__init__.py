@@ -16,5 +16,6 @@ from .registry import TARGETS as TARGETS
 from .registry import load as load
 from .registry import save as save
 from .registry import target_for as target_for
+from .roomalive import read_roomalive_ensemble as read_roomalive_ensemble
 from .ros_camera_info import read_ros_camera_info as read_ros_camera_info
 from .trifocal import TrifocalCalibration as TrifocalCalibration

@@ -40,8 +40,9 @@ class _Unreadable(str):
     """A value that could not be read as a number or matrix: an error only if a reader needs it."""
 
 
-def _value(path, key: str, node):
-    """A FileStorage node as a float64 array, a float, an int, a str, or ``None`` when empty."""
+def _value(node):
+    """A FileStorage node as a float64 array, a float, an int, a str, ``None`` when empty, or
+    :class:`_Unreadable` (keys this reader does not need may hold anything)."""
     if node.empty() or node.isNone():
         return None
     if node.isString():
@@ -53,12 +54,10 @@ def _value(path, key: str, node):
     try:
         if node.isSeq():
             if node.size() > MAX_LIST_LENGTH:
-                raise FileFormatError(
-                    path, key, f"expected at most {MAX_LIST_LENGTH} numbers, got {node.size()}"
-                )
+                return _Unreadable(f"expected at most {MAX_LIST_LENGTH} numbers, got {node.size()}")
             items = [node.at(i) for i in range(node.size())]
             if not all(item.isReal() or item.isInt() for item in items):
-                raise FileFormatError(path, key, "expected a list of numbers")
+                return _Unreadable("expected a list of numbers")
             return np.array([item.real() for item in items], dtype=np.float64)
         matrix = node.mat()
     except cv2.error as error:  # reported only if this key is one we need
@@ -78,7 +77,7 @@ def _parse(path, text: str) -> dict:
     root = storage.root()
     if not root.isMap():
         raise FileFormatError(path, "", "expected a map of named values at the top level")
-    return {key: _value(path, key, root.getNode(key)) for key in root.keys()}
+    return {key: _value(root.getNode(key)) for key in root.keys()}
 
 
 def _first(values: dict, keys):
@@ -104,6 +103,8 @@ def _matrix_field(path, key, value, shape) -> np.ndarray:
 def _distortion(path, key, value) -> np.ndarray | None:
     if value is None:
         return None
+    if isinstance(value, _Unreadable):
+        raise FileFormatError(path, key, value)
     dist = np.asarray(value, dtype=np.float64).ravel() if isinstance(value, np.ndarray) else None
     if dist is None or dist.size not in (0, 4, 5, 8):
         got = f"{dist.size} coefficients" if dist is not None else repr(value)
@@ -148,12 +149,14 @@ def read_opencv(path, *, projector_size=None, translation_unit: str | None = Non
         raise FileFormatError(
             path, "camera_matrix", "missing: expected one of " + ", ".join(_CAMERA_MATRIX_KEYS)
         )
+    K = _matrix_field(path, k_key, K, (3, 3))
     d_key, dist = _first(values, _DISTORTION_KEYS)
+    dist = _distortion(path, d_key, dist)
     width, height = _image_size(path, values)
     camera = device_from_arrays(
         Field(str(path), k_key, None),
-        _matrix_field(path, k_key, K, (3, 3)),
-        _distortion(path, d_key, dist),
+        K,
+        dist,
         width,
         height,
     )

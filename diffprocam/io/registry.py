@@ -17,6 +17,8 @@ from .jsonfile import dumps_json, read_json_object
 from .opencv_storage import read_opencv, write_opencv
 from .patterns import FORMAT as PATTERNS_FORMAT
 from .patterns import PatternManifest, patterns_from_json, patterns_to_json
+from .procam_camera_config import is_procam_camera_config, procam_camera_config_from_json
+from .roomalive import is_roomalive_ensemble, read_roomalive_ensemble
 from .ros_camera_info import read_ros_camera_info, write_ros_camera_info
 from .textfile import read_text
 from .trifocal import FORMAT as TRIFOCAL_FORMAT
@@ -77,12 +79,14 @@ def _is_ros_camera_info(text: str) -> bool:
 def load(path, **options):
     """Read any file this package knows, returning its record.
 
-    ``*.json`` files dispatch on their ``"format"`` key (:data:`FORMATS`); ``*.yml``/``*.yaml``/``*.xml``
-    are OpenCV FileStorage or ROS ``camera_info`` files (told apart by content) and give a
-    :class:`Calibration`. A folder means its ``capture.json`` (or ``patterns.json``).
+    ``*.json`` files dispatch on their ``"format"`` key (:data:`FORMATS`; procam-calibration's
+    ``camera_config.json`` is recognised by its keys); ``*.yml``/``*.yaml``/``*.xml``
+    are OpenCV FileStorage, ROS ``camera_info`` or RoomAlive ensemble files (told apart by content) and
+    give a :class:`Calibration`. A folder means its ``capture.json`` (or ``patterns.json``).
 
-    **Arguments:** ``options`` go to the OpenCV reader: ``projector_size=(W, H)`` and
-    ``translation_unit="mm"`` for procam-calibration results (see :func:`read_opencv`).
+    **Arguments:** ``options`` go to the reader: ``projector_size=(W, H)`` and ``translation_unit="mm"``
+    for procam-calibration results (:func:`read_opencv`); ``kinect=`` and ``projector=`` (device names)
+    for RoomAlive ensembles (:func:`read_roomalive_ensemble`).
 
     **Raises:** :class:`FileFormatError` naming the file, the field and what was expected.
     """
@@ -90,7 +94,10 @@ def load(path, **options):
     if path.is_dir():
         path = _resolve_folder(path)
     if path.suffix.lower() in (".yml", ".yaml", ".xml"):
-        if path.suffix.lower() != ".xml" and _is_ros_camera_info(read_text(path)):
+        text = read_text(path)
+        if path.suffix.lower() == ".xml" and is_roomalive_ensemble(text):
+            return read_roomalive_ensemble(path, **options)
+        if path.suffix.lower() != ".xml" and _is_ros_camera_info(text):
             if options:
                 raise TypeError(f"ROS camera_info files take no options, got {', '.join(options)}")
             return read_ros_camera_info(path)
@@ -98,6 +105,8 @@ def load(path, **options):
     if options:
         raise TypeError(f"diffprocam JSON files take no options, got {', '.join(options)}")
     root = Field(str(path), "", read_json_object(path))
+    if is_procam_camera_config(root):
+        return procam_camera_config_from_json(root)
     _, reader, _ = _JSON_FORMATS[_check_format(root)]
     return reader(root)
 

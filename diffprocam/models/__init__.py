@@ -13,3 +13,4 @@ from .lie import so3_exp as so3_exp
 from .lie import so3_log as so3_log
 from .rig import ProcamRig as ProcamRig
 from .transform import RigidTransform as RigidTransform
+from . import trifocal as trifocal

@@ -120,6 +120,7 @@ def radial_distort(
     p: Float[Array, "*batch 2"], center: Float[Array, " 2"], scale: Float[Array, ""], k: Float[Array, " m"]
 ) -> Float[Array, "*batch 2"]:
     """``c + (p − c)(1 + k₁ r² + k₂ r⁴ + …)`` with ``r = |p − c| / scale``; the identity for empty ``k``."""
+    center = jnp.reshape(center, (1,) * (p.ndim - 1) + (2,))
     d = p - center
     r2 = jnp.sum(d * d, axis=-1, keepdims=True) / scale**2
     poly = jnp.zeros_like(r2)

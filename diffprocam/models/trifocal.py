@@ -22,6 +22,8 @@ defined up to scale.
 import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Bool, Float
 
+from .lie import hat
+
 __all__ = [
     "LEVI_CIVITA",
     "cameras_from_trifocal",
@@ -30,7 +32,6 @@ __all__ = [
     "line_line_line_residual",
     "point_line_point_residual",
     "point_point_point_residual",
-    "skew",
     "transfer_point",
     "trifocal_from_cameras",
     "trifocal_from_canonical_cameras",
@@ -47,21 +48,6 @@ def _levi_civita() -> Array:
 
 LEVI_CIVITA: Float[Array, "3 3 3"] = _levi_civita()
 """The permutation symbol ε_ijk (``ε_012 = 1``): ``(a × b)_i = ε_ijk a_j b_k``."""
-
-
-def skew(v: Float[ArrayLike, "*batch 3"]) -> Float[Array, "*batch 3 3"]:
-    """The cross-product matrix ``[v]×`` with ``[v]× w = v × w``."""
-    v = jnp.asarray(v)
-    zero = jnp.zeros_like(v[..., 0])
-    x, y, z = v[..., 0], v[..., 1], v[..., 2]
-    return jnp.stack(
-        [
-            jnp.stack([zero, -z, y], axis=-1),
-            jnp.stack([z, zero, -x], axis=-1),
-            jnp.stack([-y, x, zero], axis=-1),
-        ],
-        axis=-2,
-    )
 
 
 def trifocal_from_canonical_cameras(
@@ -143,8 +129,8 @@ def fundamental_from_trifocal(T: Float[ArrayLike, "3 3 3"]) -> tuple[Float[Array
     """
     T = jnp.asarray(T)
     e2, e3 = epipoles_from_trifocal(T)
-    F21 = skew(e2) @ jnp.einsum("ijk,k->ji", T, e3)
-    F31 = skew(e3) @ jnp.einsum("ijk,j->ki", T, e2)
+    F21 = hat(e2) @ jnp.einsum("ijk,k->ji", T, e3)
+    F31 = hat(e3) @ jnp.einsum("ijk,j->ki", T, e2)
     return F21 / jnp.linalg.norm(F21), F31 / jnp.linalg.norm(F31)
 
 
@@ -188,7 +174,7 @@ def point_point_point_residual(
     Points are pixels ``(…, 2)`` or homogeneous ``(…, 3)``. Nine equations per triplet, four independent.
     """
     x1, x2, x3 = _homogeneous(x1), _homogeneous(x2), _homogeneous(x3)
-    return skew(x2) @ jnp.einsum("...i,ijk->...jk", x1, jnp.asarray(T)) @ skew(x3)
+    return hat(x2) @ jnp.einsum("...i,ijk->...jk", x1, jnp.asarray(T)) @ hat(x3)
 
 
 def point_line_point_residual(
@@ -200,7 +186,7 @@ def point_line_point_residual(
     """``l′ᵀ (Σ_i xⁱ T_i) [x″]×``, zero when the line ``l′`` passes through the view-2 image of ``x``'s point."""
     x1, x3 = _homogeneous(x1), _homogeneous(x3)
     H = jnp.einsum("...i,ijk->...jk", x1, jnp.asarray(T))
-    return jnp.einsum("...j,...jk->...k", jnp.asarray(l2), H @ skew(x3))
+    return jnp.einsum("...j,...jk->...k", jnp.asarray(l2), H @ hat(x3))
 
 
 def line_line_line_residual(
@@ -214,7 +200,7 @@ def line_line_line_residual(
     ``l_i = l′ᵀ T_i l″`` transfers the two lines into view 1; the residual is its cross product with ``l``.
     """
     transferred = jnp.einsum("...j,ijk,...k->...i", jnp.asarray(l2), jnp.asarray(T), jnp.asarray(l3))
-    return jnp.einsum("...i,...ik->...k", transferred, skew(jnp.asarray(l1)))
+    return jnp.einsum("...i,...ik->...k", transferred, hat(jnp.asarray(l1)))
 
 
 def transfer_point(

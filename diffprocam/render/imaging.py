@@ -143,6 +143,7 @@ def trace_geometry(
                           jnp.where(hit.hit, hit.distance, jnp.inf))
 
 
+@eqx.filter_jit
 def trace_procam_geometry(scene: tuple, rig: ProcamRig, rays: Float[Array, "H W S 3"],
                           model: ImagingModel = ImagingModel(), shadows: bool = True) -> ProcamGeometry:
     """Geometry pass of a rig whose world frame is the camera frame; ``rays`` from :func:`camera_rays`.
@@ -195,6 +196,7 @@ def projector_radiance(projector_image: Float[Array, "Hp Wp *C"], model: Imaging
     return gaussian_blur(p ** model.projector_gamma, model.projector_blur_px)
 
 
+@eqx.filter_jit
 def shade(geometry: ProcamGeometry, projector_image: Float[Array, "Hp Wp *C"], model: ImagingModel = ImagingModel(),
           grey: bool = True) -> Float[Array, "H W *C"]:
     """The noiseless camera image (grey levels, float) of a traced view under one projector image.
@@ -235,6 +237,7 @@ def quantize(image: Float[Array, "*shape"]) -> UInt8[Array, "*shape"]:
     return jnp.clip(jnp.round(image), 0, 255).astype(jnp.uint8)
 
 
+@eqx.filter_jit
 def render_procam(
     scene: tuple,
     rig: ProcamRig,

@@ -28,6 +28,7 @@ to content pixel ``(u + 0.5)·W/w − 0.5`` (pixel centres, DESIGN §1).
 
 import functools
 
+import cv2
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -123,8 +124,14 @@ def camera_to_projector_mapping(calibration, camera_size=None, projector_size=No
     return RigMapping(jnp.asarray(rays_xy, jnp.float32), projector, T), out
 
 
-def _quad_mesh(mapping, depth, max_depth_jump):
-    """Per quad: the inverse affine maps of its two triangles, their validity, and a seed key."""
+def _quad_mesh(mapping, depth, max_depth_jump, orientation):
+    """The depth mesh in projector space, per quad ``q = v·(w−1) + u``.
+
+    **Returns:** ``record (18, N)``: for the lower triangle ``(a, b, c)`` the inverse of its affine map
+    (4), ``p_a`` (2), for the upper triangle ``(d, c, b)`` the same (4 + 2), then projector depths
+    ``z_a, z_b − z_a, z_c − z_a, z_d, z_c − z_d, z_b − z_d``; ``quad_depth (N,)``: projector depth at
+    the quad centre, ``inf`` for a dropped quad; ``centre (N, 2)``: projector pixel of the quad centre.
+    """
     h, w = depth.shape
     ok_depth = jnp.isfinite(depth) & (depth > 0)
     depth = jnp.where(ok_depth, depth, 1.0)
@@ -136,34 +143,33 @@ def _quad_mesh(mapping, depth, max_depth_jump):
     z_hi = jnp.maximum(jnp.maximum(za, zb), jnp.maximum(zc, zd))
     ok_quad = ok[:-1, :-1] & ok[:-1, 1:] & ok[1:, :-1] & ok[1:, 1:] & (z_hi <= z_lo * (1 + max_depth_jump))
 
-    def inverse(origin, e1, e2):
+    def inverse(e1, e2):
         # p = origin + f1·e1 + f2·e2  ⇒  f = A⁻¹ (p − origin), A = [e1 e2].
         det = e1[..., 0] * e2[..., 1] - e2[..., 0] * e1[..., 1]
         r = 1.0 / jnp.where(det == 0, jnp.inf, det)
-        inv = jnp.stack([e2[..., 1] * r, -e2[..., 0] * r, -e1[..., 1] * r, e1[..., 0] * r], axis=-1)
-        return inv, det
+        return [e2[..., 1] * r, -e2[..., 0] * r, -e1[..., 1] * r, e1[..., 0] * r], det * orientation
 
-    inv1, det1 = inverse(pa, pb - pa, pc - pa)  # lower triangle (a, b, c): f = (Δu, Δv) from a
-    inv2, det2 = inverse(pd, pc - pd, pb - pd)  # upper triangle (d, c, b): g = (−Δu, −Δv) from d
-    ok1 = ok_quad & (det1 > 0)  # positive orientation: the projector sees the side the camera sees
-    ok2 = ok_quad & (det2 > 0)
-    record = jnp.concatenate(
-        [inv1, pa, inv2, pd, ok1[..., None].astype(jnp.float32), ok2[..., None].astype(jnp.float32)], axis=-1
-    ).reshape((h - 1) * (w - 1), 14)
-    centre = 0.25 * (pa + pb + pc + pd)
-    seed_ok = ok1 | ok2
-    return record, centre.reshape(-1, 2), z_lo.reshape(-1), seed_ok.reshape(-1)
+    inv1, det1 = inverse(pb - pa, pc - pa)  # f = (Δu, Δv) from a
+    inv2, det2 = inverse(pc - pd, pb - pd)  # g = (−Δu, −Δv) from d
+    # A flipped triangle is seen from behind by the projector: it cannot light the side the camera sees.
+    ok_quad = ok_quad & (det1 > 0) & (det2 > 0)
+    qa, qb, qc, qd = zp[:-1, :-1], zp[:-1, 1:], zp[1:, :-1], zp[1:, 1:]
+    columns = [*inv1, pa[..., 0], pa[..., 1], *inv2, pd[..., 0], pd[..., 1], qa, qb - qa, qc - qa, qd, qc - qd, qb - qd]
+    record = jnp.stack([c.reshape(-1) for c in columns])
+    quad_depth = jnp.where(ok_quad, 0.25 * (qa + qb + qc + qd), jnp.inf).reshape(-1)
+    return record, quad_depth, (0.25 * (pa + pb + pc + pd)).reshape(-1, 2)
 
 
-def _seed_grid(centre, z, seed_ok, grid_shape, cell):
+def _seed_grid(centre, quad_depth, grid_shape, cell):
     """Front-most quad per coarse cell: one scatter-min of ``(z bits << 32) | quad`` (x64 keys)."""
     gh, gw = grid_shape
     cx = jnp.floor((centre[:, 0] + 0.5) / cell).astype(jnp.int32)
     cy = jnp.floor((centre[:, 1] + 0.5) / cell).astype(jnp.int32)
-    inside = seed_ok & (cx >= 0) & (cx < gw) & (cy >= 0) & (cy < gh)
+    inside = jnp.isfinite(quad_depth) & (cx >= 0) & (cx < gw) & (cy >= 0) & (cy < gh)
     flat = jnp.where(inside, cy * gw + cx, gh * gw)  # out of range: dropped by the scatter
-    # Positive float32 compare like their bit patterns read as integers.
-    z_bits = jax.lax.bitcast_convert_type(z.astype(jnp.float32), jnp.int32).astype(jnp.int64)
+    # Positive float32 values compare like their bit patterns read as integers.
+    z = jnp.where(inside, quad_depth, 1.0).astype(jnp.float32)
+    z_bits = jax.lax.bitcast_convert_type(z, jnp.int32).astype(jnp.int64)
     key = (z_bits << 32) | jnp.arange(z.shape[0], dtype=jnp.int64)
     empty = jnp.iinfo(jnp.int64).max
     best = jnp.full(gh * gw, empty, jnp.int64).at[flat].min(key, mode="drop")
@@ -174,92 +180,129 @@ def _seed_grid(centre, z, seed_ok, grid_shape, cell):
     return seed
 
 
-def _walk(record, seed, projector_size, camera_size, cell, steps):
-    """Camera coordinate of the triangle covering each projector pixel, found by walking the mesh."""
-    W, H = projector_size
+def _walk(record, quad_depth, q, x, y, camera_size, steps):
+    """Walk the mesh from quad ``q`` to the triangle covering projector point ``(x, y)``.
+
+    **Returns:** ``found`` and, where found, the local affine model of the covering triangle at the
+    point: camera ``(u, v)``, ``∂(u, v)/∂(x, y)`` (4), projector depth and its gradient (2).
+    """
     w, h = camera_size
-    x = jnp.arange(W, dtype=jnp.float32)[None, :]
-    y = jnp.arange(H, dtype=jnp.float32)[:, None]
-    x, y = jnp.broadcast_to(x, (H, W)), jnp.broadcast_to(y, (H, W))
-    gy = jnp.arange(H) // cell
-    gx = jnp.arange(W) // cell
-    q = seed[gy[:, None], gx[None, :]]
     alive = q >= 0
     q = jnp.maximum(q, 0)
-    found = jnp.zeros((H, W), bool)
-    cam = jnp.zeros((H, W, 2), jnp.float32)
+    found = jnp.zeros(q.shape, bool)
+    out = [jnp.zeros(q.shape, jnp.float32) for _ in range(9)]
     for _ in range(steps):
-        r = record[q]
+        i0, i1, i2, i3, ax, ay, j0, j1, j2, j3, dx_, dy_, za, dzb, dzc, zd, dzc2, dzb2 = (r[q] for r in record)
+        valid = jnp.isfinite(quad_depth[q])
         qu = (q % (w - 1)).astype(jnp.float32)
         qv = (q // (w - 1)).astype(jnp.float32)
-        dx1, dy1 = x - r[..., 4], y - r[..., 5]
-        f1u = r[..., 0] * dx1 + r[..., 1] * dy1
-        f1v = r[..., 2] * dx1 + r[..., 3] * dy1
-        dx2, dy2 = x - r[..., 10], y - r[..., 11]
-        g2u = r[..., 6] * dx2 + r[..., 7] * dy2
-        g2v = r[..., 8] * dx2 + r[..., 9] * dy2
-        in1 = (f1u >= -_INSIDE_EPS) & (f1v >= -_INSIDE_EPS) & (f1u + f1v <= 1 + _INSIDE_EPS)
-        in2 = (g2u >= -_INSIDE_EPS) & (g2v >= -_INSIDE_EPS) & (g2u + g2v <= 1 + _INSIDE_EPS)
-        hit1 = in1 & (r[..., 12] > 0)
-        hit2 = in2 & (r[..., 13] > 0) & ~hit1
-        use1 = jnp.where(in1 | in2, in1, f1u + f1v < 1)
-        du = jnp.where(use1, f1u, 1 - g2u)
-        dv = jnp.where(use1, f1v, 1 - g2v)
+        ex, ey = x - ax, y - ay
+        fu, fv = i0 * ex + i1 * ey, i2 * ex + i3 * ey
+        ex, ey = x - dx_, y - dy_
+        gu, gv = j0 * ex + j1 * ey, j2 * ex + j3 * ey
+        in1 = (fu >= -_INSIDE_EPS) & (fv >= -_INSIDE_EPS) & (fu + fv <= 1 + _INSIDE_EPS)
+        in2 = (gu >= -_INSIDE_EPS) & (gv >= -_INSIDE_EPS) & (gu + gv <= 1 + _INSIDE_EPS)
+        use1 = jnp.where(in1 | in2, in1, fu + fv < 1)
+        du = jnp.where(use1, fu, 1 - gu)
+        dv = jnp.where(use1, fv, 1 - gv)
         du = jnp.where(jnp.isfinite(du), du, 0.5)
         dv = jnp.where(jnp.isfinite(dv), dv, 0.5)
-        new = ~found & alive & (hit1 | hit2)
-        cam = jnp.where(new[..., None], jnp.stack([qu + du, qv + dv], axis=-1), cam)
+        model1 = (i0, i1, i2, i3, za + fu * dzb + fv * dzc, dzb * i0 + dzc * i2, dzb * i1 + dzc * i3)
+        model2 = (-j0, -j1, -j2, -j3, zd + gu * dzc2 + gv * dzb2, dzc2 * j0 + dzb2 * j2, dzc2 * j1 + dzb2 * j3)
+        values = (qu + du, qv + dv) + tuple(jnp.where(use1, a, b) for a, b in zip(model1, model2, strict=True))
+        new = ~found & alive & valid & (in1 | in2)
+        out = [jnp.where(new, v, o) for v, o in zip(values, out, strict=True)]
         found = found | new
         # Not inside: step to the quad the current triangle's inverse points to.
         nu = jnp.clip(jnp.floor(qu + du), 0, w - 2).astype(jnp.int32)
         nv = jnp.clip(jnp.floor(qv + dv), 0, h - 2).astype(jnp.int32)
         q = jnp.where(found, q, nv * (w - 1) + nu)
-    return cam, found
+    return found, out
 
 
-def _sample_bilinear(image, uv):
-    """Bilinear sample of ``image (H, W, C)`` at pixel coordinates ``uv (..., 2)``, edges clamped."""
-    Hi, Wi = image.shape[:2]
-    u = jnp.clip(uv[..., 0], 0, Wi - 1)
-    v = jnp.clip(uv[..., 1], 0, Hi - 1)
-    u0 = jnp.minimum(jnp.floor(u), Wi - 2).astype(jnp.int32)
-    v0 = jnp.minimum(jnp.floor(v), Hi - 2).astype(jnp.int32)
-    fu = (u - u0)[..., None]
-    fv = (v - v0)[..., None]
-    img = image.astype(jnp.float32)
-    top = img[v0, u0] * (1 - fu) + img[v0, u0 + 1] * fu
-    bottom = img[v0 + 1, u0] * (1 - fu) + img[v0 + 1, u0 + 1] * fu
-    return top * (1 - fv) + bottom * fv
+def _per_pixel(found, model, quad_depth, projector_size, camera_size, cell, max_depth_jump):
+    """Each projector pixel from the affine models of the 2×2 cells whose centres surround it.
+
+    The pixels between four neighbouring cell centres form a *dual cell*; each of the four models is
+    extrapolated to them (a broadcast, no gather). A candidate is accepted where its camera point lies
+    in a kept quad at a consistent depth (one gather), so a model never reaches across a dropped quad
+    onto another surface; among accepted candidates the nearest to the projector wins (the per-pixel
+    z-test).
+    """
+    W, H = projector_size
+    w, h = camera_size
+    gh, gw = found.shape
+    S = cell
+    k = jnp.arange(S, dtype=jnp.float32) + (S // 2 - (S - 1) / 2)  # pixel minus the lower cell centre
+    fields = [jnp.pad(f, 1, constant_values=0.0) for f in [found.astype(jnp.float32), *model]]
+    best_z = best_u = best_v = None
+    for top in (True, False):
+        for left in (True, False):
+            rows = slice(0, gh + 1) if top else slice(1, gh + 2)
+            cols = slice(0, gw + 1) if left else slice(1, gw + 2)
+            # Layout (S, S, gh + 1, gw + 1): the long axis last, so XLA vectorises along it.
+            ok, cu, cv, j00, j01, j10, j11, z0, gzx, gzy = (f[None, None, rows, cols] for f in fields)
+            dy = (k if top else k - S)[:, None, None, None]
+            dx = (k if left else k - S)[None, :, None, None]
+            u = cu + j00 * dx + j01 * dy
+            v = cv + j10 * dx + j11 * dy
+            z = z0 + gzx * dx + gzy * dy
+            inside = (u >= 0) & (u <= w - 1) & (v >= 0) & (v <= h - 1)
+            qu = jnp.clip(jnp.floor(u), 0, w - 2).astype(jnp.int32)
+            qv = jnp.clip(jnp.floor(v), 0, h - 2).astype(jnp.int32)
+            zq = quad_depth[qv * (w - 1) + qu]
+            accept = (ok > 0) & inside & (jnp.abs(z - zq) <= max_depth_jump * zq)
+            z = jnp.where(accept, z, jnp.inf)
+            if best_z is None:
+                best_z, best_u, best_v = z, u, v
+            else:
+                nearer = z < best_z
+                best_z = jnp.where(nearer, z, best_z)
+                best_u = jnp.where(nearer, u, best_u)
+                best_v = jnp.where(nearer, v, best_v)
+    lit = jnp.isfinite(best_z)
+    return jnp.stack([jnp.where(lit, best_u, -1e4), jnp.where(lit, best_v, -1e4)], axis=-1)
 
 
-@functools.partial(jax.jit, static_argnames=("projector_size", "cell", "steps"))
+def _dual_to_image(dual: np.ndarray, projector_size, cell) -> np.ndarray:
+    """``(S, S, gh+1, gw+1, 2)`` dual-cell layout → ``(H, W, 2)`` image layout (one numpy copy).
+
+    XLA on CPU is slow at computing in a layout whose minor axis is the short ``S``, so the transpose
+    is left to numpy.
+    """
+    W, H = projector_size
+    S, _, gh1, gw1, _ = dual.shape
+    start = S - S // 2  # the first dual cell starts left of / above pixel 0
+    image = np.transpose(dual, (2, 0, 3, 1, 4)).reshape(gh1 * S, gw1 * S, 2)
+    return np.ascontiguousarray(image[start : start + H, start : start + W])
+
+
+@functools.partial(jax.jit, static_argnames=("projector_size", "cell", "steps", "orientation"))
 def forward_warp_lookup(
     mapping, depth: Float[Array, "h w"], projector_size: tuple[int, int], max_depth_jump: float = 0.05,
-    cell: int = 4, steps: int = 4,
-) -> tuple[Float[Array, "H W 2"], Bool[Array, "H W"]]:  # fmt: skip
+    cell: int = 4, steps: int = 4, orientation: float = 1.0,
+) -> Float[Array, "S S gh1 gw1 2"]:  # fmt: skip
     """For every projector pixel, the camera pixel coordinate it lights and whether it lights any.
 
     **Arguments:** ``mapping``: from :func:`camera_to_projector_mapping`; ``depth``: z-depth in metres
     (0, NaN, inf: no measurement); ``projector_size``: ``(W, H)``; ``max_depth_jump``: relative depth
     range above which a quad spans an occlusion and is dropped; ``cell``: coarse z-buffer cell in
-    projector pixels (about the projected size of a depth pixel); ``steps``: mesh-walk steps.
+    projector pixels (about the projected size of a depth pixel); ``steps``: mesh-walk steps;
+    ``orientation``: ``+1``, or ``−1`` for a mirrored (rear-projection) rig.
 
-    **Returns:** ``camera_uv (H, W, 2)`` (sub-pixel, in depth-image pixels) and ``lit (H, W)``.
-    Needs 64-bit integers for the z-buffer keys; :class:`Warper` turns them on for its calls.
+    **Returns:** the camera ``(u, v)`` (sub-pixel, in depth-image pixels; −10⁴ where unlit) of each
+    projector pixel in the dual-cell layout ``(S, S, gh + 1, gw + 1, 2)``; :func:`_dual_to_image` makes
+    it ``(H, W, 2)``. Needs 64-bit integers for the z-buffer keys; :class:`Warper` turns them on.
     """
     h, w = depth.shape
     W, H = projector_size
-    record, centre, z, seed_ok = _quad_mesh(mapping, depth.astype(jnp.float32), max_depth_jump)
-    seed = _seed_grid(centre, z, seed_ok, (-(-H // cell), -(-W // cell)), cell)
-    return _walk(record, seed, projector_size, (w, h), cell, steps)
-
-
-@jax.jit
-def _shade(content, camera_uv, lit, scale):
-    uv = (camera_uv + 0.5) * scale - 0.5
-    colour = _sample_bilinear(content, uv)
-    colour = jnp.clip(jnp.round(colour), 0, 255).astype(jnp.uint8)
-    return jnp.where(lit[..., None], colour, jnp.uint8(0))
+    record, quad_depth, centre = _quad_mesh(mapping, depth.astype(jnp.float32), max_depth_jump, orientation)
+    gh, gw = -(-H // cell), -(-W // cell)
+    seed = _seed_grid(centre, quad_depth, (gh, gw), cell)
+    centre_x = jnp.broadcast_to(jnp.arange(gw, dtype=jnp.float32)[None, :] * cell + (cell - 1) / 2, (gh, gw))
+    centre_y = jnp.broadcast_to(jnp.arange(gh, dtype=jnp.float32)[:, None] * cell + (cell - 1) / 2, (gh, gw))
+    found, model = _walk(record, quad_depth, seed, centre_x, centre_y, (w, h), steps)
+    return _per_pixel(found, model, quad_depth, projector_size, (w, h), cell, max_depth_jump)
 
 
 class Warper:
@@ -271,32 +314,37 @@ class Warper:
     ``projector_size``: ``(W, H)`` of the output (default: the calibrated projector's).
     ``max_depth_jump``: relative depth range above which a quad of the depth mesh is taken to span an
     occlusion and dropped (default 5 %). ``cell``: coarse z-buffer cell, in projector pixels (default:
-    about the projected size of a depth pixel, at least 2).
+    the projected size of a depth pixel at the image centre, 2 to 8).
 
     Calling ``warper(depth_m, image)`` with ``depth_m`` float32 ``(h, w)`` (metres; 0, NaN and inf
     project nothing) and ``image`` uint8 ``(h, w, 3)`` or ``(H, W, 3)`` of the same field of view returns
-    the projector image, numpy uint8 ``(H_p, W_p, 3)``, black where nothing is lit.
+    the projector image, numpy uint8 ``(H_p, W_p, 3)``, black where nothing is lit. The colour lookup
+    is ``cv2.remap`` (bilinear), which on CPU is far faster than an XLA gather.
     """
 
     def __init__(self, calibration, camera_size=None, projector_size=None, max_depth_jump: float = 0.05, cell=None, steps: int = 4):
         self.mapping, self.projector_size = camera_to_projector_mapping(calibration, camera_size, projector_size)
-        h, w = self._camera_shape()
+        grid = self.mapping.rays_xy if isinstance(self.mapping, RigMapping) else self.mapping.pixels
+        h, w = grid.shape[:2]
+        if w < 2 or h < 2:
+            raise ValueError(f"camera_size: expected at least 2x2 depth pixels, got {w}x{h}")
         self.camera_size = (w, h)
         self.max_depth_jump = float(max_depth_jump)
         self.steps = int(steps)
-        self.cell = int(cell) if cell is not None else self._default_cell()
+        step, self.orientation = self._probe()
+        self.cell = int(cell) if cell is not None else int(np.clip(np.round(step), 2, 8))
 
-    def _camera_shape(self):
-        grid = self.mapping.rays_xy if isinstance(self.mapping, RigMapping) else self.mapping.pixels
-        return grid.shape[:2]
-
-    def _default_cell(self) -> int:
-        """The projected size of one depth pixel at the image centre for a 2 m plane, rounded, ≥ 2."""
+    def _probe(self) -> tuple[float, float]:
+        """Projected size of a depth pixel and the mesh orientation, for a plane 2 m in front of the camera."""
         w, h = self.camera_size
         uvp, _ = self.mapping(jnp.full((h, w), 2.0, jnp.float32))
-        uvp = np.asarray(uvp)
-        step = np.linalg.norm(uvp[h // 2, w // 2 + 1] - uvp[h // 2, w // 2])
-        return int(np.clip(np.round(step), 2, 8)) if np.isfinite(step) else 4
+        uvp = np.asarray(uvp, dtype=np.float64)
+        i, j = h // 2, w // 2
+        e1, e2 = uvp[i, j + 1] - uvp[i, j], uvp[i + 1, j] - uvp[i, j]
+        det = e1[0] * e2[1] - e1[1] * e2[0]
+        if not np.isfinite(det) or det == 0:
+            return 4.0, 1.0
+        return float(np.sqrt(abs(det))), float(np.sign(det))
 
     def _check_depth(self, depth) -> np.ndarray:
         w, h = self.camera_size
@@ -309,12 +357,16 @@ class Warper:
 
     def lookup(self, depth_m) -> tuple[np.ndarray, np.ndarray]:
         """``(camera_uv (H, W, 2) float32, lit (H, W) bool)``: where each projector pixel looks in the camera."""
-        depth = self._check_depth(depth_m)
+        uv = self._lookup(self._check_depth(depth_m))
+        return uv, uv[..., 0] > -1e3
+
+    def _lookup(self, depth) -> np.ndarray:
         with jax.enable_x64(True):
-            uv, lit = forward_warp_lookup(
-                self.mapping, jnp.asarray(depth), self.projector_size, self.max_depth_jump, self.cell, self.steps
-            )
-        return uv, lit
+            dual = forward_warp_lookup(
+                self.mapping, jnp.asarray(depth), self.projector_size, self.max_depth_jump, self.cell, self.steps,
+                self.orientation,
+            )  # fmt: skip
+        return _dual_to_image(np.asarray(dual), self.projector_size, self.cell)
 
     def __call__(self, depth_m, image) -> np.ndarray:
         depth = self._check_depth(depth_m)
@@ -325,6 +377,10 @@ class Warper:
                 f"image: expected uint8 (h, w, 3) = ({h}, {w}, 3) or (H, W, 3) of the same field of view, "
                 f"got {image.dtype} {image.shape}"
             )
-        uv, lit = self.lookup(depth)
-        scale = jnp.asarray([image.shape[1] / w, image.shape[0] / h], jnp.float32)
-        return np.asarray(_shade(jnp.asarray(image), uv, lit, scale))
+        uv = self._lookup(depth)
+        if image.shape[:2] != (h, w):
+            # Same field of view, another resolution: scale about pixel edges (DESIGN §1 pixel centres).
+            scale = np.array([image.shape[1] / w, image.shape[0] / h], np.float32)
+            uv = np.clip((uv + 0.5) * scale - 0.5, -1e4, np.array(image.shape[1::-1], np.float32) - 1)
+        # Unlit pixels carry −10⁴: far outside, so the constant (black) border fills them.
+        return cv2.remap(image, uv, None, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)

@@ -1,0 +1,124 @@
+"""``diffprocam live``: the runtime loop — live depth in, projector frames out (``runtime.LiveLoop``)."""
+
+import argparse
+import json
+import pathlib
+import sys
+
+from . import CommandError
+from .arguments import image_size
+
+EXAMPLE = """\
+examples:
+  diffprocam live --source sim --sink null --frames 300 --json
+  diffprocam live --source sim --sink null --frames 300 --faults --json
+  diffprocam live --source dir:recording --calib rig.json --sink window:1
+  diffprocam live --source realsense --calib direct.json --sink video:out.mp4 --content spotlight
+
+--source: sim (the simulated Kinect-v2-like rig watching a moving scene, pre-rendered as a looped cycle),
+dir:PATH (depth PNGs, uint16 x --depth-scale metres, with optional colour images: depth/*.png + colour/*.png
+or *depth*.png + *colour*.png), video:DEV (an OpenCV camera index or file; no depth: a plane at 2 m),
+realsense (needs pyrealsense2). --sink: null, dir:PATH (PNG per frame), video:PATH (.mp4/.avi),
+window[:N] (fullscreen on display N after an identification pattern; needs pygame).
+Without --calib the sim source uses the simulator's true rig; other sources need --calib
+(a diffprocam.calibration/1 rig or a diffprocam.direct/1 matrix).
+--json prints one line: {"frames", "fps", "latency_ms": {"p50", "p95"}, "dropped", "errors", "health", "faults"}.
+Progress lines go to stderr every --log-every seconds.
+"""
+
+CONTENTS = ("demo", "spotlight", "grid", "camera")
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "live",
+        help="run the live projection-mapping loop: depth source -> content -> warp -> projector sink",
+        description="Run the live loop: depth frames in, warped camera-space content out to a projector sink.",
+        epilog=EXAMPLE,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("--source", default="sim", help="sim | dir:PATH | video:DEV | realsense (default sim)")
+    parser.add_argument("--sink", default="null", help="null | dir:PATH | video:PATH | window[:N] (default null)")
+    parser.add_argument("--frames", type=int, default=None, help="stop after N processed frames (default: run until Ctrl-C)")
+    parser.add_argument("--calib", type=pathlib.Path, help="calibration: diffprocam.calibration/1 rig or diffprocam.direct/1")
+    parser.add_argument("--content", choices=CONTENTS, default="demo",
+                        help="what to project: demo (spotlight with a label on the moving object + a camera-space grid), "
+                        "spotlight, grid, camera (the camera's own view); default demo")  # fmt: skip
+    parser.add_argument("--projector", type=image_size, help="output size WxH (default: the calibration's projector)")
+    parser.add_argument("--fps", type=float, default=30.0, help="playback rate of sim/dir sources, 0 = as fast as read (default 30)")
+    parser.add_argument("--depth-scale", type=float, default=0.001, help="metres per depth-PNG unit (default 0.001)")
+    parser.add_argument("--faults", action="store_true", help="inject faults (invalid depth, missing/late/duplicated frames, disconnects)")
+    parser.add_argument("--seed", type=int, default=0, help="fault-injection seed (default 0)")
+    parser.add_argument("--cycle", type=int, default=30, help="frames the sim source pre-renders and loops (default 30)")
+    parser.add_argument("--sim-scale", type=float, default=1.0, help="image scale of the simulated rig (default 1: 512x424 depth)")
+    parser.add_argument("--identify", type=float, default=2.0, help="seconds a window shows its identification pattern (default 2)")
+    parser.add_argument("--log-every", type=float, default=2.0, help="seconds between progress lines on stderr (default 2)")
+    parser.add_argument("--json", action="store_true", help="print a one-line JSON summary on stdout")
+    parser.set_defaults(handler=run)
+
+
+def _content(name: str):
+    from runtime import content
+
+    spotlight = content.Spotlight(colour=(255, 255, 255), label=None if name == "spotlight" else "tracked")
+    if name == "demo":
+        return content.Layers(content.Grid(spacing=32, thickness=1, colour=(0, 160, 0)), spotlight)
+    return {"spotlight": spotlight, "grid": content.Grid(), "camera": content.CameraImage()}[name]
+
+
+def _calibration(args, source):
+    if args.calib is not None:
+        import diffprocam
+
+        return diffprocam.load(args.calib)
+    if hasattr(source, "rig"):
+        return source.rig.procam
+    raise CommandError(f"--calib FILE is required for --source {args.source} (only the sim source knows its rig)")
+
+
+def run(args) -> int:
+    if args.frames is not None and args.frames < 1:
+        raise CommandError("--frames: expected a positive number of frames")
+    import runtime
+    from diffprocam.render.warp import Warper
+
+    def log(line: str) -> None:
+        print(line, file=sys.stderr, flush=True)
+
+    camera_size = None
+    if args.calib is not None and args.source.startswith("video:"):
+        import diffprocam
+
+        calibration = diffprocam.load(args.calib)
+        camera = getattr(calibration, "camera", None)
+        camera_size = (camera.width, camera.height) if camera is not None else None
+    try:
+        source = runtime.open_source(args.source, fps=args.fps or None, depth_scale=args.depth_scale,
+                                     camera_size=camera_size, cycle=args.cycle, sim_scale=args.sim_scale)  # fmt: skip
+    except runtime.MissingDependency as error:
+        raise CommandError(str(error)) from error
+    try:
+        warper = Warper(_calibration(args, source), camera_size=source.camera_size, projector_size=args.projector)
+        if args.faults:
+            source = runtime.FaultInjector(source, runtime.FaultPlan(seed=args.seed))
+        try:
+            sink = runtime.open_sink(args.sink, warper.projector_size, fps=args.fps or 30.0, identify_s=args.identify)
+        except runtime.MissingDependency as error:
+            raise CommandError(str(error)) from error
+        try:
+            loop = runtime.LiveLoop(source, _content(args.content), warper, sink, log=log, log_every_s=args.log_every)
+            if hasattr(sink, "on_quit"):  # closing the window ends the run
+                sink.on_quit = loop.stop
+            log(f"live: {args.source} {source.camera_size[0]}x{source.camera_size[1]} -> {args.sink} "
+                f"{warper.projector_size[0]}x{warper.projector_size[1]}" + (" with faults" if args.faults else ""))  # fmt: skip
+            result = loop.run(frames=args.frames)
+        finally:
+            sink.close()
+    finally:
+        source.close()
+    if args.json:
+        summary = result.summary()
+        if args.faults:
+            summary["faults"] = dict(source.injected)
+        print(json.dumps(summary))
+    return 0

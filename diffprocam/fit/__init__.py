@@ -1,0 +1,34 @@
+# --- helper "direct": linear solvers, RANSAC, homography and direct-matrix fits
+from .direct import DirectFit as DirectFit
+from .direct import fit_direct_matrix as fit_direct_matrix
+from .homography import HomographyFit as HomographyFit
+from .homography import fit_homography as fit_homography
+from .linear import CollinearPointsError as CollinearPointsError
+from .linear import CoplanarPointsError as CoplanarPointsError
+from .linear import FitInputError as FitInputError
+from .linear import IllConditionedWarning as IllConditionedWarning
+from .linear import InsufficientDepthRangeError as InsufficientDepthRangeError
+from .linear import NonFiniteInputError as NonFiniteInputError
+from .linear import ShapeMismatchError as ShapeMismatchError
+from .linear import TooFewPointsError as TooFewPointsError
+from .linear import affine_direct_matrix as affine_direct_matrix
+from .linear import direct_matrix_dlt as direct_matrix_dlt
+from .linear import direct_matrix_two_subset as direct_matrix_two_subset
+from .linear import hartley_normalization as hartley_normalization
+from .linear import homography_dlt as homography_dlt
+from .linear import projection_dlt as projection_dlt
+from .linear import projection_two_subset as projection_two_subset
+from .ransac import RansacFailedError as RansacFailedError
+from .ransac import RansacResult as RansacResult
+from .ransac import ransac as ransac
+# --- end helper "direct"
+# --- helper "trifocal": trifocal tensor estimation (H&Z ch. 16)
+from .trifocal import TRIFOCAL_METHODS as TRIFOCAL_METHODS
+from .trifocal import TrifocalFit as TrifocalFit
+from .trifocal import fit_trifocal as fit_trifocal
+from .trifocal import fit_trifocal_algebraic as fit_trifocal_algebraic
+from .trifocal import fit_trifocal_gold_standard as fit_trifocal_gold_standard
+from .trifocal import fit_trifocal_linear as fit_trifocal_linear
+from .trifocal import ransac_trifocal as ransac_trifocal
+from .trifocal import trifocal_reprojection_residuals as trifocal_reprojection_residuals
+# --- end helper "trifocal"

@@ -1,0 +1,23 @@
+"""The runtime on the robot: live depth in, projector frames out (the only package with threads and devices).
+
+:class:`LiveLoop` runs capture → content → warp → sink with latest-frame hand-over and counts every
+fault; sources, sinks and contents are small objects that it composes (``runtime.sources``,
+``runtime.sinks``, ``runtime.content``); :class:`FaultInjector` makes any source misbehave on purpose.
+"""
+
+from . import content as content
+from . import sinks as sinks
+from . import sources as sources
+from .errors import MissingDependency as MissingDependency
+from .errors import SourceDisconnected as SourceDisconnected
+from .errors import SourceExhausted as SourceExhausted
+from .faults import FaultInjector as FaultInjector
+from .faults import FaultPlan as FaultPlan
+from .frames import Frame as Frame
+from .health import Health as Health
+from .loop import DropPolicy as DropPolicy
+from .loop import LiveLoop as LiveLoop
+from .loop import LoopResult as LoopResult
+from .mailbox import Mailbox as Mailbox
+from .sinks import open_sink as open_sink
+from .sources import open_source as open_source

@@ -1,0 +1,20 @@
+"""What sources and sinks raise to tell the live loop something it must handle rather than count as a bug."""
+
+
+class SourceDisconnected(Exception):
+    """The device or stream is gone for now; the loop retries ``read()`` with backoff until it is back."""
+
+
+class SourceExhausted(Exception):
+    """A finite source (a recording that does not loop) has no more frames; the loop ends cleanly."""
+
+
+class MissingDependency(ImportError):
+    """An optional extra (pygame, pyrealsense2, rosbags) is needed for the requested source or sink."""
+
+    def __init__(self, module: str, extra: str, what: str):
+        super().__init__(
+            f"{what} needs the Python package '{module}', which is not installed: "
+            f"pip install 'diffprocam[{extra}]' (or pip install {module})"
+        )
+        self.name = module
