@@ -1,0 +1,95 @@
+"""Small stand-ins for the runtime tests: an in-memory depth source, a fast warper, sinks that misbehave."""
+
+import threading
+import time
+
+import numpy as np
+
+from runtime import Frame, SourceExhausted
+from runtime.sources import Pacer
+
+
+class CountingSource:
+    """Frames 0, 1, 2, … of constant depth (2 m) and a colour image holding the index, at ``fps``.
+
+    Timestamps are taken at delivery, so a frame is late only if something held it back.
+    """
+
+    def __init__(self, shape=(12, 16), fps: float | None = 200.0, limit: int | None = None):
+        self.shape, self.limit = shape, limit
+        self.camera_size = (shape[1], shape[0])
+        self._pacer = Pacer(fps)
+        self.index = 0
+        self.closed = False
+
+    def read(self) -> Frame:
+        if self.limit is not None and self.index >= self.limit:
+            raise SourceExhausted("done")
+        t = self._pacer.wait()
+        colour = np.full((*self.shape, 3), self.index % 256, np.uint8)
+        frame = Frame(self.index, t, np.full(self.shape, 2.0, np.float32), colour)
+        self.index += 1
+        return frame
+
+    def close(self) -> None:
+        self.closed = True
+
+
+def passthrough_warper(delay_s: float = 0.0):
+    """A warper that returns the content unchanged after ``delay_s`` (a stand-in for the real warp)."""
+
+    def warp(depth, image):
+        if delay_s:
+            time.sleep(delay_s)
+        return image
+
+    return warp
+
+
+def colour_content(frame):
+    return frame.colour
+
+
+class SlowSink:
+    """Takes ``delay_s`` per write."""
+
+    def __init__(self, delay_s: float):
+        self.delay_s, self.frames = delay_s, 0
+
+    def write(self, image):
+        time.sleep(self.delay_s)
+        self.frames += 1
+
+    def close(self):
+        pass
+
+
+class BlockingSink:
+    """Blocks in its first write until ``release`` is set (a hung display driver)."""
+
+    def __init__(self):
+        self.release = threading.Event()
+        self.entered = threading.Event()
+
+    def write(self, image):
+        self.entered.set()
+        self.release.wait()
+
+    def close(self):
+        self.release.set()
+
+
+class FlakySink:
+    """Raises on every ``every``-th write, accepts the others."""
+
+    def __init__(self, every: int = 3):
+        self.every, self.calls, self.frames = every, 0, 0
+
+    def write(self, image):
+        self.calls += 1
+        if self.calls % self.every == 0:
+            raise RuntimeError("display lost")
+        self.frames += 1
+
+    def close(self):
+        pass
