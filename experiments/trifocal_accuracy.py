@@ -85,7 +85,11 @@ def main(argv=None) -> int:
         "| fit | paper (one real calibration) | ours, simulated paper rig: mean ± std | median |",
         "|---|---|---|---|",
     ]
-    for method, label in (("linear", "linear"), ("algebraic", "algebraic (H&Z 16.2)"), ("gold", "Gold Standard LM")):
+    for method, label in (
+        ("linear", "linear"),
+        ("algebraic", "algebraic (H&Z 16.2)"),
+        ("gold", "Gold Standard LM"),
+    ):
         paper = f"{PAPER[method]:.3f} px" if method in PAPER else "—"
         r = paper_rig[method]
         lines.append(f"| {label} | {paper} | {r['mean']:.3f} ± {r['std']:.3f} px | {r['median']:.3f} px |")

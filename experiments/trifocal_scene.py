@@ -69,7 +69,9 @@ def procam_rig() -> tuple[np.ndarray, np.ndarray]:
     left camera, the right camera and the projector.
     """
     target = np.array([0.0, -0.23, 1.1])  # the middle of the projector's upward-thrown image
-    K = np.stack([intrinsics(800.0, 640, 480), intrinsics(800.0, 640, 480), intrinsics(1800.0, 1024, 768, cy=767.0)])
+    K = np.stack(
+        [intrinsics(800.0, 640, 480), intrinsics(800.0, 640, 480), intrinsics(1800.0, 1024, 768, cy=767.0)]
+    )
     Rt = np.stack(
         [
             look_at(np.array([-0.03, -0.08, 0.0]), target),

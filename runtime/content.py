@@ -147,7 +147,9 @@ class Spotlight:
         if self.label:
             scale = max(0.4, radius / 40)
             org = (c[0] + int(radius) + 4, c[1])
-            cv2.putText(image, self.label, org, cv2.FONT_HERSHEY_SIMPLEX, scale, self.colour, max(1, int(scale * 2)))
+            cv2.putText(
+                image, self.label, org, cv2.FONT_HERSHEY_SIMPLEX, scale, self.colour, max(1, int(scale * 2))
+            )
         return image
 
 
@@ -165,7 +167,9 @@ class SegmentationOverlay:
     def __call__(self, frame: Frame) -> np.ndarray:
         image = _blank(frame)
         h, w = image.shape[:2]
-        source = frame.colour if frame.colour is not None else np.repeat(_depth_grey(frame)[..., None], 3, axis=2)
+        source = (
+            frame.colour if frame.colour is not None else np.repeat(_depth_grey(frame)[..., None], 3, axis=2)
+        )
         masks = np.asarray(self.segment(source))
         if masks.ndim == 2:
             labels = [k for k in np.unique(masks) if k != 0]

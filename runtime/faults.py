@@ -44,7 +44,9 @@ class FaultPlan:
     def __post_init__(self):
         rates = [getattr(self, k) for k in KINDS]
         if min(rates) < 0 or sum(rates) > 1:
-            raise ValueError(f"fault rates must be ≥ 0 and sum to ≤ 1, got {dict(zip(KINDS, rates, strict=True))}")
+            raise ValueError(
+                f"fault rates must be ≥ 0 and sum to ≤ 1, got {dict(zip(KINDS, rates, strict=True))}"
+            )
 
 
 class FaultInjector:

@@ -73,4 +73,8 @@ class Health:
 
     def snapshot(self) -> dict:
         """Counters, the loop's state and p50/p95 of every stage, as plain JSON-ready values."""
-        return {"state": self.state, **self.counts(), "stages_ms": {s: self.percentiles_ms(s) for s in STAGES}}
+        return {
+            "state": self.state,
+            **self.counts(),
+            "stages_ms": {s: self.percentiles_ms(s) for s in STAGES},
+        }

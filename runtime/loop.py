@@ -242,10 +242,11 @@ class LiveLoop:
         return projected
 
     def _warm_up(self) -> None:
-        frame = self._read_with_retry()
-        if frame is not None:
-            self._process(frame)
-            self._last_index = frame.index
+        """Process frames untimed until one succeeds (its faults are counted, it is not output)."""
+        while not self._stop.is_set():
+            frame = self._read_with_retry()
+            if frame is None or (self._admit(frame) and self._process(frame) is not None):
+                return
 
     def _progress(self) -> str:
         c = self.health.counts()
@@ -293,7 +294,10 @@ class LiveLoop:
                     break
                 if frame is None:
                     continue
-                if self.policy.max_age_s is not None and time.perf_counter() - frame.t_capture > self.policy.max_age_s:
+                if (
+                    self.policy.max_age_s is not None
+                    and time.perf_counter() - frame.t_capture > self.policy.max_age_s
+                ):
                     self.health.count("dropped_policy")
                     continue
                 projected = self._process(frame)

@@ -15,11 +15,19 @@ import numpy as np
 from diffprocam.models import Camera, Projector, RigidTransform
 
 CAMERA = Camera(365.0, 365.0, 255.5, 211.5, 512, 424)
-PROJECTOR = Projector.from_throw_ratio(1280, 800, 1.0, lens_shift=(0.0, 0.5), dist=(0.05, -0.02, 0.0, 0.0, 0.0))
+PROJECTOR = Projector.from_throw_ratio(
+    1280, 800, 1.0, lens_shift=(0.0, 0.5), dist=(0.05, -0.02, 0.0, 0.0, 0.0)
+)
 _ANGLE = np.deg2rad(10.0)
-T_PROJECTOR_CAMERA = RigidTransform.from_rvec_tvec(np.array([_ANGLE, 0.03, 0.0]), np.array([-0.15, 0.25, 0.02]))
+T_PROJECTOR_CAMERA = RigidTransform.from_rvec_tvec(
+    np.array([_ANGLE, 0.03, 0.0]), np.array([-0.15, 0.25, 0.02])
+)
 # Board planes n·X = c in camera coordinates (unit normals, c in metres).
-_BOARDS = [(np.array([0.25, -0.15, -1.0]), -1.2), (np.array([-0.3, 0.1, -1.0]), -1.8), (np.array([0.1, 0.35, -1.0]), -2.4)]
+_BOARDS = [
+    (np.array([0.25, -0.15, -1.0]), -1.2),
+    (np.array([-0.3, 0.1, -1.0]), -1.8),
+    (np.array([0.1, 0.35, -1.0]), -2.4),
+]
 
 
 @dataclass
@@ -36,7 +44,9 @@ def depth_sigma(z):
     return 1.2e-3 + 1.9e-3 * (z - 0.4) ** 2
 
 
-def sample(n: int, seed: int, pixel_sigma=0.3, depth_noise=True, outlier_fraction=0.1, boards=None) -> Correspondences:
+def sample(
+    n: int, seed: int, pixel_sigma=0.3, depth_noise=True, outlier_fraction=0.1, boards=None
+) -> Correspondences:
     rng = np.random.default_rng(seed)
     boards = _BOARDS if boards is None else boards
     uvs, ds, ps = [], [], []

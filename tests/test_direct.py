@@ -34,7 +34,9 @@ def test_kinect_like_rig_accuracy(rig, capsys):
     c, held_out = rig
     good = c.inlier
     numbers = {
-        "paper DLT (raw), all points": _held_out_error(direct_matrix_dlt(c.uv_c, c.depth, c.uv_p, normalize=False), held_out),
+        "paper DLT (raw), all points": _held_out_error(
+            direct_matrix_dlt(c.uv_c, c.depth, c.uv_p, normalize=False), held_out
+        ),
         "normalised DLT, all points": _held_out_error(direct_matrix_dlt(c.uv_c, c.depth, c.uv_p), held_out),
         "paper DLT (raw), true inliers": _held_out_error(
             direct_matrix_dlt(c.uv_c[good], c.depth[good], c.uv_p[good], normalize=False), held_out
@@ -43,7 +45,9 @@ def test_kinect_like_rig_accuracy(rig, capsys):
             direct_matrix_two_subset(c.uv_c[good], c.depth[good], c.uv_p[good]), held_out
         ),
         "affine, true inliers": _held_out_error(
-            fit_direct_matrix(c.uv_c[good], c.depth[good], c.uv_p[good], SIZE, model="affine", robust=False).model,
+            fit_direct_matrix(
+                c.uv_c[good], c.depth[good], c.uv_p[good], SIZE, model="affine", robust=False
+            ).model,
             held_out,
         ),
     }
@@ -59,7 +63,9 @@ def test_kinect_like_rig_accuracy(rig, capsys):
             print(f"  {name:45s} {value:8.3f}")
         for model, fit in fits.items():
             agree = np.mean(fit.inliers == good)
-            print(f"  {model}: {fit.inliers.sum()} inliers ({agree:.1%} agree with truth), rms {fit.rms_px:.3f} px")
+            print(
+                f"  {model}: {fit.inliers.sum()} inliers ({agree:.1%} agree with truth), rms {fit.rms_px:.3f} px"
+            )
     assert numbers["paper DLT (raw), all points"] > 100.0
     assert numbers["fit_direct_matrix direct (RANSAC + LM)"] <= 2.0
     assert numbers["fit_direct_matrix direct (RANSAC + LM)"] < numbers["paper DLT (raw), true inliers"]
@@ -70,14 +76,18 @@ def test_kinect_like_rig_accuracy(rig, capsys):
     assert np.linalg.norm(center - [float(PROJECTOR.cx), float(PROJECTOR.cy)]) < 60.0
     # RANSAC caught the gross outliers (its inliers may also drop a few true points at the corners).
     outliers = ~good
-    assert not np.any(fits["direct+distortion"].inliers & outliers & (np.linalg.norm(c.uv_p - truth_of(c), axis=1) > 8))
+    assert not np.any(
+        fits["direct+distortion"].inliers & outliers & (np.linalg.norm(c.uv_p - truth_of(c), axis=1) > 8)
+    )
 
 
 def truth_of(c):
     """Noise-free projector pixels of the correspondences' true camera points."""
     from direct_rig import CAMERA, T_PROJECTOR_CAMERA
 
-    X = np.c_[(c.uv_c_true - [float(CAMERA.cx), float(CAMERA.cy)]) / float(CAMERA.fx), np.ones(len(c.depth_true))]
+    X = np.c_[
+        (c.uv_c_true - [float(CAMERA.cx), float(CAMERA.cy)]) / float(CAMERA.fx), np.ones(len(c.depth_true))
+    ]
     X = X * c.depth_true[:, None]
     return np.asarray(PROJECTOR.project(T_PROJECTOR_CAMERA.apply(jnp.asarray(X))))
 
@@ -127,8 +137,24 @@ def test_model_jacobians_match_finite_differences(wrt):
     x0 = {"M": model.M, "center": model.center, "k": model.k, "uv": uv, "depth": depth}[wrt]
     J = np.asarray(jax.jacfwd(f)(x0)).reshape(6, -1)
     h = {"M": 1e-10, "center": 1e-4, "k": 1e-7, "uv": 1e-4, "depth": 1e-6}[wrt]
-    J_fd = _central_difference(f, np.asarray(x0), h)
+    J_fd = _central_difference(jax.jit(f), np.asarray(x0), h)
     np.testing.assert_allclose(J, J_fd, rtol=1e-5, atol=1e-6 * np.abs(J).max())
+
+
+def test_lm_residual_jacobian_matches_finite_differences(rig):
+    """The Jacobian LM uses (normalised matrix, radial terms, centre) against central differences."""
+    from diffprocam.fit.direct import _direct_residual
+    from diffprocam.fit.linear import direct_points, hartley_normalization, whitening_normalization
+
+    c, _ = rig
+    uv, d, p = c.uv_c[:20], c.depth[:20], c.uv_p[:20]
+    T2, T3 = hartley_normalization(p), whitening_normalization(direct_points(uv, d))
+    const = jnp.asarray(np.concatenate([np.linalg.inv(T2).ravel(), T3.ravel(), [639.5, 399.5], [754.7]]))
+    y0 = np.concatenate([np.random.default_rng(0).normal(size=12), [0.02, -0.01, 0.05, 0.3]])
+    obs = tuple(jnp.asarray(a) for a in (uv, d, p))
+    f = jax.jit(lambda y: _direct_residual(y, obs, const))
+    J = np.asarray(jax.jacfwd(f)(jnp.asarray(y0))).reshape(40, 16)
+    np.testing.assert_allclose(J, _central_difference(f, y0, 1e-6), rtol=1e-5, atol=1e-7 * np.abs(J).max())
 
 
 def test_model_is_jittable_vmappable_and_batched():
@@ -151,7 +177,9 @@ def test_radial_term_equals_opencv_radial_model_about_the_principal_point():
     """With centre = principal point and scale = focal length the term is OpenCV's k1, k2."""
     P = PROJECTOR
     M = np.asarray(P.K) @ np.eye(3, 4)  # camera frame = projector frame, camera K = identity-ish
-    model = DirectMatrix(M, 1280, 800, center=(float(P.cx), float(P.cy)), scale=float(P.fx), k=np.asarray(P.dist[:2]))
+    model = DirectMatrix(
+        M, 1280, 800, center=(float(P.cx), float(P.cy)), scale=float(P.fx), k=np.asarray(P.dist[:2])
+    )
     X = np.random.default_rng(0).uniform([-0.5, -1.0, 1.0], [0.5, 0.0, 2.0], (50, 3))
     uv_c, d = X[:, :2] / X[:, 2:], X[:, 2]
     np.testing.assert_allclose(model(jnp.asarray(uv_c), jnp.asarray(d)), P.project(jnp.asarray(X)), atol=1e-9)

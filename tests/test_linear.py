@@ -37,7 +37,12 @@ def _apply(P, points):
 
 def _homography_problem(H, size, n=60, seed=0):
     src = np.random.default_rng(seed).uniform(0, size, (n, 2))
-    return {"kind": "homography", "src": src, "dst": _apply(np.asarray(H, float), src), "H": np.asarray(H, float)}
+    return {
+        "kind": "homography",
+        "src": src,
+        "dst": _apply(np.asarray(H, float), src),
+        "H": np.asarray(H, float),
+    }
 
 
 def _ofx_matrix(shared_data, name):
@@ -52,7 +57,9 @@ def _direct_problem(P_world, width, height, f=525.0, n=80, seed=0):
     (3-D points in mm, projector in pixels); returns the direct matrix it implies."""
     rng = np.random.default_rng(seed)
     cx, cy = 319.5, 239.5
-    A = np.array([[1000 / f, 0, -1000 * cx / f, 0], [0, 1000 / f, -1000 * cy / f, 0], [0, 0, 1000, 0], [0, 0, 0, 1]])
+    A = np.array(
+        [[1000 / f, 0, -1000 * cx / f, 0], [0, 1000 / f, -1000 * cy / f, 0], [0, 0, 1000, 0], [0, 0, 0, 1]]
+    )
     M = P_world @ A  # q = (u d, v d, d, 1) → X_mm = A q
     uv, d, p = [], [], []
     while len(uv) < n:
@@ -95,11 +102,15 @@ def _projection_problem(P_world_fn):
 
 
 PROBLEMS = {
-    "homography-mild": lambda _: _homography_problem([[1.1, 0.05, 30], [-0.03, 0.95, 20], [1e-4, -5e-5, 1]], 640),
+    "homography-mild": lambda _: _homography_problem(
+        [[1.1, 0.05, 30], [-0.03, 0.95, 20], [1e-4, -5e-5, 1]], 640
+    ),
     "homography-strong-perspective": lambda _: _homography_problem(
         [[0.6, -0.3, 400], [0.2, 0.9, -50], [8e-4, 6e-4, 1]], 640
     ),
-    "homography-4k-image": lambda _: _homography_problem([[2.0, 0.1, 5], [0.0, 2.1, 7], [1e-5, 2e-5, 1]], 4000),
+    "homography-4k-image": lambda _: _homography_problem(
+        [[2.0, 0.1, 5], [0.0, 2.1, 7], [1e-5, 2e-5, 1]], 4000
+    ),
     "direct-rig": lambda _: _rig_direct_problem(),
     "direct-ofxkinect": _ofx_direct_problem("calibration_ofxkinect.xml"),
     "direct-openni": _ofx_direct_problem("calibration_openni.xml"),
@@ -164,7 +175,10 @@ SOLVERS = {
         "projection",
         lambda p: _m_check(projection_two_subset(p["X"], p["uv"]), {"M": p["P"]}),
     ),
-    "direct_matrix_dlt": ("direct", lambda p: _m_check(direct_matrix_dlt(p["uv_c"], p["depth"], p["uv_p"]), p)),
+    "direct_matrix_dlt": (
+        "direct",
+        lambda p: _m_check(direct_matrix_dlt(p["uv_c"], p["depth"], p["uv_p"]), p),
+    ),
     "direct_matrix_dlt-raw": (
         "direct",
         lambda p: _m_check(direct_matrix_dlt(p["uv_c"], p["depth"], p["uv_p"], normalize=False), p),
@@ -176,6 +190,15 @@ SOLVERS = {
     "fit_direct_matrix-direct": (
         "direct",
         lambda p: _direct_fit_check(fit_direct_matrix(p["uv_c"], p["depth"], p["uv_p"], p["size"]), p),
+    ),
+    "fit_direct_matrix-direct+distortion-no-ransac": (
+        "direct",
+        lambda p: _direct_fit_check(
+            fit_direct_matrix(
+                p["uv_c"], p["depth"], p["uv_p"], p["size"], model="direct+distortion", robust=False
+            ),
+            p,
+        ),
     ),
     "fit_direct_matrix-direct-ransac-outliers": ("direct", _ransac_direct("direct")),
     "fit_direct_matrix-direct+distortion-ransac-outliers": ("direct", _ransac_direct("direct+distortion")),
@@ -253,7 +276,9 @@ def test_coplanar_points_raise_with_advice():
     rays = np.c_[(p["uv_c"] - [319.5, 239.5]) / 525.0, np.ones(len(p["uv_c"]))]
     depth = 2.0 / -(rays @ n)
     for solver in (direct_matrix_dlt, lambda *a: fit_direct_matrix(*a, (1280, 800))):
-        with pytest.raises(CoplanarPointsError, match="lie on a plane.*at least two depths or use a homography"):
+        with pytest.raises(
+            CoplanarPointsError, match="lie on a plane.*at least two depths or use a homography"
+        ):
             solver(p["uv_c"], depth, p["uv_p"])
     X = np.c_[p["uv_c"], np.zeros(len(depth))]
     with pytest.raises(CoplanarPointsError, match="lie on a plane"):

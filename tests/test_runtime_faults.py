@@ -27,7 +27,9 @@ def read_all(source, n):
 
 def run_loop(plan, frames=80, fps=200.0):
     source = FaultInjector(CountingSource(fps=fps), plan)
-    loop = LiveLoop(source, colour_content, passthrough_warper(), NullSink(), policy=DropPolicy(late_after_s=0.05))
+    loop = LiveLoop(
+        source, colour_content, passthrough_warper(), NullSink(), policy=DropPolicy(late_after_s=0.05)
+    )
     result = loop.run(frames=frames)
     return source.injected, result.health, result
 
@@ -89,9 +91,13 @@ def test_a_disconnected_source_comes_back():
 
 def test_faults_are_deterministic_in_the_seed():
     def trace(seed):
-        source = FaultInjector(CountingSource(fps=None), FaultPlan(late_s=0.0, disconnect_every=25, seed=seed))
+        source = FaultInjector(
+            CountingSource(fps=None), FaultPlan(late_s=0.0, disconnect_every=25, seed=seed)
+        )
         out = read_all(source, 120)
-        return [f if isinstance(f, str) else (f.index, float(np.nansum(f.depth))) for f in out], source.injected
+        return [
+            f if isinstance(f, str) else (f.index, float(np.nansum(f.depth))) for f in out
+        ], source.injected
 
     assert trace(11) == trace(11)
     assert trace(11) != trace(12)
@@ -103,8 +109,26 @@ def test_rates_are_validated():
 
 
 def test_every_fault_at_once_300_frames():
-    injected, health, result = run_loop(FaultPlan(late_s=0.08, disconnect_every=60, seed=0), frames=300, fps=300.0)
+    injected, health, result = run_loop(
+        FaultPlan(late_s=0.08, disconnect_every=60, seed=0), frames=300, fps=300.0
+    )
     assert result.frames == 300
     for kind in ("invalid_depth", "missing", "late", "duplicated", "disconnects"):
         assert health[kind] == injected[kind] > 0, kind
     assert health["reconnects"] == health["disconnects"] and result.errors == 0
+
+
+def test_drop_policy_refuses_mostly_invalid_and_stale_frames():
+    plan = only(invalid_depth=0.3, patch_area=(0.6, 0.7), seed=8)
+    source = FaultInjector(CountingSource(fps=200.0), plan)
+    policy = DropPolicy(max_invalid_fraction=0.3)
+    result = LiveLoop(source, colour_content, passthrough_warper(), NullSink(), policy=policy).run(frames=40)
+    assert result.health["dropped_policy"] == result.health["invalid_depth"] == source.injected["invalid_depth"] > 0
+
+    source = FaultInjector(CountingSource(fps=200.0), only(late=0.3, late_s=0.06, seed=9))
+    policy = DropPolicy(max_age_s=0.04)
+    result = LiveLoop(source, colour_content, passthrough_warper(), NullSink(), policy=policy).run(frames=40)
+    h = result.health
+    # A held-back frame is either replaced by the fresh one right behind it or refused as stale.
+    assert h["dropped_policy"] > 0 and h["dropped_policy"] + h["dropped_capture"] >= source.injected["late"] > 0
+    assert result.latency_ms["p95"] < 40 + 20  # nothing older than max_age_s was projected

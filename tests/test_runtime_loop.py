@@ -5,7 +5,14 @@ import time
 
 import numpy as np
 import pytest
-from runtime_fakes import BlockingSink, CountingSource, FlakySink, SlowSink, colour_content, passthrough_warper
+from runtime_fakes import (
+    BlockingSink,
+    CountingSource,
+    FlakySink,
+    SlowSink,
+    colour_content,
+    passthrough_warper,
+)
 
 from runtime import DropPolicy, LiveLoop, Mailbox
 from runtime.mailbox import MailboxClosed
@@ -31,7 +38,9 @@ def test_slow_processing_drops_frames_instead_of_queueing_them():
     source = CountingSource(fps=200.0)
     loop = LiveLoop(source, colour_content, passthrough_warper(0.04), NullSink())
     sizes = []
-    watcher = threading.Thread(target=lambda: [sizes.append(len(loop._capture_box)) or time.sleep(0.002) for _ in range(300)])
+    watcher = threading.Thread(
+        target=lambda: [sizes.append(len(loop._capture_box)) or time.sleep(0.002) for _ in range(300)]
+    )
     watcher.start()
     result = loop.run(frames=15)
     watcher.join()
@@ -39,7 +48,10 @@ def test_slow_processing_drops_frames_instead_of_queueing_them():
     assert result.frames == 15
     assert max(sizes) <= 1
     assert h["dropped_capture"] > 15  # ~7 source frames per processing period
-    assert h["captured"] == h["processed"] + h["dropped_capture"] + h["dropped_policy"] + (len(loop._capture_box))
+    warm_up = 1
+    assert h["captured"] == warm_up + h["processed"] + h["dropped_capture"] + h["dropped_policy"] + len(
+        loop._capture_box
+    )
     assert result.latency_ms["p95"] < 3 * 40 + 60  # no backlog: ≈ one period of waiting plus one of work
 
 
@@ -116,5 +128,8 @@ def test_a_finite_source_ends_the_run_and_latency_is_measured():
     result = loop.run(frames=1000)
     assert 0 < result.frames <= 24  # the first frame warmed the stages up
     assert np.array_equal(sink.last, np.full((12, 16, 3), sink.last[0, 0, 0], np.uint8))
-    assert result.latency_ms["p50"] is not None and 0 < result.latency_ms["p50"] <= result.latency_ms["p95"] < 100
+    assert (
+        result.latency_ms["p50"] is not None
+        and 0 < result.latency_ms["p50"] <= result.latency_ms["p95"] < 100
+    )
     assert set(result.summary()) == {"frames", "fps", "latency_ms", "dropped", "errors", "health"}

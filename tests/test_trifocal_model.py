@@ -111,7 +111,9 @@ def test_transfer_is_exact_and_uses_a_non_epipolar_line():
     F21, _ = fundamental_from_trifocal(T)
     epipolar = F21 @ x[0][0]
     degenerate = jnp.einsum("i,ijk,j->k", x[0][0], T, epipolar)
-    assert np.linalg.norm(degenerate) < 1e-12 * np.linalg.norm(T) * np.linalg.norm(x[0][0]) * np.linalg.norm(epipolar)
+    assert np.linalg.norm(degenerate) < 1e-12 * np.linalg.norm(T) * np.linalg.norm(x[0][0]) * np.linalg.norm(
+        epipolar
+    )
 
 
 def test_transfer_flags_degenerate_configurations():

@@ -60,8 +60,9 @@ def test_spotlight_point_and_ellipse_land_on_the_object(rig):
     assert bool(valid) and np.linalg.norm(np.asarray(c3) - c[2]) < 1.0
     spot = spotlight_ellipse(calibrated.T, contours[0], contours[1])
     truth = fit_ellipse(contours[2])
-    assert np.linalg.norm(np.asarray(spot.centre - truth.centre)) < 3.0  # px, of an ~80 px ellipse
-    assert np.allclose(np.asarray(spot.semi_axes), np.asarray(truth.semi_axes), rtol=0.05)
+    assert np.linalg.norm(np.asarray(spot.centre - truth.centre)) < 1.5  # px, of an ~80 px ellipse
+    assert np.allclose(np.asarray(spot.semi_axes), np.asarray(truth.semi_axes), rtol=0.01)
+    assert abs(float(spot.angle - truth.angle)) < np.radians(1.0)
     polygon = np.asarray(spot.polygon(32))
     assert polygon.shape == (32, 2)
     # the spotlight covers the object's projector image: most of the true rim lies inside it
@@ -76,7 +77,9 @@ def test_ellipse_features_and_errors():
     e = Ellipse(np.array([10.0, 20.0]), np.array([4.0, 2.0]), np.asarray(np.pi / 2))
     assert np.allclose(e.features(), [[10, 20], [10, 24], [10, 16], [8, 20], [12, 20]])
     fitted = fit_ellipse(np.asarray(e.polygon(50)))
-    assert np.allclose(fitted.centre, e.centre, atol=1e-3) and np.allclose(fitted.semi_axes, [4, 2], atol=1e-3)
+    assert np.allclose(fitted.centre, e.centre, atol=1e-3) and np.allclose(
+        fitted.semi_axes, [4, 2], atol=1e-3
+    )
     with pytest.raises(ValueError, match="at least 5"):
         fit_ellipse(np.zeros((4, 2)))
     with pytest.raises(ValueError, match="K: expected"):

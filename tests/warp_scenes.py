@@ -6,6 +6,7 @@ tilted slightly toward the scene, so it lights surfaces the camera cannot see (s
 boxes) and the camera sees surfaces the projector lights only from the side.
 """
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -20,8 +21,8 @@ def make_rig(camera_size=(512, 424), projector_size=(1280, 800)) -> ProcamRig:
                     dist=[0.08, -0.12, 0.0005, -0.0003, 0.02])  # fmt: skip
     projector = Projector.from_throw_ratio(*projector_size, throw_ratio=1.1, lens_shift=(0.02, 0.5),
                                            dist=[0.03, -0.01, 0.0, 0.0, 0.0])  # fmt: skip
-    R_camera_projector = np.asarray(so3_exp(jnp.array([0.06, -0.05, 0.01])))
-    centre = np.array([0.18, 0.22, 0.02])  # projector centre in the camera frame: right of and below it
+    R_camera_projector = np.asarray(so3_exp(jnp.array([0.06, -0.1, 0.01])))
+    centre = np.array([0.3, 0.24, 0.02])  # projector centre in the camera frame: right of and below it
     T_camera_projector = RigidTransform(R_camera_projector, centre)
     return ProcamRig(camera, projector, T_camera_projector.inverse())
 
@@ -40,11 +41,24 @@ def make_scene() -> tuple:
 
 def render_depth(rig: ProcamRig, scene) -> np.ndarray:
     """Z-depth (metres, float32) the camera measures; 0 where its ray misses everything."""
+    return np.asarray(_depth(rig, scene))
+
+
+@jax.jit
+def _depth(rig, scene):
     cam = rig.camera
-    rays = cam.rays(cam.pixel_grid())
-    hit = cast_rays(scene, jnp.zeros(3), rays)
-    z = np.asarray(hit.point[..., 2])
-    return np.where(np.asarray(hit.hit), z, 0.0).astype(np.float32)
+    hit = cast_rays(scene, jnp.zeros(3), cam.rays(cam.pixel_grid()))
+    return jnp.where(hit.hit, hit.point[..., 2], 0.0).astype(jnp.float32)
+
+
+@jax.jit
+def _projector_hits(rig, scene):
+    proj, cam = rig.projector, rig.camera
+    T_camera_projector = rig.T_projector_camera.inverse()
+    rays = jnp.einsum("ij,hwj->hwi", T_camera_projector.R, proj.rays(proj.pixel_grid()))
+    hit = cast_rays(scene, T_camera_projector.t, rays)
+    blocked = occluded(scene, hit.point, jnp.zeros(3))
+    return hit.hit, cam.project(hit.point), blocked
 
 
 def content_image(width: int, height: int) -> np.ndarray:
@@ -76,15 +90,10 @@ def ideal_projector_image(rig: ProcamRig, scene, content: np.ndarray):
 
     **Returns:** ``(image float64 (H, W, 3), seen bool (H, W))``.
     """
-    proj, cam = rig.projector, rig.camera
-    T_camera_projector = rig.T_projector_camera.inverse()
-    rays = T_camera_projector.R @ proj.rays(proj.pixel_grid())[..., None]
-    rays = rays[..., 0]
-    hit = cast_rays(scene, T_camera_projector.t, rays)
-    uv = np.asarray(cam.project(hit.point))
+    cam = rig.camera
+    hit, uv, blocked = (np.asarray(a) for a in _projector_hits(rig, scene))
     inside = (uv[..., 0] >= 0) & (uv[..., 0] <= cam.width - 1) & (uv[..., 1] >= 0) & (uv[..., 1] <= cam.height - 1)
-    blocked = np.asarray(occluded(scene, hit.point, jnp.zeros(3)))
-    seen = np.asarray(hit.hit) & inside & ~blocked & np.all(np.isfinite(uv), axis=-1)
+    seen = hit & inside & ~blocked & np.all(np.isfinite(uv), axis=-1)
     scale = np.array([content.shape[1] / cam.width, content.shape[0] / cam.height])
     image = _bilinear(content, (np.where(seen[..., None], uv, 0) + 0.5) * scale - 0.5)
     return np.where(seen[..., None], image, 0.0), seen

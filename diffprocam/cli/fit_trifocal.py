@@ -68,7 +68,9 @@ def read_triplets(path: pathlib.Path) -> tuple[np.ndarray, np.ndarray, np.ndarra
     names = [name.strip().lower() for name in header]
     missing = [c for c in COLUMNS if c not in names]
     if missing:
-        raise CommandError(f"{path}: line 1: header lacks column(s) {', '.join(missing)}; got {','.join(names)}")
+        raise CommandError(
+            f"{path}: line 1: header lacks column(s) {', '.join(missing)}; got {','.join(names)}"
+        )
     index = [names.index(c) for c in COLUMNS]
     rows = []
     for line_number, row in enumerate(reader, start=2):
@@ -79,7 +81,9 @@ def read_triplets(path: pathlib.Path) -> tuple[np.ndarray, np.ndarray, np.ndarra
         try:
             values = [float(row[i]) for i in index]
         except ValueError:
-            raise CommandError(f"{path}: line {line_number}: expected numbers in {','.join(COLUMNS)}") from None
+            raise CommandError(
+                f"{path}: line {line_number}: expected numbers in {','.join(COLUMNS)}"
+            ) from None
         if not all(math.isfinite(v) for v in values):
             raise CommandError(f"{path}: line {line_number}: non-finite value")
         rows.append(values)
@@ -97,7 +101,9 @@ def run(args) -> int:
     if not args.threshold > 0:
         raise CommandError(f"--threshold: expected a positive number of pixels, got {args.threshold}")
     x1, x2, x3 = read_triplets(args.csv)
-    fit = fit_trifocal(x1, x2, x3, method=args.method, robust=args.robust, threshold_px=args.threshold, seed=args.seed)
+    fit = fit_trifocal(
+        x1, x2, x3, method=args.method, robust=args.robust, threshold_px=args.threshold, seed=args.seed
+    )
     n, inliers = len(x1), int(np.sum(np.asarray(fit.inliers)))
     calibration = TrifocalCalibration(
         np.asarray(fit.T),
@@ -120,5 +126,7 @@ def run(args) -> int:
         print(json.dumps(summary))
     else:
         robust = " (RANSAC)" if fit.robust else ""
-        print(f"trifocal {args.method}{robust}: rms {fit.rms_px:.4f} px over {inliers}/{n} triplets -> {args.out}")
+        print(
+            f"trifocal {args.method}{robust}: rms {fit.rms_px:.4f} px over {inliers}/{n} triplets -> {args.out}"
+        )
     return 0

@@ -37,22 +37,57 @@ def register(subparsers) -> None:
         epilog=EXAMPLE,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    parser.add_argument("--source", default="sim", help="sim | dir:PATH | video:DEV | realsense (default sim)")
-    parser.add_argument("--sink", default="null", help="null | dir:PATH | video:PATH | window[:N] (default null)")
-    parser.add_argument("--frames", type=int, default=None, help="stop after N processed frames (default: run until Ctrl-C)")
-    parser.add_argument("--calib", type=pathlib.Path, help="calibration: diffprocam.calibration/1 rig or diffprocam.direct/1")
+    parser.add_argument(
+        "--source", default="sim", help="sim | dir:PATH | video:DEV | realsense (default sim)"
+    )
+    parser.add_argument(
+        "--sink", default="null", help="null | dir:PATH | video:PATH | window[:N] (default null)"
+    )
+    parser.add_argument(
+        "--frames", type=int, default=None, help="stop after N processed frames (default: run until Ctrl-C)"
+    )
+    parser.add_argument(
+        "--calib", type=pathlib.Path, help="calibration: diffprocam.calibration/1 rig or diffprocam.direct/1"
+    )
     parser.add_argument("--content", choices=CONTENTS, default="demo",
                         help="what to project: demo (spotlight with a label on the moving object + a camera-space grid), "
                         "spotlight, grid, camera (the camera's own view); default demo")  # fmt: skip
-    parser.add_argument("--projector", type=image_size, help="output size WxH (default: the calibration's projector)")
-    parser.add_argument("--fps", type=float, default=30.0, help="playback rate of sim/dir sources, 0 = as fast as read (default 30)")
-    parser.add_argument("--depth-scale", type=float, default=0.001, help="metres per depth-PNG unit (default 0.001)")
-    parser.add_argument("--faults", action="store_true", help="inject faults (invalid depth, missing/late/duplicated frames, disconnects)")
+    parser.add_argument(
+        "--projector", type=image_size, help="output size WxH (default: the calibration's projector)"
+    )
+    parser.add_argument(
+        "--fps",
+        type=float,
+        default=30.0,
+        help="playback rate of sim/dir sources, 0 = as fast as read (default 30)",
+    )
+    parser.add_argument(
+        "--depth-scale", type=float, default=0.001, help="metres per depth-PNG unit (default 0.001)"
+    )
+    parser.add_argument(
+        "--faults",
+        action="store_true",
+        help="inject faults (invalid depth, missing/late/duplicated frames, disconnects)",
+    )
     parser.add_argument("--seed", type=int, default=0, help="fault-injection seed (default 0)")
-    parser.add_argument("--cycle", type=int, default=30, help="frames the sim source pre-renders and loops (default 30)")
-    parser.add_argument("--sim-scale", type=float, default=1.0, help="image scale of the simulated rig (default 1: 512x424 depth)")
-    parser.add_argument("--identify", type=float, default=2.0, help="seconds a window shows its identification pattern (default 2)")
-    parser.add_argument("--log-every", type=float, default=2.0, help="seconds between progress lines on stderr (default 2)")
+    parser.add_argument(
+        "--cycle", type=int, default=30, help="frames the sim source pre-renders and loops (default 30)"
+    )
+    parser.add_argument(
+        "--sim-scale",
+        type=float,
+        default=1.0,
+        help="image scale of the simulated rig (default 1: 512x424 depth)",
+    )
+    parser.add_argument(
+        "--identify",
+        type=float,
+        default=2.0,
+        help="seconds a window shows its identification pattern (default 2)",
+    )
+    parser.add_argument(
+        "--log-every", type=float, default=2.0, help="seconds between progress lines on stderr (default 2)"
+    )
     parser.add_argument("--json", action="store_true", help="print a one-line JSON summary on stdout")
     parser.set_defaults(handler=run)
 
@@ -73,14 +108,16 @@ def _calibration(args, source):
         return diffprocam.load(args.calib)
     if hasattr(source, "rig"):
         return source.rig.procam
-    raise CommandError(f"--calib FILE is required for --source {args.source} (only the sim source knows its rig)")
+    raise CommandError(
+        f"--calib FILE is required for --source {args.source} (only the sim source knows its rig)"
+    )
 
 
 def run(args) -> int:
     if args.frames is not None and args.frames < 1:
         raise CommandError("--frames: expected a positive number of frames")
     import runtime
-    from diffprocam.render.warp import Warper
+    from diffprocam.render import Warper
 
     def log(line: str) -> None:
         print(line, file=sys.stderr, flush=True)
@@ -98,15 +135,21 @@ def run(args) -> int:
     except runtime.MissingDependency as error:
         raise CommandError(str(error)) from error
     try:
-        warper = Warper(_calibration(args, source), camera_size=source.camera_size, projector_size=args.projector)
+        warper = Warper(
+            _calibration(args, source), camera_size=source.camera_size, projector_size=args.projector
+        )
         if args.faults:
             source = runtime.FaultInjector(source, runtime.FaultPlan(seed=args.seed))
         try:
-            sink = runtime.open_sink(args.sink, warper.projector_size, fps=args.fps or 30.0, identify_s=args.identify)
+            sink = runtime.open_sink(
+                args.sink, warper.projector_size, fps=args.fps or 30.0, identify_s=args.identify
+            )
         except runtime.MissingDependency as error:
             raise CommandError(str(error)) from error
         try:
-            loop = runtime.LiveLoop(source, _content(args.content), warper, sink, log=log, log_every_s=args.log_every)
+            loop = runtime.LiveLoop(
+                source, _content(args.content), warper, sink, log=log, log_every_s=args.log_every
+            )
             if hasattr(sink, "on_quit"):  # closing the window ends the run
                 sink.on_quit = loop.stop
             log(f"live: {args.source} {source.camera_size[0]}x{source.camera_size[1]} -> {args.sink} "

@@ -31,4 +31,30 @@ from .trifocal import fit_trifocal_gold_standard as fit_trifocal_gold_standard
 from .trifocal import fit_trifocal_linear as fit_trifocal_linear
 from .trifocal import ransac_trifocal as ransac_trifocal
 from .trifocal import trifocal_reprojection_residuals as trifocal_reprojection_residuals
+from .trifocal_rig import Ellipse as Ellipse
+from .trifocal_rig import TrifocalRig as TrifocalRig
+from .trifocal_rig import calibrate_trifocal_rig as calibrate_trifocal_rig
+from .trifocal_rig import fit_ellipse as fit_ellipse
+from .trifocal_rig import spotlight_ellipse as spotlight_ellipse
 # --- end helper "trifocal"
+# --- helper "lm": block Levenberg–Marquardt, robust losses, camera calibration
+from .calibrate_camera import INTRINSIC_NAMES as INTRINSIC_NAMES
+from .calibrate_camera import CameraCalibration as CameraCalibration
+from .calibrate_camera import CameraModelOptions as CameraModelOptions
+from .calibrate_camera import calibrate_camera as calibrate_camera
+from .lm import BlockDampedNewtonDescent as BlockDampedNewtonDescent
+from .lm import BlockLevenbergMarquardt as BlockLevenbergMarquardt
+from .lm import BlockProblem as BlockProblem
+from .lm import LeastSquaresResult as LeastSquaresResult
+from .lm import NormalEquations as NormalEquations
+from .lm import make_block_problem as make_block_problem
+from .lm import normal_equations as normal_equations
+from .lm import solve_block_least_squares as solve_block_least_squares
+from .robust import AbstractLoss as AbstractLoss
+from .robust import CauchyLoss as CauchyLoss
+from .robust import HuberLoss as HuberLoss
+from .robust import TrivialLoss as TrivialLoss
+from .zhang import DegenerateViewsError as DegenerateViewsError
+from .zhang import intrinsics_from_homographies as intrinsics_from_homographies
+from .zhang import pose_from_homography as pose_from_homography
+# --- end helper "lm"

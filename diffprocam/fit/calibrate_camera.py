@@ -28,7 +28,7 @@ from jaxtyping import Float
 from ..models import Camera, RigidTransform, distort_normalized, so3_exp, so3_log
 from .lm import LeastSquaresResult, make_block_problem, solve_block_least_squares
 from .robust import AbstractLoss
-from .linear import apply_homogeneous, hartley_normalization, homography_core
+from .linear import apply_homogeneous, hartley_normalization, homography_design
 from .zhang import intrinsics_from_homographies, pose_from_homography
 
 INTRINSIC_NAMES = ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6")
@@ -82,7 +82,7 @@ _rotations = jax.jit(so3_exp)
 def _corner_residuals(theta, pose, data):
     """Pixel error of one view's corners: project ``T_camera_board · X`` and subtract the detection."""
     board, image, inv_aspect = data
-    points = board @ so3_exp(pose[:3]).T + pose[3:]
+    points = board @ so3_exp(pose[:3]).T + pose[None, 3:]
     xd = distort_normalized(points[:, :2] / points[:, 2:3], theta[4:12])
     fy = jnp.where(inv_aspect > 0, theta[0] * inv_aspect, theta[1])
     uv = jnp.stack([theta[0] * xd[:, 0] + theta[2], fy * xd[:, 1] + theta[3]], axis=-1)
@@ -146,14 +146,15 @@ def _check_views(image_points, object_points):
     return images, boards
 
 
-_batched_homography_core = jax.jit(jax.vmap(homography_core))
+_batched_homography_design = jax.jit(jax.vmap(homography_design))
 
 
 def board_homographies(images, boards) -> np.ndarray:
     """Board-to-image homographies ``(m, 3, 3)`` by the normalised DLT, views of equal size batched.
 
-    Same algorithm as :func:`diffprocam.fit.linear.homography_dlt` (Hartley normalisation, SVD), run
-    as one vmapped call per corner count instead of one call per view.
+    Same algorithm as :func:`diffprocam.fit.linear.homography_dlt` (Hartley normalisation, the null
+    vector of the DLT design matrix), run as one batched call per corner count instead of one call
+    per view; NumPy's batched SVD of the small design matrices is ten times faster than XLA's on CPU.
     """
     Hs = np.zeros((len(images), 3, 3))
     for n in sorted({len(uv) for uv in images}):
@@ -162,7 +163,8 @@ def board_homographies(images, boards) -> np.ndarray:
         T_dst = np.stack([hartley_normalization(images[i]) for i in idx])
         src = np.stack([apply_homogeneous(T, boards[i][:, :2]) for T, i in zip(T_src, idx, strict=True)])
         dst = np.stack([apply_homogeneous(T, images[i]) for T, i in zip(T_dst, idx, strict=True)])
-        Hn = np.asarray(_batched_homography_core(jnp.asarray(src), jnp.asarray(dst)))
+        design = np.asarray(_batched_homography_design(jnp.asarray(src), jnp.asarray(dst)))
+        Hn = np.linalg.svd(design, full_matrices=False)[2][:, -1].reshape(-1, 3, 3)
         H = np.linalg.solve(T_dst, Hn @ T_src)
         Hs[idx] = H / H[:, 2:3, 2:3]
     return Hs

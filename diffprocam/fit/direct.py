@@ -30,11 +30,9 @@ from jaxtyping import ArrayLike, Float
 
 from ..models.direct import DirectMatrix, default_distortion_scale, direct_homogeneous, radial_distort
 from .linear import (
-    apply_homogeneous,
-    require_count,
-    require_same_length,
     affine_core,
     affine_to_direct,
+    apply_homogeneous,
     as_depths,
     as_points,
     check_depth_range,
@@ -42,7 +40,10 @@ from .linear import (
     check_not_coplanar,
     direct_points,
     hartley_normalization,
+    normalize_projection,
     projection_core,
+    require_count,
+    require_same_length,
     transfer_residual,
     whitening_normalization,
 )
@@ -211,16 +212,17 @@ def fit_direct_matrix(
         if np.array_equal(new, inliers) or new.sum() < 6:
             break
         inliers = new
-    M = np.asarray(fitted.M)
-    M = M / np.linalg.norm(M)
-    if np.median(np.asarray(fitted.projector_depth(jnp.asarray(uv_c[inliers]), jnp.asarray(depth[inliers])))) < 0:
-        M = -M
-    result = DirectMatrix(M, width, height, fitted.center, fitted.scale, fitted.k if model != "direct" else None)
-    return _summarise(result, model, uv_c, depth, uv_p, inliers, threshold_px, iterations, lm_iterations, rounds,
-                      converged)  # fmt: skip
+    k_fit = fitted.k if model != "direct" else None
+    M = normalize_projection(np.asarray(fitted.M), q[inliers])
+    result = DirectMatrix(M, width, height, fitted.center, fitted.scale, k_fit)
+    return _summarise(
+        result, model, uv_c, depth, uv_p, inliers, threshold_px, iterations, lm_iterations, rounds, converged
+    )
 
 
-def _summarise(result, model, uv_c, depth, uv_p, inliers, threshold_px, iterations, lm_iterations, rounds, converged):
+def _summarise(
+    result, model, uv_c, depth, uv_p, inliers, threshold_px, iterations, lm_iterations, rounds, converged
+):
     residuals = np.linalg.norm(np.asarray(result(jnp.asarray(uv_c), jnp.asarray(depth))) - uv_p, axis=1)
     r_in = residuals[inliers]
     return DirectFit(

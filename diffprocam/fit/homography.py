@@ -97,7 +97,9 @@ def fit_homography(
         free = np.ones(9)
         free[int(np.argmax(np.abs(Hn)))] = 0.0  # H is defined up to scale: hold its largest entry
         const = np.concatenate([np.linalg.inv(T2).ravel(), T1.ravel()])
-        solution = refine_least_squares(_homography_residual, (src[inliers], dst[inliers]), const, Hn.ravel(), free=free)
+        solution = refine_least_squares(
+            _homography_residual, (src[inliers], dst[inliers]), const, Hn.ravel(), free=free
+        )
         Hn = solution.y.reshape(3, 3)
     H = normalize_homography(np.linalg.solve(T2, Hn @ T1))
     h = apply_homogeneous(H, src)

@@ -112,7 +112,9 @@ def as_depths(d: ArrayLike, n: int, name: str = "depth") -> np.ndarray:
 
 def require_same_length(a: np.ndarray, b: np.ndarray, names: str) -> None:
     if a.shape[0] != b.shape[0]:
-        raise ShapeMismatchError(f"{names}: expected the same number of points, got {a.shape[0]} and {b.shape[0]}")
+        raise ShapeMismatchError(
+            f"{names}: expected the same number of points, got {a.shape[0]} and {b.shape[0]}"
+        )
 
 
 def require_count(n: int, minimum: int, what: str) -> None:
@@ -266,12 +268,18 @@ def projection_core(X: Float[Array, "n 4"], uv: Float[Array, "n 3"]) -> Float[Ar
 
 
 def affine_core(src: Float[Array, "n 3"], dst: Float[Array, "n 3"]) -> Float[Array, "3 3"]:
-    """Least-squares affine map ``dst ≈ A src`` as a 3×3 matrix with last row ``(0, 0, 1)``."""
-    top = jnp.linalg.lstsq(src, dst[:, :2])[0].T
+    """Least-squares affine map ``dst ≈ A src`` as a 3×3 matrix with last row ``(0, 0, 1)``.
+
+    Normal equations: the points are normalised, so ``srcᵀ src`` is well conditioned, and a 3×3 solve
+    compiles and vmaps far more cheaply than a general least-squares solver.
+    """
+    top = jnp.linalg.solve(src.T @ src, src.T @ dst[:, :2]).T
     return jnp.concatenate([top, jnp.array([[0.0, 0.0, 1.0]], dtype=top.dtype)], axis=0)
 
 
-def transfer_residual(P: Float[Array, "3 k"], src: Float[Array, "n k"], dst: Float[Array, "n 3"]) -> Float[Array, " n"]:
+def transfer_residual(
+    P: Float[Array, "3 k"], src: Float[Array, "n k"], dst: Float[Array, "n 3"]
+) -> Float[Array, " n"]:
     """``|π(P src) − dst|`` for homogeneous ``src`` and ``dst`` (last entry 1), in ``dst``'s units."""
     h = src @ P.T
     return jnp.linalg.norm(h[:, :2] / h[:, 2:3] - dst[:, :2], axis=1)
@@ -281,8 +289,9 @@ def transfer_residual(P: Float[Array, "3 k"], src: Float[Array, "n k"], dst: Flo
 # Public solvers
 
 
-def _finish_projection(P: np.ndarray, X: np.ndarray) -> np.ndarray:
-    """Scale ``P`` to ``‖P‖_F = 1`` with the sign giving positive depth (third row) at most points."""
+def normalize_projection(P: np.ndarray, X: np.ndarray) -> np.ndarray:
+    """Scale a 3×4 ``P`` to ``‖P‖_F = 1`` with the sign giving positive depth ``P₃·[X, 1]`` at most of
+    the 3-D points ``X`` ``(n, 3)`` (the convention of DESIGN §1 for stored matrices)."""
     P = P / np.linalg.norm(P)
     depth = apply_homogeneous(np.eye(4), X) @ P[2]
     return -P if np.median(depth) < 0 else P
@@ -313,7 +322,9 @@ def homography_dlt(src: Float[ArrayLike, "n 2"], dst: Float[ArrayLike, "n 2"]) -
     check_not_collinear(src, "src")
     check_not_collinear(dst, "dst")
     T1, T2 = hartley_normalization(src), hartley_normalization(dst)
-    Hn = np.asarray(homography_core(jnp.asarray(apply_homogeneous(T1, src)), jnp.asarray(apply_homogeneous(T2, dst))))
+    Hn = np.asarray(
+        homography_core(jnp.asarray(apply_homogeneous(T1, src)), jnp.asarray(apply_homogeneous(T2, dst)))
+    )
     return normalize_homography(np.linalg.solve(T2, Hn @ T1))
 
 
@@ -347,7 +358,7 @@ def _projection_dlt_checked(X: np.ndarray, uv: np.ndarray) -> np.ndarray:
             "to at least two depths"
         )
     Pn = np.asarray(projection_core(Xn, un))
-    return _finish_projection(np.linalg.solve(T2, Pn @ T3), X)
+    return normalize_projection(np.linalg.solve(T2, Pn @ T3), X)
 
 
 def direct_matrix_dlt(
@@ -383,8 +394,12 @@ def direct_matrix_dlt(
     q = direct_points(uv_c, depth)
     check_not_coplanar(q, "camera points (x_c*d_c, y_c*d_c, d_c)")
     if not normalize:
-        M = np.asarray(projection_core(jnp.asarray(apply_homogeneous(np.eye(4), q)), jnp.asarray(apply_homogeneous(np.eye(3), uv_p))))
-        return _finish_projection(M, q)
+        M = np.asarray(
+            projection_core(
+                jnp.asarray(apply_homogeneous(np.eye(4), q)), jnp.asarray(apply_homogeneous(np.eye(3), uv_p))
+            )
+        )
+        return normalize_projection(M, q)
     return _projection_dlt_checked(q, uv_p)
 
 
@@ -413,7 +428,9 @@ def projection_two_subset(
     require_count(n, 12, "the two-subset fit (n1 >= 8 plus n2 >= 4)")
     n1 = min(max(n // 2, 8), n - 4) if n1 is None else int(n1)
     if n1 < 8 or n - n1 < 4:
-        raise TooFewPointsError(f"the two-subset fit needs n1 >= 8 and n2 = n - n1 >= 4, got n1={n1}, n2={n - n1}")
+        raise TooFewPointsError(
+            f"the two-subset fit needs n1 >= 8 and n2 = n - n1 >= 4, got n1={n1}, n2={n - n1}"
+        )
     check_not_coplanar(X, "points")
     T3, T2 = whitening_normalization(X), hartley_normalization(uv)
     Xn, un = apply_homogeneous(T3, X), apply_homogeneous(T2, uv)
@@ -424,11 +441,14 @@ def projection_two_subset(
     X2, u2 = Xn[n1:], un[n1:]
     m3 = np.linalg.lstsq(u2[:, 0:1] * X2, X2 @ m1, rcond=None)[0]  # eq. (3) on m3
     Pn = np.stack([m1, m2, m3])
-    return _finish_projection(np.linalg.solve(T2, Pn @ T3), X)
+    return normalize_projection(np.linalg.solve(T2, Pn @ T3), X)
 
 
 def direct_matrix_two_subset(
-    uv_c: Float[ArrayLike, "n 2"], depth: Float[ArrayLike, " n"], uv_p: Float[ArrayLike, "n 2"], n1: int | None = None
+    uv_c: Float[ArrayLike, "n 2"],
+    depth: Float[ArrayLike, " n"],
+    uv_p: Float[ArrayLike, "n 2"],
+    n1: int | None = None,
 ) -> np.ndarray:
     """:func:`projection_two_subset` on the direct matrix's points ``q = (x_c·d_c, y_c·d_c, d_c)``."""
     uv_c = as_points(uv_c, 2, "uv_c")
@@ -452,7 +472,9 @@ def affine_direct_matrix(uv_c: Float[ArrayLike, "n 2"], uv_p: Float[ArrayLike, "
     require_count(uv_c.shape[0], 3, "an affine map")
     check_not_collinear(uv_c, "uv_c")
     T1, T2 = hartley_normalization(uv_c), hartley_normalization(uv_p)
-    An = np.asarray(affine_core(jnp.asarray(apply_homogeneous(T1, uv_c)), jnp.asarray(apply_homogeneous(T2, uv_p))))
+    An = np.asarray(
+        affine_core(jnp.asarray(apply_homogeneous(T1, uv_c)), jnp.asarray(apply_homogeneous(T2, uv_p)))
+    )
     return affine_to_direct(np.linalg.solve(T2, An @ T1))
 
 
@@ -468,5 +490,3 @@ def projection_residuals(P: Float[ArrayLike, "3 4"], points: np.ndarray, uv: np.
     """Reprojection error ``|π(P [X, 1]) − uv|`` in pixels, shape ``(n,)``."""
     h = apply_homogeneous(np.eye(4), points) @ np.asarray(P).T
     return np.linalg.norm(h[:, :2] / h[:, 2:3] - uv, axis=1)
-
-

@@ -45,6 +45,21 @@ from .robust import AbstractLoss, TrivialLoss
 Params = tuple[Float[Array, " p"], Float[Array, "m k"]]
 
 
+@eqx.filter_custom_jvp
+def _robust_residuals(loss, raw):
+    return raw * loss.weight(jnp.sum(raw * raw, axis=-1))[:, None]
+
+
+@_robust_residuals.def_jvp
+def _robust_residuals_jvp(primals, tangents):
+    loss, raw = primals
+    _, t_raw = tangents
+    out = _robust_residuals(loss, raw)
+    if t_raw is None:
+        return out, jnp.zeros_like(out)
+    return out, t_raw * jnp.sqrt(loss.derivative(jnp.sum(raw * raw, axis=-1)))[:, None]
+
+
 class BlockProblem(eqx.Module):
     """A least-squares problem whose residuals come in blocks that share some parameters.
 
@@ -76,14 +91,15 @@ class BlockProblem(eqx.Module):
     def raw_block_residuals(self, shared, block, data):
         return self.residual_fn(shared, block, data)
 
-    def _weighted(self, raw, point_mask):
-        s = jnp.sum(raw * raw, axis=-1)
-        return raw * (self.loss.weight(s) * point_mask)[..., None]
-
     def block_residuals(self, shared, block, data, point_mask, block_mask):
-        """Robustly weighted, masked residuals of one block, flattened to ``(n·d,)``."""
+        """Robustly weighted, masked residuals of one block, flattened to ``(n·d,)``.
+
+        The value is ``sqrt(ρ(s)/s)·r`` (so the squared norm is the robust cost) and the derivative the
+        IRLS one, ``sqrt(ρ'(s))·∂r`` (a custom JVP), so that optimistix's trust region predicts the
+        reduction with the same Hessian model as :func:`normal_equations`.
+        """
         raw = self.residual_fn(shared, block, data)
-        return jnp.ravel(self._weighted(raw, point_mask) * block_mask)
+        return jnp.ravel(_robust_residuals(self.loss, raw) * (point_mask * block_mask)[:, None])
 
     def prior_residuals(self, shared: Float[Array, " p"]) -> Float[Array, " p"]:
         return (shared - self.prior_mean) * self.prior_inv_std
@@ -119,13 +135,22 @@ class NormalEquations(eqx.Module):
 
 
 def normal_equations(problem: BlockProblem, y: Params) -> NormalEquations:
-    """Form the normal equations from per-block Jacobians (``jacfwd``, vmapped over blocks)."""
+    """Form the (IRLS-weighted) normal equations from per-block Jacobians (``jacfwd``, vmapped).
+
+    With observation weights ``wᵢ = ρ'(‖rᵢ‖²)`` (1 without a robust loss, 0 at padding):
+    ``JᵀJ = Σ wᵢ Jᵢᵀ Jᵢ`` and ``Jᵀr = Σ wᵢ Jᵢᵀ rᵢ``, the exact gradient of the robust cost.
+    """
     shared, blocks = y
-    jac_fn = jax.jacfwd(problem.block_residuals, argnums=(0, 1))
+    jac_fn = jax.jacfwd(problem.residual_fn, argnums=(0, 1))
 
     def one_block(block, data, point_mask, block_mask):
-        r = problem.block_residuals(shared, block, data, point_mask, block_mask)
-        J_s, J_b = jac_fn(shared, block, data, point_mask, block_mask)
+        raw = problem.residual_fn(shared, block, data)
+        J_s, J_b = jac_fn(shared, block, data)  # (n, d, p), (n, d, k)
+        w = problem.loss.derivative(jnp.sum(raw * raw, axis=-1)) * point_mask * block_mask
+        sqrt_w = jnp.sqrt(w)
+        r = jnp.ravel(raw * sqrt_w[:, None])
+        J_s = jnp.reshape(J_s * sqrt_w[:, None, None], (r.shape[0], -1))
+        J_b = jnp.reshape(J_b * sqrt_w[:, None, None], (r.shape[0], -1))
         return J_s.T @ J_s, J_s.T @ J_b, J_b.T @ J_b, J_s.T @ r, J_b.T @ r
 
     AA, B, C, gs, gb = jax.vmap(one_block)(blocks, problem.data, problem.point_mask, problem.block_mask)
@@ -138,9 +163,8 @@ def normal_equations(problem: BlockProblem, y: Params) -> NormalEquations:
     B = B * ms[None, :, None] * mb[None, None, :]
     # Padding blocks have zero Jacobians; an identity keeps their (irrelevant) solve well posed.
     pad = 1.0 - problem.block_mask
-    C = C * mb[None, :, None] * mb[None, None, :] + jnp.diag(1.0 - mb)[None] + pad[:, None, None] * jnp.eye(
-        mb.shape[0], dtype=C.dtype
-    )
+    eye = jnp.eye(mb.shape[0], dtype=C.dtype)[None]
+    C = C * mb[None, :, None] * mb[None, None, :] + jnp.diag(1.0 - mb)[None] + pad[:, None, None] * eye
     return NormalEquations(A, B, C, g_shared * ms, gb * mb[None, :])
 
 

@@ -64,9 +64,13 @@ def refine_least_squares(
     """
     n = int(observations[0].shape[0])
     n_pad = padded_size(n)
-    obs = tuple(jnp.asarray(np.concatenate([o, np.repeat(o[:1], n_pad - n, axis=0)], axis=0)) for o in observations)
+    obs = tuple(
+        jnp.asarray(np.concatenate([o, np.repeat(o[:1], n_pad - n, axis=0)], axis=0)) for o in observations
+    )
     weight = jnp.asarray(np.arange(n_pad) < n, dtype=jnp.float64)
     y0 = jnp.asarray(y0, dtype=jnp.float64)
     free = jnp.ones(y0.shape, bool) if free is None else jnp.asarray(free, bool)
-    y, converged, steps = _solve(residual_fn, y0, free, obs, jnp.asarray(constants, jnp.float64), weight, max_steps)
+    y, converged, steps = _solve(
+        residual_fn, y0, free, obs, jnp.asarray(constants, jnp.float64), weight, max_steps
+    )
     return RefineResult(np.asarray(y), bool(converged), int(steps))

@@ -17,6 +17,7 @@ derivative stays finite at a zero residual.
 import abc
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
@@ -35,6 +36,10 @@ class AbstractLoss(eqx.Module):
         safe = jnp.where(small, 1.0, s)
         return jnp.where(small, 1.0, jnp.sqrt(self.rho(safe) / safe))
 
+    def derivative(self, s: Float[Array, "*batch"]) -> Float[Array, "*batch"]:
+        """``ρ'(s)``: the IRLS weight of each observation (1 for plain least squares)."""
+        return jax.grad(lambda t: jnp.sum(self.rho(t)))(s)
+
 
 class TrivialLoss(AbstractLoss):
     """Plain least squares, ``ρ(s) = s``."""
@@ -43,6 +48,9 @@ class TrivialLoss(AbstractLoss):
         return s
 
     def weight(self, s):
+        return jnp.ones_like(s)
+
+    def derivative(self, s):
         return jnp.ones_like(s)
 
 

@@ -130,7 +130,12 @@ def _denormalise_tensor(T_hat, Hs):
 def _design_matrix(x1, x2, x3, w):
     """The ``(9n, 27)`` point–point–point system, rows of triplet ``n`` scaled by ``w[n]``."""
     A = jnp.einsum(
-        "ni,nj,nk,jqs,krt->nstiqr", _homogeneous(x1), _homogeneous(x2), _homogeneous(x3), LEVI_CIVITA, LEVI_CIVITA
+        "ni,nj,nk,jqs,krt->nstiqr",
+        _homogeneous(x1),
+        _homogeneous(x2),
+        _homogeneous(x3),
+        LEVI_CIVITA,
+        LEVI_CIVITA,
     )
     return (A * w[:, None, None, None, None, None]).reshape(-1, 27)
 
@@ -225,7 +230,10 @@ def _reprojection_residual(shared, block, data):
     """Pixel residuals ``(3, 2)`` of one point ``X = (u, v, 1, ρ)`` under ``P = [I | 0]``, ``P′``, ``P″``."""
     observed, inv_scale = data
     P = jnp.concatenate(
-        [jnp.concatenate([jnp.eye(3, dtype=shared.dtype), jnp.zeros((3, 1), shared.dtype)], 1)[None], shared.reshape(2, 3, 4)]
+        [
+            jnp.concatenate([jnp.eye(3, dtype=shared.dtype), jnp.zeros((3, 1), shared.dtype)], 1)[None],
+            shared.reshape(2, 3, 4),
+        ]
     )
     X = jnp.stack([block[0], block[1], jnp.ones_like(block[0]), block[2]])
     x = P @ X
@@ -264,11 +272,9 @@ def _solve_reprojection(P_hat, xn, scales, w, cameras_free):
         shared_free=jnp.broadcast_to(cameras_free, (24,)),
     )
     P_unit = P_hat / jnp.linalg.norm(P_hat, axis=(1, 2), keepdims=True)
-    # lm.normal_equations broadcasts (m, 1, 1) against (k, k); tests run with rank promotion "raise".
-    with jax.numpy_rank_promotion("allow"):
-        result = solve_block_least_squares(
-            problem, P_unit[1:].reshape(24), _inverse_depth_points(P_unit, observed), max_steps=200
-        )
+    result = solve_block_least_squares(
+        problem, P_unit[1:].reshape(24), _inverse_depth_points(P_unit, observed), max_steps=200
+    )
     P_out = jnp.concatenate([P_unit[:1], result.shared.reshape(2, 3, 4)])
     return P_out, result.blocks, problem.observation_residuals((result.shared, result.blocks))
 
@@ -409,6 +415,7 @@ def trifocal_reprojection_residuals(
 
 # ----------------------------------------------------------------------------------------------------------
 # RANSAC
+
 
 def _seven_point_cameras(x1, x2, x3):
     """RANSAC's minimal solver: the linear tensor of 7 triplets → pixel cameras (H&Z alg. 15.1)."""

@@ -45,7 +45,9 @@ class DirectMatrix(eqx.Module):
         self.center = jnp.asarray(
             center if center is not None else ((width - 1) / 2, (height - 1) / 2), dtype=dtype
         )
-        self.scale = jnp.asarray(scale if scale is not None else default_distortion_scale(width, height), dtype=dtype)
+        self.scale = jnp.asarray(
+            scale if scale is not None else default_distortion_scale(width, height), dtype=dtype
+        )
         self.k = jnp.ravel(jnp.asarray(k if k is not None else np.zeros(0), dtype=dtype))
         self.width = int(width)
         self.height = int(height)
@@ -63,15 +65,21 @@ class DirectMatrix(eqx.Module):
         """Whether a radial term is present (``k`` non-empty)."""
         return self.k.shape[0] > 0
 
-    def homogeneous(self, uv: Float[Array, "*batch 2"], depth: Float[Array, "*batch"]) -> Float[Array, "*batch 3"]:
+    def homogeneous(
+        self, uv: Float[Array, "*batch 2"], depth: Float[Array, "*batch"]
+    ) -> Float[Array, "*batch 3"]:
         """``M q`` for ``q = [x_c·d_c, y_c·d_c, d_c, 1]``: the homogeneous (undistorted) projector pixel."""
         return direct_homogeneous(self.M, uv, depth)
 
-    def projector_depth(self, uv: Float[Array, "*batch 2"], depth: Float[Array, "*batch"]) -> Float[Array, "*batch"]:
+    def projector_depth(
+        self, uv: Float[Array, "*batch 2"], depth: Float[Array, "*batch"]
+    ) -> Float[Array, "*batch"]:
         """The third row ``M₃·q``: the projector depth up to the scale of ``M``; ≤ 0 means behind it."""
         return self.homogeneous(uv, depth)[..., 2]
 
-    def undistorted(self, uv: Float[Array, "*batch 2"], depth: Float[Array, "*batch"]) -> Float[Array, "*batch 2"]:
+    def undistorted(
+        self, uv: Float[Array, "*batch 2"], depth: Float[Array, "*batch"]
+    ) -> Float[Array, "*batch 2"]:
         """The projector pixel of the pinhole part alone (before the radial term)."""
         h = self.homogeneous(uv, depth)
         return h[..., :2] / h[..., 2:3]
@@ -80,7 +88,9 @@ class DirectMatrix(eqx.Module):
         """Apply the radial term to undistorted projector pixels ``p``."""
         return radial_distort(p, self.center, self.scale, self.k)
 
-    def __call__(self, uv: Float[Array, "*batch 2"], depth: Float[Array, "*batch"]) -> Float[Array, "*batch 2"]:
+    def __call__(
+        self, uv: Float[Array, "*batch 2"], depth: Float[Array, "*batch"]
+    ) -> Float[Array, "*batch 2"]:
         """Projector pixel ``(x_p, y_p)`` of camera pixel ``uv`` at z-depth ``depth`` (metres)."""
         return self.distort(self.undistorted(uv, depth))
 

@@ -119,7 +119,9 @@ def epipoles_from_trifocal(T: Float[ArrayLike, "3 3 3"]) -> tuple[Float[Array, "
     return _null_left(u), _null_left(v)
 
 
-def fundamental_from_trifocal(T: Float[ArrayLike, "3 3 3"]) -> tuple[Float[Array, "3 3"], Float[Array, "3 3"]]:
+def fundamental_from_trifocal(
+    T: Float[ArrayLike, "3 3 3"],
+) -> tuple[Float[Array, "3 3"], Float[Array, "3 3"]]:
     """The fundamental matrices ``F21 = [e′]× [T₁, T₂, T₃] e″`` and ``F31 = [e″]× [T₁ᵀ, T₂ᵀ, T₃ᵀ] e′``.
 
     ``[T₁, T₂, T₃] e″`` is the 3×3 matrix with columns ``T_i e″`` (H&Z alg. 15.1).

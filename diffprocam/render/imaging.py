@@ -26,6 +26,15 @@ from ..models import Camera, ProcamRig, Projector, RigidTransform
 from .scene import cast_rays, occluded
 
 
+def cast_floats(tree, dtype):
+    """Every floating-point array leaf of ``tree`` cast to ``dtype`` (renders run in the rays' precision,
+    float32 for speed even when x64 is on; float64 rays for gradient checks)."""
+    def cast(x):
+        return x.astype(dtype) if eqx.is_array(x) and jnp.issubdtype(x.dtype, jnp.floating) else x
+
+    return jax.tree.map(cast, tree)
+
+
 class ImagingModel(eqx.Module):
     """Radiometry and optics of a projector–camera pair (all defaults: a plausible indoor rig).
 
@@ -76,18 +85,46 @@ def _camera_rays(camera: Camera, supersample: int, dtype):
     return jax.lax.map(row, jnp.arange(camera.height, dtype=camera.fx.dtype), batch_size=32)
 
 
-class ProcamGeometry(eqx.Module):
-    """The pattern-independent part of a view: per camera ray sample.
+class LitSurface(eqx.Module):
+    """What each camera ray sample sees, before any projector image is chosen.
 
-    **Fields** (``H W S``: camera pixels × samples): ``albedo`` RGB; ``irradiance``: projector light
-    reaching the surface per unit emitted radiance (``cos θ (d_ref/d)²``, 0 if unlit);
-    ``projector_uv``: projector pixel of the surface point; ``depth``: camera z-depth (``inf`` on a miss).
+    **Fields** (``*batch``: rays): ``albedo`` RGB (0 on a miss); ``irradiance``: projector light reaching
+    the surface per unit emitted radiance, ``cos θ (d_ref/d)²``, 0 where unlit; ``projector_uv``: the
+    projector pixel of the surface point; ``distance`` along the ray (``inf`` on a miss).
     """
 
-    albedo: Float[Array, "H W S 3"]
-    irradiance: Float[Array, "H W S"]
-    projector_uv: Float[Array, "H W S 2"]
-    depth: Float[Array, "H W S"]
+    albedo: Float[Array, "*batch 3"]
+    irradiance: Float[Array, "*batch"]
+    projector_uv: Float[Array, "*batch 2"]
+    distance: Float[Array, "*batch"]
+
+
+class ProcamGeometry(eqx.Module):
+    """The pattern-independent part of a view, resolved to camera pixels.
+
+    Supersampling is resolved here, once per view: a pixel keeps the mean albedo of its samples (lit by
+    the ambient light), the mean of albedo × projector irradiance (lit by the projector) and the
+    irradiance-weighted mean projector pixel. Shading then samples the projector image once per pixel
+    instead of once per sample: geometry (print edges, silhouettes, shadow boundaries) stays
+    anti-aliased, and the projector's own blur, wider than the spread of a pixel's samples on its image,
+    hides the approximation.
+
+    **Fields:** ``albedo`` ``(H, W, 3)``; ``lit_albedo`` ``(H, W, 3)``; ``projector_uv`` ``(H, W, 2)``.
+    """
+
+    albedo: Float[Array, "H W 3"]
+    lit_albedo: Float[Array, "H W 3"]
+    projector_uv: Float[Array, "H W 2"]
+
+    @classmethod
+    def from_samples(cls, surface: LitSurface) -> "ProcamGeometry":
+        """Resolve ``(H, W, S)`` ray samples to pixels (means over the sample axis)."""
+        weight = surface.irradiance * jnp.mean(surface.albedo, axis=-1)
+        total = jnp.sum(weight, axis=-1, keepdims=True)
+        uv_weighted = jnp.sum(weight[..., None] * surface.projector_uv, axis=-2) / jnp.where(total > 0, total, 1.0)
+        uv = jnp.where(total > 0, uv_weighted, jnp.mean(surface.projector_uv, axis=-2))
+        lit = jnp.mean(surface.albedo * surface.irradiance[..., None], axis=-2)
+        return cls(jnp.mean(surface.albedo, axis=-2), lit, uv)
 
 
 def _image_window(projector: Projector):
@@ -113,12 +150,10 @@ def trace_geometry(
     T_projector_world: RigidTransform,
     reference_distance: float = 0.75,
     shadows: bool = True,
-) -> ProcamGeometry:
-    """Geometry pass for rays from ``origin`` (world frame) lit by a projector at ``T_projector_world``.
-
-    **Returns:** a :class:`ProcamGeometry` whose ``depth`` is the distance along each ray (callers in the
-    camera frame with unit rays use :func:`trace_procam_geometry`, which returns z-depth).
-    """
+) -> LitSurface:
+    """Geometry pass for rays from ``origin`` (world frame) lit by a projector at ``T_projector_world``:
+    first hits, the projector pixel of each hit, and its irradiance (incidence, fall-off, frustum and
+    shadow rays towards the projector's centre)."""
     hit = cast_rays(scene, origin, directions)
     p_proj = T_projector_world.apply(hit.point)
     centre = T_projector_world.inverse().t
@@ -139,21 +174,19 @@ def trace_geometry(
     if shadows:
         lit = lit & ~occluded(scene, hit.point, centre)
     irradiance = jnp.where(lit, cos_incidence * (reference_distance / distance) ** 2, 0.0)
-    return ProcamGeometry(hit.albedo, irradiance.astype(directions.dtype), uv.astype(directions.dtype),
-                          jnp.where(hit.hit, hit.distance, jnp.inf))
+    return LitSurface(hit.albedo, irradiance.astype(directions.dtype), uv.astype(directions.dtype),
+                      hit.distance)
 
 
 @eqx.filter_jit
 def trace_procam_geometry(scene: tuple, rig: ProcamRig, rays: Float[Array, "H W S 3"],
                           model: ImagingModel = ImagingModel(), shadows: bool = True) -> ProcamGeometry:
-    """Geometry pass of a rig whose world frame is the camera frame; ``rays`` from :func:`camera_rays`.
-
-    ``depth`` is the camera z-depth of each sample.
-    """
+    """Geometry pass of a rig whose world frame is the camera frame; ``rays`` from :func:`camera_rays`."""
+    scene, rig = cast_floats((scene, rig), rays.dtype)
     origin = jnp.zeros(3, dtype=rays.dtype)
-    geometry = trace_geometry(scene, origin, rays, rig.projector, rig.T_projector_camera,
-                              model.reference_distance, shadows)
-    return eqx.tree_at(lambda g: g.depth, geometry, geometry.depth * rays[..., 2])
+    surface = trace_geometry(scene, origin, rays, rig.projector, rig.T_projector_camera,
+                             model.reference_distance, shadows)
+    return ProcamGeometry.from_samples(surface)
 
 
 def gaussian_blur(image: Float[Array, "H W *C"], sigma: float) -> Float[Array, "H W *C"]:
@@ -208,17 +241,17 @@ def shade(geometry: ProcamGeometry, projector_image: Float[Array, "Hp Wp *C"], m
     **Returns:** ``(H, W)`` for a grey camera, ``(H, W, 3)`` for a colour one; not yet noisy or quantised
     (:func:`add_sensor_noise`, :func:`quantize`), so that it can be differentiated.
     """
-    dtype = geometry.irradiance.dtype
+    dtype = geometry.albedo.dtype
     radiance = projector_radiance(projector_image, model, dtype)
     if radiance.ndim == 2:
         radiance = radiance[..., None]
-    albedo = geometry.albedo
+    albedo, lit_albedo = geometry.albedo, geometry.lit_albedo
     if grey:
         albedo = jnp.mean(albedo, axis=-1, keepdims=True)
+        lit_albedo = jnp.mean(lit_albedo, axis=-1, keepdims=True)
         radiance = jnp.mean(radiance, axis=-1, keepdims=True)
     light = bilinear_sample(radiance, geometry.projector_uv)
-    exposure = albedo * (model.ambient + model.gain * geometry.irradiance[..., None] * light)
-    exposure = jnp.mean(exposure, axis=-2)
+    exposure = model.ambient * albedo + model.gain * lit_albedo * light
     exposure = gaussian_blur(exposure, model.camera_blur_px)
     response = jnp.clip(exposure, 0.0, 1.0)
     if model.camera_gamma != 1.0:

@@ -261,17 +261,19 @@ def _per_pixel(found, model, quad_depth, projector_size, camera_size, cell, max_
                 best_u = jnp.where(nearer, u, best_u)
                 best_v = jnp.where(nearer, v, best_v)
     lit = jnp.isfinite(best_z)
-    return jnp.stack([jnp.where(lit, best_u, -1e4), jnp.where(lit, best_v, -1e4)], axis=-1)
+    # Two planes, not one (…, 2) array: a short minor axis makes XLA's CPU loops slow.
+    return jnp.where(lit, best_u, -1e4), jnp.where(lit, best_v, -1e4)
 
 
-def _dual_to_image(dual: np.ndarray, projector_size, cell) -> np.ndarray:
-    """``(S, S, gh+1, gw+1, 2)`` dual-cell layout → ``(H, W, 2)`` image layout (one numpy copy).
+def _dual_to_image(u: np.ndarray, v: np.ndarray, projector_size) -> np.ndarray:
+    """``(S, S, gh+1, gw+1)`` dual-cell planes ``u, v`` → ``(H, W, 2)`` image layout (one numpy copy).
 
-    XLA on CPU is slow at computing in a layout whose minor axis is the short ``S``, so the transpose
-    is left to numpy.
+    XLA on CPU is slow at computing in a layout whose minor axis is short (``S``, or 2), so the
+    interleaving is left to numpy.
     """
     W, H = projector_size
-    S, _, gh1, gw1, _ = dual.shape
+    S, _, gh1, gw1 = u.shape
+    dual = np.stack([u, v], axis=-1)
     start = S - S // 2  # the first dual cell starts left of / above pixel 0
     image = np.transpose(dual, (2, 0, 3, 1, 4)).reshape(gh1 * S, gw1 * S, 2)
     return np.ascontiguousarray(image[start : start + H, start : start + W])
@@ -281,7 +283,7 @@ def _dual_to_image(dual: np.ndarray, projector_size, cell) -> np.ndarray:
 def forward_warp_lookup(
     mapping, depth: Float[Array, "h w"], projector_size: tuple[int, int], max_depth_jump: float = 0.05,
     cell: int = 4, steps: int = 4, orientation: float = 1.0,
-) -> Float[Array, "S S gh1 gw1 2"]:  # fmt: skip
+) -> tuple[Float[Array, "S S gh1 gw1"], Float[Array, "S S gh1 gw1"]]:  # fmt: skip
     """For every projector pixel, the camera pixel coordinate it lights and whether it lights any.
 
     **Arguments:** ``mapping``: from :func:`camera_to_projector_mapping`; ``depth``: z-depth in metres
@@ -290,9 +292,9 @@ def forward_warp_lookup(
     projector pixels (about the projected size of a depth pixel); ``steps``: mesh-walk steps;
     ``orientation``: ``+1``, or ``−1`` for a mirrored (rear-projection) rig.
 
-    **Returns:** the camera ``(u, v)`` (sub-pixel, in depth-image pixels; −10⁴ where unlit) of each
-    projector pixel in the dual-cell layout ``(S, S, gh + 1, gw + 1, 2)``; :func:`_dual_to_image` makes
-    it ``(H, W, 2)``. Needs 64-bit integers for the z-buffer keys; :class:`Warper` turns them on.
+    **Returns:** the camera ``u`` and ``v`` (sub-pixel, in depth-image pixels; −10⁴ where unlit) of each
+    projector pixel in the dual-cell layout ``(S, S, gh + 1, gw + 1)``; :func:`_dual_to_image` makes
+    them one ``(H, W, 2)`` map. Needs 64-bit integers for the z-buffer keys; :class:`Warper` turns them on.
     """
     h, w = depth.shape
     W, H = projector_size
@@ -313,7 +315,9 @@ class Warper:
     a :class:`~diffprocam.models.ProcamRig` works too. ``camera_size``: ``(w, h)`` of the depth images;
     ``projector_size``: ``(W, H)`` of the output (default: the calibrated projector's).
     ``max_depth_jump``: relative depth range above which a quad of the depth mesh is taken to span an
-    occlusion and dropped (default 5 %). ``cell``: coarse z-buffer cell, in projector pixels (default:
+    occlusion and dropped; by default that of a surface seen at ``max_grazing_deg`` (87°) from the
+    camera ray, ``tan 87° / f`` (5 % for a Kinect v2 at 512×424): steeper surfaces cannot be told from
+    depth steps, and a step nearer than that to its background lights a thin band of its shadow. ``cell``: coarse z-buffer cell, in projector pixels (default:
     the projected size of a depth pixel at the image centre, 2 to 8).
 
     Calling ``warper(depth_m, image)`` with ``depth_m`` float32 ``(h, w)`` (metres; 0, NaN and inf
@@ -322,13 +326,22 @@ class Warper:
     is ``cv2.remap`` (bilinear), which on CPU is far faster than an XLA gather.
     """
 
-    def __init__(self, calibration, camera_size=None, projector_size=None, max_depth_jump: float = 0.05, cell=None, steps: int = 4):
+    def __init__(
+        self, calibration, camera_size=None, projector_size=None, max_depth_jump: float | None = None,
+        max_grazing_deg: float = 87.0, cell: int | None = None, steps: int = 4,
+    ):  # fmt: skip
         self.mapping, self.projector_size = camera_to_projector_mapping(calibration, camera_size, projector_size)
         grid = self.mapping.rays_xy if isinstance(self.mapping, RigMapping) else self.mapping.pixels
         h, w = grid.shape[:2]
         if w < 2 or h < 2:
             raise ValueError(f"camera_size: expected at least 2x2 depth pixels, got {w}x{h}")
         self.camera_size = (w, h)
+        if max_depth_jump is None:
+            # A surface seen at angle θ from the camera ray changes depth by tan θ / f per pixel: steeper
+            # than the grazing limit is taken as an occlusion. A direct matrix hides f; assume a 70° field.
+            rig = getattr(calibration, "rig", calibration)
+            f = float(rig.camera.fx) * w / rig.camera.width if isinstance(self.mapping, RigMapping) else 0.714 * w
+            max_depth_jump = np.tan(np.radians(max_grazing_deg)) / f
         self.max_depth_jump = float(max_depth_jump)
         self.steps = int(steps)
         step, self.orientation = self._probe()
@@ -362,11 +375,11 @@ class Warper:
 
     def _lookup(self, depth) -> np.ndarray:
         with jax.enable_x64(True):
-            dual = forward_warp_lookup(
+            u, v = forward_warp_lookup(
                 self.mapping, jnp.asarray(depth), self.projector_size, self.max_depth_jump, self.cell, self.steps,
                 self.orientation,
             )  # fmt: skip
-        return _dual_to_image(np.asarray(dual), self.projector_size, self.cell)
+        return _dual_to_image(np.asarray(u), np.asarray(v), self.projector_size)
 
     def __call__(self, depth_m, image) -> np.ndarray:
         depth = self._check_depth(depth_m)

@@ -62,7 +62,9 @@ class VideoSink:
                 raise OSError(f"video sink: cannot open {self.path} for writing")
             self._size = (w, h)
         if (w, h) != self._size:
-            raise ValueError(f"video sink: frame size {w}x{h} differs from the video's {self._size[0]}x{self._size[1]}")
+            raise ValueError(
+                f"video sink: frame size {w}x{h} differs from the video's {self._size[0]}x{self._size[1]}"
+            )
         self._writer.write(cv2.cvtColor(np.ascontiguousarray(image), cv2.COLOR_RGB2BGR))
         self.frames += 1
 

@@ -36,10 +36,20 @@ def identification_pattern(width: int, height: int, display: int) -> np.ndarray:
     text = str(display)
     (tw, th), _ = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, scale, max(2, int(scale * 2)))
     org = ((width - tw) // 2, (height + th) // 2)
-    cv2.putText(image, text, org, cv2.FONT_HERSHEY_SIMPLEX, scale, (255, 255, 0), max(2, int(scale * 2)), cv2.LINE_AA)
+    cv2.putText(
+        image, text, org, cv2.FONT_HERSHEY_SIMPLEX, scale, (255, 255, 0), max(2, int(scale * 2)), cv2.LINE_AA
+    )
     label = f"display {display}: {width}x{height}"
     small = min(width, height) / 600
-    cv2.putText(image, label, (16, height - 24), cv2.FONT_HERSHEY_SIMPLEX, small, (255, 255, 255), max(1, int(small * 2)))
+    cv2.putText(
+        image,
+        label,
+        (16, height - 24),
+        cv2.FONT_HERSHEY_SIMPLEX,
+        small,
+        (255, 255, 255),
+        max(1, int(small * 2)),
+    )
     return image
 
 
@@ -54,10 +64,17 @@ class WindowSink:
     mode: scaling resamples the warped image).
     """
 
-    def __init__(self, size, display: int = 0, fullscreen: bool = True, identify_s: float = 2.0, on_quit=None):
+    def __init__(
+        self, size, display: int = 0, fullscreen: bool = True, identify_s: float = 2.0, on_quit=None
+    ):
         self._pg = _import_pygame()
         self.size = (int(size[0]), int(size[1]))
-        self.display, self.fullscreen, self.identify_s, self.on_quit = int(display), fullscreen, identify_s, on_quit
+        self.display, self.fullscreen, self.identify_s, self.on_quit = (
+            int(display),
+            fullscreen,
+            identify_s,
+            on_quit,
+        )
         self._screen = None
         self.frames = 0
 
@@ -67,7 +84,9 @@ class WindowSink:
         count = pg.display.get_num_displays()
         if not 0 <= self.display < count:
             pg.display.quit()
-            raise ValueError(f"window sink: display {self.display} does not exist ({count} found: 0..{count - 1})")
+            raise ValueError(
+                f"window sink: display {self.display} does not exist ({count} found: 0..{count - 1})"
+            )
         flags = pg.FULLSCREEN if self.fullscreen else 0
         self._screen = pg.display.set_mode(self.size, flags, display=self.display)
         pg.display.set_caption(f"diffprocam live: display {self.display}")

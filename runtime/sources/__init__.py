@@ -1,4 +1,4 @@
-"""Where depth frames come from: the simulator, recorded folders, OpenCV cameras, RealSense (:func:`open_source`).
+"""Where depth frames come from: the simulator, recorded folders, ROS bags, OpenCV cameras, RealSense (:func:`open_source`).
 
 A source has ``read() -> Frame | None`` (``None``: no frame in time), raises
 :class:`~runtime.errors.SourceDisconnected` while its device is gone (and reopens it on a later read) and
@@ -6,6 +6,8 @@ A source has ``read() -> Frame | None`` (``None``: no frame in time), raises
 ``camera_size`` ``(w, h)`` attribute.
 """
 
+from .bag import BagSource as BagSource
+from .bag import image_to_array as image_to_array
 from .pacing import Pacer as Pacer
 from .realsense import RealSenseSource as RealSenseSource
 from .recorded import DirectorySource as DirectorySource
@@ -18,7 +20,7 @@ from .video import VideoSource as VideoSource
 
 def open_source(spec: str, fps: float | None = 30.0, depth_scale: float = 0.001, camera_size=None,
                 cycle: int = 30, sim_scale: float = 1.0):  # fmt: skip
-    """A source from its command-line spec: ``sim``, ``dir:PATH``, ``video:DEV``, ``realsense``.
+    """A source from its command-line spec: ``sim``, ``dir:PATH``, ``bag:PATH``, ``video:DEV``, ``realsense``.
 
     **Arguments:** ``fps``: playback rate of simulated and recorded sources (``None``: as fast as read);
     ``depth_scale``: metres per depth-PNG unit; ``camera_size``: ``(w, h)`` video frames are resized to;
@@ -31,8 +33,10 @@ def open_source(spec: str, fps: float | None = 30.0, depth_scale: float = 0.001,
         return SimSource(rig=default_rgbd_rig(sim_scale), fps=fps, cycle=cycle)
     if kind == "dir" and arg:
         return DirectorySource(arg, depth_scale=depth_scale, fps=fps)
+    if kind == "bag" and arg:
+        return BagSource(arg, depth_scale=depth_scale, fps=fps)
     if kind == "video" and arg:
         return VideoSource(arg, camera_size=camera_size)
     if kind == "realsense" and not arg:
         return RealSenseSource()
-    raise ValueError(f"source {spec!r}: expected sim, dir:PATH, video:DEV or realsense")
+    raise ValueError(f"source {spec!r}: expected sim, dir:PATH, bag:PATH, video:DEV or realsense")

@@ -67,7 +67,9 @@ class RealSenseSource:
             return None
         t = time.perf_counter()
         frames = self._align.process(frames)
-        depth = np.asanyarray(frames.get_depth_frame().get_data()).astype(np.float32) * np.float32(self._depth_scale)
+        depth = np.asanyarray(frames.get_depth_frame().get_data()).astype(np.float32) * np.float32(
+            self._depth_scale
+        )
         colour_frame = frames.get_color_frame()
         colour = np.array(colour_frame.get_data(), dtype=np.uint8) if colour_frame else None
         self._index += 1

@@ -26,12 +26,14 @@ def find_sequence(path) -> tuple[list[pathlib.Path], list[pathlib.Path] | None]:
         raise FileNotFoundError(f"dir source: {root} is not a folder")
 
     def images(folder, match=lambda name: True):
-        return sorted(p for p in folder.iterdir() if p.suffix.lower() in _IMAGE_SUFFIXES and match(p.name.lower()))
+        return sorted(
+            p for p in folder.iterdir() if p.suffix.lower() in _IMAGE_SUFFIXES and match(p.name.lower())
+        )
 
     if (root / "depth").is_dir():
         depth = images(root / "depth")
         colour_dirs = [root / n for n in _COLOUR_NAMES if (root / n).is_dir()]
-        colour = images(colour_dirs[0]) if colour_dirs else None
+        colour = (images(colour_dirs[0]) if colour_dirs else None) or None
     else:
         depth = images(root, lambda n: "depth" in n)
         colour = images(root, lambda n: any(c in n for c in _COLOUR_NAMES)) or None

@@ -12,9 +12,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from diffprocam.models import RigidTransform
 from diffprocam.render.imaging import camera_rays
 from diffprocam.render.rigs import RgbdRig, default_rgbd_rig
-from diffprocam.models import RigidTransform
 from diffprocam.render.scene import Box, Plane, Sphere, cast_rays
 
 from ..frames import Frame
@@ -25,8 +25,12 @@ def orbiting_ball_scene(t: float, period_s: float = 1.0) -> tuple:
     """A wall 3 m away, a box standing before it and a ball circling in front of both once per
     ``period_s`` (periodic, so a pre-rendered cycle of one period loops seamlessly)."""
     phase = 2 * np.pi * t / period_s
-    ball = Sphere(jnp.array([0.45 * np.cos(phase), 0.1 + 0.2 * np.sin(phase), 2.0]), 0.22, albedo=(0.9, 0.35, 0.25))
-    box = Box(RigidTransform(jnp.eye(3), jnp.array([-0.55, 0.35, 2.6])), (0.25, 0.35, 0.2), albedo=(0.3, 0.5, 0.85))
+    ball = Sphere(
+        jnp.array([0.45 * np.cos(phase), 0.1 + 0.2 * np.sin(phase), 2.0]), 0.22, albedo=(0.9, 0.35, 0.25)
+    )
+    box = Box(
+        RigidTransform(jnp.eye(3), jnp.array([-0.55, 0.35, 2.6])), (0.25, 0.35, 0.2), albedo=(0.3, 0.5, 0.85)
+    )
     wall = Plane(RigidTransform(jnp.eye(3), jnp.array([0.0, 0.0, 3.0])), albedo=0.75)
     return (wall, box, ball)
 

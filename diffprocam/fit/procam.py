@@ -1,0 +1,445 @@
+"""Projector–camera calibration: one joint bundle adjustment of both devices and every board pose.
+
+Per view ``i`` the board (corners ``X_j`` in metres, ``Z = 0``) is seen by the camera at its detected
+corners ``c_ij`` and "seen" by the projector at ``p_ij`` (from decoded structured light,
+:mod:`diffprocam.fit.procam_corners`). With ``T_i = T_camera_board`` the model is
+
+    c_ij ≈ π_c(T_i X_j),        p_ij ≈ π_p(T_projector_camera · T_i X_j),
+
+``π`` each device's pinhole + Brown–Conrady projection. Shared parameters (the LM's shared block):
+camera ``(fx, fy, cx, cy, k1, k2, p1, p2, k3)``, projector the same, ``T_projector_camera`` as
+``(rvec, t)``; per-view blocks: the board poses, eliminated by the Schur complement of
+:mod:`diffprocam.fit.lm`. OpenCV's usual pipeline instead calibrates each device alone and then runs
+``stereoCalibrate`` with the intrinsics fixed: the projector's intrinsics are then fitted to its own
+noisy corners without the constraint that every board pose is *the same* for both devices, which is
+where its focal length goes wrong. The joint fit uses that constraint.
+
+The two devices' residuals have different noise (camera corners: detector noise; projector corners:
+decoding + local fits), so the fit is run twice: once with unit weights, then with each device's
+residuals scaled by ``1/σ`` from the first pass (maximum likelihood under Gaussian noise, and the
+covariance ``(JᵀJ)⁻¹`` is then in honest units).
+
+Initialisation: each device alone by Zhang's method with the principal point *free* (a projector's
+principal point lies at or beyond its bottom edge; the image centre is a bad guess) and its own
+bundle adjustment (:func:`diffprocam.fit.calibrate_camera.calibrate_camera`), then
+``T_projector_camera`` as the rotation average of ``T_projector_board,i · T_camera_board,i⁻¹``.
+"""
+
+import dataclasses
+import warnings
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Float
+
+from ..models import Camera, Projector, RigidTransform, distort_normalized, so3_exp, so3_log
+from .calibrate_camera import CameraModelOptions, calibrate_camera
+from .lm import LeastSquaresResult, make_block_problem, solve_block_least_squares
+
+DEVICE_NAMES = ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3")
+PARAMETER_NAMES = (
+    tuple(f"camera.{n}" for n in DEVICE_NAMES)
+    + tuple(f"projector.{n}" for n in DEVICE_NAMES)
+    + ("T.rx", "T.ry", "T.rz", "T.tx", "T.ty", "T.tz")
+)
+_VIEW_BUCKETS = (4, 8, 12, 16, 24, 32, 48, 64, 128, 256)
+
+
+class WeakGeometryWarning(UserWarning):
+    """The board views do not pin the intrinsics down: too few views, too little tilt, or large std."""
+
+
+@dataclasses.dataclass(frozen=True)
+class ProcamOptions:
+    """What the procam bundle adjustment estimates.
+
+    **Fields:**
+    - ``fix_k3``: keep ``k3 = 0`` on both devices (default: a 6th-order term on 9 views overfits; the
+      upstream OpenCV result of the bundled real data has a projector ``k3 = −24``).
+    - ``zero_tangent``: keep ``p1 = p2 = 0`` on both devices.
+    - ``fix_camera``: keep the camera's intrinsics and distortion at the given camera (``--camera``).
+    - ``fix_projector``: keep the projector's intrinsics and distortion at their initial value.
+    - ``priors``: ``{name: (mean, std)}`` Gaussian priors on parameters named as in
+      :data:`PARAMETER_NAMES` (``"projector.cy": (1240.0, 20.0)``), for weak geometry.
+    - ``min_tilt_spread_deg``, ``min_views``: below these the geometry is called weak (warning).
+    - ``reweight``: the second, noise-weighted pass (see the module docstring).
+    """
+
+    fix_k3: bool = True
+    zero_tangent: bool = False
+    fix_camera: bool = False
+    fix_projector: bool = False
+    priors: dict = dataclasses.field(default_factory=dict)
+    min_tilt_spread_deg: float = 15.0
+    min_views: int = 4
+    reweight: bool = True
+
+    def free_mask(self) -> np.ndarray:
+        device = np.ones(len(DEVICE_NAMES))
+        if self.fix_k3:
+            device[8] = 0
+        if self.zero_tangent:
+            device[6:8] = 0
+        cam = np.zeros_like(device) if self.fix_camera else device
+        proj = np.zeros_like(device) if self.fix_projector else device
+        return np.concatenate([cam, proj, np.ones(6)])
+
+
+@dataclasses.dataclass(frozen=True)
+class ProcamCalibration:
+    """The result of :func:`calibrate_procam`.
+
+    **Fields:**
+    - ``camera``, ``projector``, ``T_projector_camera``: the estimate.
+    - ``T_camera_board``: ``(m, 6)`` board poses as ``(rvec, tvec)``.
+    - ``params`` ``(24,)``, ``cov`` ``(24, 24)``: the shared vector (:data:`PARAMETER_NAMES`) and its
+      covariance (0 for fixed parameters); ``std``: ``{name: σ}``.
+    - ``rms_px``: ``{"camera": …, "projector": …}`` reprojection RMS over all corners (unweighted).
+    - ``view_rms``: ``(m, 2)`` per view, camera and projector.
+    - ``residuals_camera``, ``residuals_projector``: ``(m, n, 2)`` errors (NaN where not observed).
+    - ``sigma_px``: per-device noise estimates used for the weights.
+    - ``warnings``: plain-language warnings (weak geometry, outlier views, non-convergence).
+    - ``converged``, ``iterations``.
+    """
+
+    camera: Camera
+    projector: Projector
+    T_projector_camera: RigidTransform
+    T_camera_board: np.ndarray
+    params: np.ndarray
+    cov: np.ndarray
+    std: dict
+    rms_px: dict
+    view_rms: np.ndarray
+    residuals_camera: np.ndarray
+    residuals_projector: np.ndarray
+    sigma_px: dict
+    warnings: list
+    converged: bool
+    iterations: int
+
+
+def _project(theta, points):
+    xd = distort_normalized(points[:, :2] / points[:, 2:3], theta[4:9])
+    return jnp.stack([theta[0] * xd[:, 0] + theta[2], theta[1] * xd[:, 1] + theta[3]], axis=-1)
+
+
+def _procam_residuals(shared, pose, data):
+    """Both devices' corner errors of one view, ``(2n, 2)``: camera rows, then projector rows, each
+    scaled by its device weight."""
+    board, cam_uv, proj_uv, weight = data
+    points = board @ so3_exp(pose[:3]).T + pose[3:]
+    in_projector = points @ so3_exp(shared[18:21]).T + shared[21:24]
+    r_cam = (_project(shared[0:9], points) - cam_uv) * weight[0]
+    r_proj = (_project(shared[9:18], in_projector) - proj_uv) * weight[1]
+    return jnp.concatenate([r_cam, r_proj], axis=0)
+
+
+def _bucket(m: int) -> int:
+    return next((b for b in _VIEW_BUCKETS if b >= m), m)
+
+
+def _average_pose(Rs: np.ndarray, ts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Chordal mean of rotations (SVD projection of their sum) and mean translation."""
+    U, _, Vt = np.linalg.svd(Rs.sum(axis=0))
+    D = np.diag([1.0, 1.0, np.linalg.det(U @ Vt)])
+    return U @ D @ Vt, ts.mean(axis=0)
+
+
+def _device_theta(camera: Camera) -> np.ndarray:
+    dist = np.zeros(5)
+    d = np.asarray(camera.dist, np.float64)[:5]
+    dist[: len(d)] = d
+    return np.concatenate([[float(camera.fx), float(camera.fy), float(camera.cx), float(camera.cy)], dist])
+
+
+class _Observations:
+    """Views packed for the solver: ``(m_pad, n, ...)`` arrays with masks."""
+
+    def __init__(self, boards, cam_corners, proj_corners, proj_ok):
+        self.m = len(boards)
+        self.n = max(len(b) for b in boards)
+        self.m_pad = _bucket(self.m)
+        m_pad, n = self.m_pad, self.n
+        self.board = np.zeros((m_pad, n, 3))
+        self.cam = np.zeros((m_pad, n, 2))
+        self.proj = np.zeros((m_pad, n, 2))
+        self.cam_mask = np.zeros((m_pad, n))
+        self.proj_mask = np.zeros((m_pad, n))
+        for i in range(m_pad):
+            j = i if i < self.m else 0
+            fill = np.arange(n) % len(boards[j])
+            self.board[i] = boards[j][fill]
+            self.cam[i] = cam_corners[j][fill]
+            ok = proj_ok[j][fill]
+            self.proj[i] = np.where(ok[:, None], proj_corners[j][fill], cam_corners[j][fill])
+            if i < self.m:
+                self.cam_mask[i, : len(boards[j])] = 1.0
+                self.proj_mask[i, : len(boards[j])] = proj_ok[j].astype(float)
+        self.block_mask = (np.arange(m_pad) < self.m).astype(float)
+
+
+def _solve(obs: _Observations, shared0, poses0, free, weights, priors, *, block_mask=None, cam_mask=None,
+           proj_mask=None, max_steps=100) -> LeastSquaresResult:
+    cam_mask = obs.cam_mask if cam_mask is None else cam_mask
+    proj_mask = obs.proj_mask if proj_mask is None else proj_mask
+    prior_mean = np.array(shared0, dtype=float)
+    prior_std = np.full(len(PARAMETER_NAMES), np.inf)
+    for name, (mean, std) in priors.items():
+        if name not in PARAMETER_NAMES:
+            raise ValueError(f"prior on {name!r}: expected one of {', '.join(PARAMETER_NAMES)}")
+        k = PARAMETER_NAMES.index(name)
+        prior_mean[k], prior_std[k] = float(mean), float(std)
+    w = np.broadcast_to(np.asarray(weights, float), (obs.m_pad, 2))
+    problem = make_block_problem(
+        _procam_residuals,
+        (jnp.asarray(obs.board), jnp.asarray(obs.cam), jnp.asarray(obs.proj), jnp.asarray(w)),
+        len(PARAMETER_NAMES),
+        6,
+        point_mask=np.concatenate([cam_mask, proj_mask], axis=1),
+        block_mask=obs.block_mask if block_mask is None else block_mask,
+        shared_free=free,
+        prior_mean=prior_mean,
+        prior_std=prior_std,
+    )
+    return solve_block_least_squares(problem, shared0, poses0, max_steps=max_steps)
+
+
+def _split_residuals(result: LeastSquaresResult, obs: _Observations, weights):
+    r = np.asarray(result.residuals[: obs.m])
+    n = obs.n
+    r_cam = r[:, :n] / weights[0]
+    r_proj = r[:, n:] / weights[1]
+    r_cam = np.where(obs.cam_mask[: obs.m, :, None] > 0, r_cam, np.nan)
+    r_proj = np.where(obs.proj_mask[: obs.m, :, None] > 0, r_proj, np.nan)
+    return r_cam, r_proj
+
+
+def _rms(r, axis=None):
+    sq = np.nansum(r**2, axis=-1)
+    cnt = np.sum(np.isfinite(r[..., 0]), axis=axis)
+    return np.sqrt(np.nansum(sq, axis=axis) / np.maximum(cnt, 1))
+
+
+def _geometry_warnings(poses: np.ndarray, options: ProcamOptions) -> list[str]:
+    out = []
+    m = len(poses)
+    if m < options.min_views:
+        out.append(
+            f"only {m} board views: the intrinsics are weakly determined; add views (8–15 is typical) or "
+            "fix the camera with --camera"
+        )
+    normals = np.asarray(so3_exp(jnp.asarray(poses[:, :3])))[:, :, 2]
+    cosines = np.clip(normals @ normals.T, -1.0, 1.0)
+    spread = float(np.degrees(np.arccos(cosines.min())))
+    if spread < options.min_tilt_spread_deg:
+        out.append(
+            f"the board normals differ by at most {spread:.1f}° between views (need ≳ {options.min_tilt_spread_deg:.0f}°): "
+            "focal lengths and principal points are nearly unobservable; tilt the board 20–45° in "
+            "different directions, or lock/prior the intrinsics"
+        )
+    return out
+
+
+def _initial(boards, cam_corners, proj_corners, proj_ok, camera_size, projector_size, camera, options):
+    device_options = CameraModelOptions(fix_k3=options.fix_k3, zero_tangent=options.zero_tangent)
+    cam_fit = calibrate_camera(cam_corners, boards, camera_size, device_options)
+    poses_c = np.concatenate(
+        [np.asarray(so3_log(cam_fit.T_camera_board.R)), np.asarray(cam_fit.T_camera_board.t)], axis=1
+    )
+    cam_theta = _device_theta(cam_fit.camera if camera is None else camera)
+    usable = [i for i in range(len(boards)) if proj_ok[i].sum() >= 6]
+    if len(usable) < 2:
+        raise ValueError(
+            f"only {len(usable)} views have at least 6 decoded projector corners: check that the patterns "
+            "light the board and decode (decode coverage)"
+        )
+    proj_fit = calibrate_camera(
+        [proj_corners[i][proj_ok[i]] for i in usable],
+        [boards[i][proj_ok[i]] for i in usable],
+        projector_size,
+        device_options,
+    )
+    R_c = np.asarray(so3_exp(jnp.asarray(poses_c[usable, :3])))
+    R_p = np.asarray(proj_fit.T_camera_board.R)
+    t_c, t_p = poses_c[usable, 3:], np.asarray(proj_fit.T_camera_board.t)
+    R_pc = np.einsum("mij,mkj->mik", R_p, R_c)  # R_p R_cᵀ
+    t_pc = t_p - np.einsum("mij,mj->mi", R_pc, t_c)
+    R, t = _average_pose(R_pc, t_pc)
+    shared = np.concatenate([cam_theta, _device_theta(proj_fit.camera), np.asarray(so3_log(jnp.asarray(R))), t])
+    return shared, poses_c
+
+
+def calibrate_procam(
+    boards: list[Float[np.ndarray, "n 3"]],
+    camera_corners: list[Float[np.ndarray, "n 2"]],
+    projector_corners: list[Float[np.ndarray, "n 2"]],
+    camera_size: tuple[int, int],
+    projector_size: tuple[int, int],
+    options: ProcamOptions = ProcamOptions(),
+    *,
+    camera: Camera | None = None,
+    max_steps: int = 100,
+) -> ProcamCalibration:
+    """Calibrate a camera, a projector and the pose between them from board views.
+
+    **Arguments:**
+    - ``boards``: per view, board corners ``(n, 3)`` in metres (``Z = 0``).
+    - ``camera_corners``: per view, detected camera corners ``(n, 2)`` (all ``n`` found).
+    - ``projector_corners``: per view, projector pixels ``(n, 2)`` of the same corners, NaN where
+      decoding failed (:func:`diffprocam.fit.procam_corners.projector_corners`).
+    - ``camera_size``, ``projector_size``: ``(width, height)``.
+    - ``options``: :class:`ProcamOptions`; ``camera``: a calibrated camera, used as the camera's start
+      (and kept fixed with ``options.fix_camera``).
+
+    **Returns:** a :class:`ProcamCalibration`. Warnings also go to :mod:`warnings` as
+    :class:`WeakGeometryWarning`.
+    """
+    if camera is None and options.fix_camera:
+        raise ValueError("fix_camera needs a calibrated camera (pass camera=, or --camera camera.json)")
+    boards = [np.asarray(b, np.float64).reshape(-1, 3) for b in boards]
+    cam_corners = [np.asarray(c, np.float64).reshape(-1, 2) for c in camera_corners]
+    proj_corners = [np.asarray(p, np.float64).reshape(-1, 2) for p in projector_corners]
+    proj_ok = [np.all(np.isfinite(p), axis=1) for p in proj_corners]
+    shared0, poses0 = _initial(boards, cam_corners, proj_corners, proj_ok, camera_size, projector_size, camera, options)
+    obs = _Observations(boards, cam_corners, proj_corners, proj_ok)
+    poses_pad = np.repeat(poses0[:1], obs.m_pad, axis=0)
+    poses_pad[: obs.m] = poses0
+    free = options.free_mask()
+    weights = np.ones(2)
+    result = _solve(obs, shared0, poses_pad, free, weights, options.priors, max_steps=max_steps)
+    r_cam, r_proj = _split_residuals(result, obs, weights)
+    sigma = {"camera": float(_rms(r_cam)), "projector": float(_rms(r_proj))}
+    if options.reweight:
+        weights = 1.0 / np.maximum(np.array([sigma["camera"], sigma["projector"]]) / np.sqrt(2.0), 1e-6)
+        result = _solve(obs, np.asarray(result.shared), np.asarray(result.blocks), free, weights, options.priors,
+                        max_steps=max_steps)  # fmt: skip
+        r_cam, r_proj = _split_residuals(result, obs, weights)
+    return _package(result, obs, r_cam, r_proj, sigma, camera_size, projector_size, options)
+
+
+def _package(result, obs, r_cam, r_proj, sigma, camera_size, projector_size, options) -> ProcamCalibration:
+    theta = np.asarray(result.shared)
+    cov = np.asarray(result.shared_cov)
+    std = {name: float(s) for name, s in zip(PARAMETER_NAMES, np.sqrt(np.maximum(np.diag(cov), 0.0)), strict=True)}
+    cam = Camera(*theta[0:4], *camera_size, dist=theta[4:9])
+    proj = Projector(*theta[9:13], *projector_size, dist=theta[13:18])
+    T = RigidTransform(so3_exp(jnp.asarray(theta[18:21])), jnp.asarray(theta[21:24]))
+    poses = np.asarray(result.blocks[: obs.m])
+    view_rms = np.stack([_rms(r_cam, axis=1), _rms(r_proj, axis=1)], axis=1)
+    notes = _geometry_warnings(poses, options)
+    for device in ("camera", "projector"):
+        rel = max(std[f"{device}.fx"] / theta[0 if device == "camera" else 9], 0.0)
+        if rel > 0.01:
+            notes.append(
+                f"the {device} focal length is uncertain by {100 * rel:.1f}% (1σ): the views do not constrain it; "
+                "add tilted views or fix/prior it"
+            )
+    median = np.median(view_rms, axis=0)
+    for i, (rc, rp) in enumerate(view_rms):
+        if rc > 3 * median[0] or rp > 3 * median[1]:
+            notes.append(f"view {i} fits badly (camera {rc:.2f} px, projector {rp:.2f} px RMS, > 3× the median): "
+                         "check its detection and decoding")  # fmt: skip
+    if not bool(result.converged):
+        notes.append(f"the bundle adjustment did not converge ({result.reason}); the result may be off")
+    for note in notes:
+        warnings.warn(note, WeakGeometryWarning, stacklevel=3)
+    return ProcamCalibration(
+        camera=cam, projector=proj, T_projector_camera=T, T_camera_board=poses, params=theta, cov=cov, std=std,
+        rms_px={"camera": float(_rms(r_cam)), "projector": float(_rms(r_proj))}, view_rms=view_rms,
+        residuals_camera=r_cam, residuals_projector=r_proj, sigma_px=sigma, warnings=notes,
+        converged=bool(result.converged), iterations=int(result.iterations),
+    )  # fmt: skip
+
+
+def cross_validate(
+    boards, camera_corners, projector_corners, calibration: ProcamCalibration, options: ProcamOptions = ProcamOptions(),
+    *, max_steps: int = 100,
+) -> np.ndarray:
+    """Leave-one-view-out prediction error of the projector corners, ``(m,)`` RMS pixels.
+
+    For each view ``i``: fit every parameter on the other views (from the full fit, with the same noise
+    weights), then place view ``i``'s board from its *camera* corners alone (the calibrated camera
+    fixed) and predict its projector corners. Unlike the reprojection RMS, which the fit minimised, this
+    error measures how well the calibration maps camera observations to projector pixels on data it has
+    not seen: the number to trust.
+    """
+    boards = [np.asarray(b, np.float64).reshape(-1, 3) for b in boards]
+    cam_corners = [np.asarray(c, np.float64).reshape(-1, 2) for c in camera_corners]
+    proj_corners = [np.asarray(p, np.float64).reshape(-1, 2) for p in projector_corners]
+    proj_ok = [np.all(np.isfinite(p), axis=1) for p in proj_corners]
+    obs = _Observations(boards, cam_corners, proj_corners, proj_ok)
+    if obs.m < 3:
+        raise ValueError(f"cross-validation needs at least 3 views, got {obs.m}")
+    s = calibration.sigma_px
+    weights = 1.0 / np.maximum(np.array([s["camera"], s["projector"]]) / np.sqrt(2.0), 1e-6)
+    if not options.reweight:
+        weights = np.ones(2)
+    poses = np.repeat(calibration.T_camera_board[:1], obs.m_pad, axis=0)
+    poses[: obs.m] = calibration.T_camera_board
+    free = options.free_mask()
+    errors = np.full(obs.m, np.nan)
+    for i in range(obs.m):
+        if not proj_ok[i].any():
+            continue
+        keep = obs.block_mask.copy()
+        keep[i] = 0.0
+        fit = _solve(obs, calibration.params, poses, free, weights, options.priors, block_mask=keep,
+                     max_steps=max_steps)  # fmt: skip
+        only = np.zeros(obs.m_pad)
+        only[i] = 1.0
+        held = _solve(obs, np.asarray(fit.shared), poses, np.zeros_like(free), weights, {}, block_mask=only,
+                      proj_mask=np.zeros_like(obs.proj_mask), max_steps=max_steps)  # fmt: skip
+        shared = np.asarray(fit.shared)
+        board_in_cam = obs.board[i] @ np.asarray(so3_exp(jnp.asarray(held.blocks[i, :3]))).T + np.asarray(held.blocks[i, 3:])
+        pred = np.asarray(_project(jnp.asarray(shared[9:18]), jnp.asarray(
+            board_in_cam @ np.asarray(so3_exp(jnp.asarray(shared[18:21]))).T + shared[21:24])))
+        e = (pred - obs.proj[i])[obs.proj_mask[i] > 0]
+        errors[i] = float(np.sqrt(np.mean(np.sum(e**2, axis=1))))
+    return errors
+
+
+def _map_point(theta, uv_c, depth):
+    """Camera pixel + z-depth → projector pixel under the shared parameters ``theta`` (24,)."""
+    cam = Camera(*theta[0:4], 2, 2, dist=theta[4:9])
+    proj = Projector(*theta[9:13], 2, 2, dist=theta[13:18])
+    p = cam.unproject(uv_c, depth)
+    q = p @ so3_exp(theta[18:21]).T + theta[21:24]
+    return proj.project(q)
+
+
+@jax.jit
+def _mapping_std(theta, cov, uv_c, depth):
+    J = jax.vmap(jax.jacfwd(_map_point), in_axes=(None, 0, 0))(theta, uv_c, depth)  # (n, 2, 24)
+    var = jnp.einsum("nip,pq,niq->n", J, cov, J)
+    return jnp.sqrt(jnp.maximum(var, 0.0))
+
+
+def projector_uncertainty_map(
+    calibration: ProcamCalibration, depth_m: float | None = None, step_px: int = 16
+) -> Float[np.ndarray, "h w"]:
+    """1σ error (projector pixels, ``sqrt`` of the trace of the 2×2 covariance) of the mapping camera
+    pixel + depth → projector pixel, on a grid of projector pixels every ``step_px``.
+
+    Each grid pixel's ray is cut at projector z-depth ``depth_m`` (default: the median board distance
+    in the projector frame); that point's camera pixel and depth are held fixed and the mapping's
+    Jacobian with respect to all shared parameters is pushed through their covariance. NaN where the
+    point falls outside the camera image. Small in the middle of the calibrated volume, growing towards
+    the corners the boards never covered: where to expect the warp to drift.
+    """
+    theta = calibration.params
+    proj, cam, T = calibration.projector, calibration.camera, calibration.T_projector_camera
+    if depth_m is None:
+        board_centres = calibration.T_camera_board[:, 3:] @ np.asarray(T.R).T + np.asarray(T.t)
+        depth_m = float(np.median(board_centres[:, 2]))
+    us = np.arange(step_px / 2, proj.width, step_px)
+    vs = np.arange(step_px / 2, proj.height, step_px)
+    grid = np.stack(np.meshgrid(us, vs), axis=-1).reshape(-1, 2)
+    q = np.asarray(proj.unproject(jnp.asarray(grid), jnp.full(len(grid), depth_m)))
+    p = (q - np.asarray(T.t)) @ np.asarray(T.R)
+    uv_c = np.asarray(cam.project(jnp.asarray(p)))
+    inside = (uv_c[:, 0] >= 0) & (uv_c[:, 0] <= cam.width - 1) & (uv_c[:, 1] >= 0) & (uv_c[:, 1] <= cam.height - 1)
+    sigma = np.asarray(_mapping_std(jnp.asarray(theta), jnp.asarray(calibration.cov), jnp.asarray(uv_c),
+                                    jnp.asarray(p[:, 2])))  # fmt: skip
+    return np.where(inside, sigma, np.nan).reshape(len(vs), len(us))

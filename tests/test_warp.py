@@ -1,0 +1,156 @@
+"""The hard forward warp against a ray-cast ideal, its inputs, and its two calibration kinds."""
+
+import pathlib
+
+import cv2
+import numpy as np
+import pytest
+import warp_scenes as ws
+
+from diffprocam.io import DirectCalibration
+from diffprocam.render import Warper
+
+ARTIFACTS = pathlib.Path(__file__).resolve().parent.parent / "out" / "test-artifacts" / "warp"
+CAMERA, PROJECTOR = (256, 212), (640, 400)  # Kinect v2 and a 1280×800 projector at half resolution
+
+
+@pytest.fixture(scope="module")
+def setup():
+    rig = ws.make_rig(CAMERA, PROJECTOR)
+    scene = ws.make_scene()
+    depth = ws.render_depth(rig, scene)
+    return rig, scene, depth, Warper(rig)
+
+
+def test_matches_ray_cast_ideal_with_occlusions(setup):
+    """Boxes and a ball before a wall, lens-shifted projector: lit where the camera sees, right colour,
+    dark where it cannot see (shadows of the boxes, outside its image)."""
+    rig, scene, depth, warper = setup
+    content = ws.content_image(*CAMERA)
+    ideal, seen = ws.ideal_projector_image(rig, scene, content)
+    image = warper(depth, content)
+    _, lit = warper.lookup(depth)
+    assert image.dtype == np.uint8 and image.shape == (PROJECTOR[1], PROJECTOR[0], 3)
+    assert 0.03 < (~seen).mean() < 0.5  # the scene really has regions the camera cannot see
+    coverage = lit[seen].mean()
+    colour_error = np.abs(image.astype(float) - ideal)[seen & lit].mean()
+    leak = (lit & ~seen).mean()
+    ARTIFACTS.mkdir(parents=True, exist_ok=True)
+    error_map = np.zeros_like(image)
+    error_map[seen & lit] = np.clip(8 * np.abs(image.astype(float) - ideal)[seen & lit], 0, 255).astype(np.uint8)
+    error_map[seen & ~lit] = (0, 0, 255)  # seen but dark: red (RGB)
+    error_map[lit & ~seen] = (255, 0, 255)  # lit but unseen: magenta
+    for name, picture in (("projector", image), ("ideal", ideal.round().astype(np.uint8)), ("error", error_map)):
+        cv2.imwrite(str(ARTIFACTS / f"{name}.png"), picture[..., ::-1])
+    print(f"coverage {coverage:.4%}, colour error {colour_error:.3f}, leak {leak:.4%}")
+    assert coverage >= 0.995
+    assert colour_error <= 3.0
+    assert leak <= 0.005
+
+
+def test_high_resolution_content_is_sampled_in_the_same_field_of_view(setup):
+    rig, scene, depth, warper = setup
+    content = ws.content_image(CAMERA[0] * 15 // 4, CAMERA[1] * 5 // 2)  # another size and aspect
+    ideal, seen = ws.ideal_projector_image(rig, scene, content)
+    image = warper(depth, content)
+    _, lit = warper.lookup(depth)
+    assert np.abs(image.astype(float) - ideal)[seen & lit].mean() <= 3.0
+
+
+def test_invalid_depth_projects_nothing_and_never_crashes(setup):
+    rig, _, depth, warper = setup
+    content = ws.content_image(*CAMERA)
+    bad = depth.copy()
+    bad[:, : CAMERA[0] // 2] = np.nan
+    bad[: CAMERA[1] // 3] = 0.0
+    bad[-10:] = np.inf
+    bad[50:60, 200:210] = -1.0
+    _, lit_all = warper.lookup(depth)
+    uv, lit = warper.lookup(bad)
+    assert lit.sum() > 0.1 * lit_all.sum()
+    assert np.all(uv[lit, 0] >= CAMERA[0] // 2 - 1e-3)  # only measured pixels are used
+    assert np.all(uv[lit, 1] >= CAMERA[1] // 3 - 1e-3) and np.all(uv[lit, 1] <= CAMERA[1] - 11 + 1e-3)
+    for hopeless in (np.zeros_like(depth), np.full_like(depth, np.nan), np.full_like(depth, -2.0)):
+        assert not np.any(warper(hopeless, content))
+
+
+@pytest.mark.parametrize(
+    "depth_shape, depth_dtype, image_shape, image_dtype, match",
+    [
+        ((212, 255), np.float32, (212, 256, 3), np.uint8, r"depth: expected shape \(h, w\) = \(212, 256\)"),
+        ((212, 256), np.uint16, (212, 256, 3), np.uint8, "depth: expected float32 metres"),
+        ((212, 256), np.float32, (212, 256), np.uint8, r"image: expected uint8 \(h, w, 3\)"),
+        ((212, 256), np.float32, (212, 256, 3), np.float32, "image: expected uint8"),
+        ((212, 256), np.float32, (212, 256, 4), np.uint8, "image: expected uint8"),
+    ],
+)
+def test_wrong_shape_or_dtype_names_what_was_expected(setup, depth_shape, depth_dtype, image_shape, image_dtype, match):
+    warper = setup[3]
+    with pytest.raises(ValueError, match=match):
+        warper(np.ones(depth_shape, depth_dtype), np.zeros(image_shape, image_dtype))
+
+
+def _direct_calibration(rig) -> DirectCalibration:
+    """The report's ``M = K_p [R K_c⁻¹ | t]`` of a distortion-free rig."""
+    K_c, K_p = np.asarray(rig.camera.K), np.asarray(rig.projector.K)
+    R, t = np.asarray(rig.T_projector_camera.R), np.asarray(rig.T_projector_camera.t)
+    M = K_p @ np.hstack([R @ np.linalg.inv(K_c), t[:, None]])
+    return DirectCalibration(M / np.linalg.norm(M), rig.projector.width, rig.projector.height)
+
+
+def test_direct_matrix_warps_like_the_rig_it_came_from(setup):
+    rig, scene, _, _ = setup
+    pinhole = ws.make_rig(CAMERA, PROJECTOR)
+    pinhole = type(pinhole)(
+        type(pinhole.camera).from_opencv(pinhole.camera.K, None, *CAMERA),
+        type(pinhole.projector).from_opencv(pinhole.projector.K, None, *PROJECTOR),
+        pinhole.T_projector_camera,
+    )
+    depth = ws.render_depth(pinhole, scene)
+    direct = Warper(_direct_calibration(pinhole), camera_size=CAMERA)
+    uv_a, lit_a = Warper(pinhole).lookup(depth)
+    uv_b, lit_b = direct.lookup(depth)
+    assert direct.projector_size == PROJECTOR
+    assert (lit_a != lit_b).mean() < 1e-3
+    both = lit_a & lit_b
+    assert np.median(np.abs(uv_a[both] - uv_b[both])) < 1e-3
+
+
+def test_projector_size_rescales_the_output(setup):
+    rig, _, depth, warper = setup
+    small = Warper(rig, projector_size=(320, 200))
+    _, lit_small = small.lookup(depth)
+    _, lit = warper.lookup(depth)
+    assert lit_small.shape == (200, 320)
+    assert abs(lit_small.mean() - lit.mean()) < 0.01
+
+
+def test_direct_matrix_needs_the_camera_size(setup):
+    with pytest.raises(ValueError, match="camera_size"):
+        Warper(_direct_calibration(setup[0]))
+
+
+def test_rejects_a_camera_only_calibration(setup):
+    from diffprocam.io import Calibration
+
+    with pytest.raises(ValueError, match="camera\\+projector"):
+        Warper(Calibration(setup[0].camera))
+
+
+def test_front_surface_wins_where_two_overlap():
+    """A small near card in front of a far wall: the card's content, never the wall's, where it is."""
+    rig = ws.make_rig(CAMERA, PROJECTOR)
+    w, h = CAMERA
+    depth = np.full((h, w), 2.0, np.float32)
+    depth[80:130, 100:160] = 1.0
+    content = np.zeros((h, w, 3), np.uint8)
+    content[80:130, 100:160] = 255
+    image = Warper(rig)(depth, content)
+    card = image[..., 0] > 250
+    # Inside the card's outline in the projector every pixel shows the card: no holes, no wall through it.
+    hull = cv2.convexHull(np.stack(np.nonzero(card)[::-1], -1).astype(np.int32))
+    outline = cv2.fillConvexPoly(np.zeros(card.shape, np.uint8), hull, 1)
+    inner = cv2.erode(outline, np.ones((5, 5), np.uint8)) > 0
+    assert np.all(card[inner])
+    expected = 50 * 60 * float(rig.projector.fx / rig.camera.fx) ** 2
+    assert 0.8 * expected < card.sum() < 1.2 * expected
