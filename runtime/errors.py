@@ -12,9 +12,7 @@ class SourceExhausted(Exception):
 class MissingDependency(ImportError):
     """An optional extra (pygame, pyrealsense2, rosbags) is needed for the requested source or sink."""
 
-    def __init__(self, module: str, extra: str, what: str):
-        super().__init__(
-            f"{what} needs the Python package '{module}', which is not installed: "
-            f"pip install 'diffprocam[{extra}]' (or pip install {module})"
-        )
+    def __init__(self, module: str, extra: str | None, what: str, install: str | None = None):
+        install = install or f"pip install 'diffprocam[{extra}]' (or pip install {module})"
+        super().__init__(f"{what} needs the Python package '{module}', which is not installed: {install}")
         self.name = module

@@ -15,6 +15,7 @@ a disconnected source with exponential backoff, and the output thread counts sin
 overrun the sink timeout. :class:`DropPolicy` says which faulty frames are not projected.
 """
 
+import collections
 import dataclasses
 import threading
 import time
@@ -37,8 +38,9 @@ class DropPolicy:
     **Fields:** ``late_after_s``: a frame older than this when it reaches the loop is *late* (counted);
     ``max_age_s``: a frame older than this when processing starts is stale and dropped (``None``: never;
     projecting a stale frame onto a moving scene misaligns it, but on a machine slower than the source
-    every frame is older than one processing period); ``invalid_threshold``: a frame with a larger
-    fraction of pixels without depth counts as *invalid depth*; ``max_invalid_fraction``: above this it is
+    every frame is older than one processing period); ``invalid_threshold``: a frame whose fraction of pixels
+    without depth exceeds the source's usual fraction (the median of its last 31 frames) by more than this
+    counts as *invalid depth*; ``max_invalid_fraction``: a frame missing more than this fraction is
     dropped (the projector keeps showing the previous frame); ``drop_duplicates``: a repeated sequence
     number is not processed again; ``sink_timeout_s``: a write that takes longer counts as a sink timeout;
     ``retry_initial_s`` / ``retry_max_s``: backoff between reads of a disconnected source (doubling).
@@ -116,6 +118,7 @@ class LiveLoop:
         self._capture_box = Mailbox()
         self._output_box = Mailbox()
         self._last_index: int | None = None
+        self._invalid_history = collections.deque(maxlen=31)
         self._first_done: float | None = None  # perf_counter() at the end of the first processed frame
         self._last_done: float | None = None
         self._n_done = 0
@@ -173,7 +176,11 @@ class LiveLoop:
         if time.perf_counter() - frame.t_capture > p.late_after_s:
             h.count("late")
         invalid = invalid_depth_fraction(frame.depth)
-        if invalid > p.invalid_threshold:
+        # A sensor always misses some pixels (edges, black or shiny surfaces): a frame is faulty when it
+        # misses clearly more than the source usually does (the median of its recent frames).
+        typical = float(np.median(self._invalid_history)) if self._invalid_history else 0.0
+        self._invalid_history.append(invalid)
+        if invalid > typical + p.invalid_threshold:
             h.count("invalid_depth")
         if invalid > p.max_invalid_fraction:
             h.count("dropped_policy")

@@ -5,6 +5,7 @@ import os
 
 os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", os.path.join(os.path.dirname(__file__), "..", ".cache", "jax"))
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -124,13 +125,14 @@ def flat(y):
 def _residual_vector(problem, shape, raw=False):
     p = shape[0]
 
-    def fn(x):
-        y = (jnp.asarray(x[:p]), jnp.asarray(x[p:]).reshape(shape[1]))
+    @eqx.filter_jit
+    def fn(problem, x):
+        y = (x[:p], x[p:].reshape(shape[1]))
         if raw:
-            return np.ravel(problem.observation_residuals(y))
-        return np.concatenate([np.ravel(r) for r in jax.tree_util.tree_leaves(problem.residuals(y))])
+            return jnp.ravel(problem.observation_residuals(y))
+        return jnp.concatenate([jnp.ravel(r) for r in jax.tree_util.tree_leaves(problem.residuals(y))])
 
-    return fn
+    return lambda x: np.asarray(fn(problem, jnp.asarray(x)))
 
 
 def _central_jacobian(fn, x0, h=1e-6):
@@ -235,8 +237,10 @@ def test_gaussian_prior_pulls_towards_its_mean():
 def test_padding_blocks_and_points_change_nothing():
     problem, shared0, blocks0, _ = build("exp_offsets")
     x, y = problem.data
-    pad_x = jnp.concatenate([jnp.concatenate([x, x[:, :5]], 1), x[:2, :30]], 0)
-    pad_y = jnp.concatenate([jnp.concatenate([y, y[:, :5] + 7.0], 1), y[:2, :30] - 5.0], 0)
+    wide_x = jnp.concatenate([x, x[:, :5]], 1)
+    wide_y = jnp.concatenate([y, y[:, :5] + 7.0], 1)
+    pad_x = jnp.concatenate([wide_x, wide_x[:2]], 0)
+    pad_y = jnp.concatenate([wide_y, wide_y[:2] - 5.0], 0)
     mask = np.zeros((8, 30))
     mask[:6, :25] = 1.0
     padded = make_block_problem(

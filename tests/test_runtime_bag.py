@@ -14,12 +14,19 @@ H, W = 6, 8
 
 
 def image_msg(types, pixels, encoding, stamp_ns, bigendian=False):
-    Image, Header, Time = (types.types[n] for n in ("sensor_msgs/msg/Image", "std_msgs/msg/Header", "builtin_interfaces/msg/Time"))
+    Image, Header, Time = (
+        types.types[n]
+        for n in ("sensor_msgs/msg/Image", "std_msgs/msg/Header", "builtin_interfaces/msg/Time")
+    )
     channels = 1 if pixels.ndim == 2 else pixels.shape[2]
     data = pixels.astype(pixels.dtype.newbyteorder(">" if bigendian else "<")).tobytes()
     step = W * channels * pixels.dtype.itemsize
     time = Time(sec=stamp_ns // 10**9, nanosec=stamp_ns % 10**9)
-    header = Header(stamp=time, frame_id="camera") if "seq" not in Header.__dataclass_fields__ else Header(seq=0, stamp=time, frame_id="camera")
+    header = (
+        Header(stamp=time, frame_id="camera")
+        if "seq" not in Header.__dataclass_fields__
+        else Header(seq=0, stamp=time, frame_id="camera")
+    )
     return Image(header=header, height=H, width=W, encoding=encoding, is_bigendian=int(bigendian), step=step,
                  data=np.frombuffer(data, np.uint8))  # fmt: skip
 
@@ -31,7 +38,9 @@ def sequence(n=4):
     return depth, colour
 
 
-def write_bag(path, version, depth, colour, depth_encoding="16UC1", colour_encoding="bgr8", storage="sqlite3"):
+def write_bag(
+    path, version, depth, colour, depth_encoding="16UC1", colour_encoding="bgr8", storage="sqlite3"
+):
     if version == 1:
         from rosbags.rosbag1 import Writer
 
@@ -52,7 +61,9 @@ def write_bag(path, version, depth, colour, depth_encoding="16UC1", colour_encod
             pixels = c[..., ::-1] if colour_encoding == "bgr8" else c
             writer.write(c_colour, t, serialize(image_msg(types, pixels, colour_encoding, t), msgtype))
             dpix = d.astype(np.float32) * 0.001 if depth_encoding == "32FC1" else d
-            writer.write(c_depth, t + 1000, serialize(image_msg(types, dpix, depth_encoding, t + 1000), msgtype))
+            writer.write(
+                c_depth, t + 1000, serialize(image_msg(types, dpix, depth_encoding, t + 1000), msgtype)
+            )
 
 
 @pytest.mark.parametrize(

@@ -16,6 +16,7 @@ def run_live(argv):
     return args.handler(args)
 
 
+@pytest.mark.slow  # ~30 s on a loaded 2-core machine: rig and warp set-up, not the loop
 def test_sim_with_faults_runs_300_frames_and_counts_every_fault(capsys):
     """The real pipeline (simulated Kinect-like rig at 1/8 size → spotlight + grid → Warper → null sink)."""
     code = run_live(["--source", "sim", "--sim-scale", "0.125", "--cycle", "6", "--fps", "150", "--frames", "300",

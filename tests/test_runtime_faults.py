@@ -123,12 +123,19 @@ def test_drop_policy_refuses_mostly_invalid_and_stale_frames():
     source = FaultInjector(CountingSource(fps=200.0), plan)
     policy = DropPolicy(max_invalid_fraction=0.3)
     result = LiveLoop(source, colour_content, passthrough_warper(), NullSink(), policy=policy).run(frames=40)
-    assert result.health["dropped_policy"] == result.health["invalid_depth"] == source.injected["invalid_depth"] > 0
+    assert (
+        result.health["dropped_policy"]
+        == result.health["invalid_depth"]
+        == source.injected["invalid_depth"]
+        > 0
+    )
 
     source = FaultInjector(CountingSource(fps=200.0), only(late=0.3, late_s=0.06, seed=9))
     policy = DropPolicy(max_age_s=0.04)
     result = LiveLoop(source, colour_content, passthrough_warper(), NullSink(), policy=policy).run(frames=40)
     h = result.health
     # A held-back frame is either replaced by the fresh one right behind it or refused as stale.
-    assert h["dropped_policy"] > 0 and h["dropped_policy"] + h["dropped_capture"] >= source.injected["late"] > 0
+    assert (
+        h["dropped_policy"] > 0 and h["dropped_policy"] + h["dropped_capture"] >= source.injected["late"] > 0
+    )
     assert result.latency_ms["p95"] < 40 + 20  # nothing older than max_age_s was projected

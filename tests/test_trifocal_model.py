@@ -133,3 +133,18 @@ def test_transfer_flags_degenerate_configurations():
 def test_point_shapes_are_checked():
     with pytest.raises(ValueError, match=r"\(\.\.\., 2\) or homogeneous"):
         point_point_point_residual(T_INT, np.zeros(4), np.zeros(3), np.zeros(3))
+
+
+def test_transfer_derivatives_match_finite_differences():
+    P2, P3, _, x = _random_rig(6)
+    T = trifocal_from_canonical_cameras(P2, P3)
+    x1, x2 = x[0][0, :2] / x[0][0, 2], x[1][0, :2] / x[1][0, 2]
+
+    def f(p):
+        return transfer_point(T, p[:2], p[2:])[0]
+
+    p = jnp.concatenate([x1, x2])
+    J = jax.jacfwd(f)(p)
+    h = 1e-6
+    J_fd = np.stack([(f(p.at[k].add(h)) - f(p.at[k].add(-h))) / (2 * h) for k in range(4)], axis=1)
+    assert np.all(np.isfinite(J)) and np.abs(J - J_fd).max() < 1e-6 * max(1.0, np.abs(J).max())

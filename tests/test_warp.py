@@ -68,8 +68,11 @@ def test_invalid_depth_projects_nothing_and_never_crashes(setup):
     _, lit_all = warper.lookup(depth)
     uv, lit = warper.lookup(bad)
     assert lit.sum() > 0.1 * lit_all.sum()
-    assert np.all(uv[lit, 0] >= CAMERA[0] // 2 - 1e-3)  # only measured pixels are used
-    assert np.all(uv[lit, 1] >= CAMERA[1] // 3 - 1e-3) and np.all(uv[lit, 1] <= CAMERA[1] - 11 + 1e-3)
+    # Only measured pixels are used, each for the surface within half a pixel of its centre.
+    assert np.all(uv[lit, 0] >= CAMERA[0] // 2 - 0.5 - 1e-3)
+    assert np.all(uv[lit, 1] >= CAMERA[1] // 3 - 0.5 - 1e-3) and np.all(uv[lit, 1] <= CAMERA[1] - 10.5 + 1e-3)
+    near_hole = (np.abs(uv[..., 0] - 205) < 5.5) & (np.abs(uv[..., 1] - 55) < 5.5)
+    assert not np.any(near_hole & lit)
     for hopeless in (np.zeros_like(depth), np.full_like(depth, np.nan), np.full_like(depth, -2.0)):
         assert not np.any(warper(hopeless, content))
 
@@ -133,19 +136,19 @@ def test_direct_matrix_needs_the_camera_size(setup):
 def test_rejects_a_camera_only_calibration(setup):
     from diffprocam.io import Calibration
 
-    with pytest.raises(ValueError, match="camera\\+projector"):
+    with pytest.raises(ValueError, match="camera only"):
         Warper(Calibration(setup[0].camera))
 
 
-def test_front_surface_wins_where_two_overlap():
+def test_front_surface_wins_where_two_overlap(setup):
     """A small near card in front of a far wall: the card's content, never the wall's, where it is."""
-    rig = ws.make_rig(CAMERA, PROJECTOR)
+    rig, warper = setup[0], setup[3]
     w, h = CAMERA
     depth = np.full((h, w), 2.0, np.float32)
     depth[80:130, 100:160] = 1.0
     content = np.zeros((h, w, 3), np.uint8)
     content[80:130, 100:160] = 255
-    image = Warper(rig)(depth, content)
+    image = warper(depth, content)
     card = image[..., 0] > 250
     # Inside the card's outline in the projector every pixel shows the card: no holes, no wall through it.
     hull = cv2.convexHull(np.stack(np.nonzero(card)[::-1], -1).astype(np.int32))

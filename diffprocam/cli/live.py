@@ -14,19 +14,26 @@ examples:
   diffprocam live --source sim --sink null --frames 300 --faults --json
   diffprocam live --source dir:recording --calib rig.json --sink window:1
   diffprocam live --source realsense --calib direct.json --sink video:out.mp4 --content spotlight
+  diffprocam live --source ros --content topic --sink ros --calib direct.json   # the ROS 1 projector node
 
 --source: sim (the simulated Kinect-v2-like rig watching a moving scene, pre-rendered as a looped cycle),
 dir:PATH (depth PNGs, uint16 x --depth-scale metres, with optional colour images: depth/*.png + colour/*.png
-or *depth*.png + *colour*.png), video:DEV (an OpenCV camera index or file; no depth: a plane at 2 m),
-realsense (needs pyrealsense2). --sink: null, dir:PATH (PNG per frame), video:PATH (.mp4/.avi),
-window[:N] (fullscreen on display N after an identification pattern; needs pygame).
-Without --calib the sim source uses the simulator's true rig; other sources need --calib
+or *depth*.png + *colour*.png), bag:PATH (a ROS 1 .bag or ROS 2 bag folder with sensor_msgs/Image depth
+and colour topics; needs rosbags), video:DEV (an OpenCV camera index or file; no depth: a plane at 2 m),
+realsense (needs pyrealsense2), ros[:TOPIC] (a ROS 1 sensor_msgs/Image depth topic, default depth).
+--sink: null, dir:PATH (PNG per frame), video:PATH (.mp4/.avi),
+window[:N] (fullscreen on display N after an identification pattern; needs pygame), ros[:TOPIC]
+(publish sensor_msgs/Image rgb8, default projector/image). --content topic projects the camera-space
+image a client publishes on --image-topic: with --source ros and --sink ros this is the report's
+projector node (depth + image topics in, projector image out).
+Without --calib the sim source uses the simulator's true rig, and a dir: recording its truth.json
+(as `diffprocam simulate rgbd` writes); other sources need --calib
 (a diffprocam.calibration/1 rig or a diffprocam.direct/1 matrix).
 --json prints one line: {"frames", "fps", "latency_ms": {"p50", "p95"}, "dropped", "errors", "health", "faults"}.
 Progress lines go to stderr every --log-every seconds.
 """
 
-CONTENTS = ("demo", "spotlight", "grid", "camera")
+CONTENTS = ("demo", "spotlight", "grid", "camera", "topic")
 
 
 def register(subparsers) -> None:
@@ -38,7 +45,7 @@ def register(subparsers) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument(
-        "--source", default="sim", help="sim | dir:PATH | video:DEV | realsense (default sim)"
+        "--source", default="sim", help="sim | dir:PATH | bag:PATH | video:DEV | realsense (default sim)"
     )
     parser.add_argument(
         "--sink", default="null", help="null | dir:PATH | video:PATH | window[:N] (default null)"
@@ -51,7 +58,7 @@ def register(subparsers) -> None:
     )
     parser.add_argument("--content", choices=CONTENTS, default="demo",
                         help="what to project: demo (spotlight with a label on the moving object + a camera-space grid), "
-                        "spotlight, grid, camera (the camera's own view); default demo")  # fmt: skip
+                        "spotlight, grid, camera (the camera's own view), topic (the image on --image-topic); default demo")  # fmt: skip
     parser.add_argument(
         "--projector", type=image_size, help="output size WxH (default: the calibration's projector)"
     )
@@ -69,7 +76,7 @@ def register(subparsers) -> None:
         action="store_true",
         help="inject faults (invalid depth, missing/late/duplicated frames, disconnects)",
     )
-    parser.add_argument("--seed", type=int, default=0, help="fault-injection seed (default 0)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the simulated scene and of the injected faults (default 0)")
     parser.add_argument(
         "--cycle", type=int, default=30, help="frames the sim source pre-renders and loops (default 30)"
     )
@@ -88,28 +95,41 @@ def register(subparsers) -> None:
     parser.add_argument(
         "--log-every", type=float, default=2.0, help="seconds between progress lines on stderr (default 2)"
     )
+    parser.add_argument(
+        "--image-topic",
+        default="image",
+        help="with --content topic: the camera-space image topic (default image)",
+    )
     parser.add_argument("--json", action="store_true", help="print a one-line JSON summary on stdout")
     parser.set_defaults(handler=run)
 
 
-def _content(name: str):
+def _content(name: str, image_topic: str = "image"):
     from runtime import content
 
+    if name == "topic":
+        from runtime.ros import RosImageContent
+
+        return RosImageContent(image_topic)
     spotlight = content.Spotlight(colour=(255, 255, 255), label=None if name == "spotlight" else "tracked")
     if name == "demo":
         return content.Layers(content.Grid(spacing=32, thickness=1, colour=(0, 160, 0)), spotlight)
     return {"spotlight": spotlight, "grid": content.Grid(), "camera": content.CameraImage()}[name]
 
 
-def _calibration(args, source):
-    if args.calib is not None:
-        import diffprocam
+def _calibration(args, source, log):
+    import diffprocam
 
+    if args.calib is not None:
         return diffprocam.load(args.calib)
     if hasattr(source, "rig"):
         return source.rig.procam
+    truth = pathlib.Path(args.source.partition(":")[2]) / "truth.json"
+    if args.source.startswith("dir:") and truth.is_file():  # a sequence from `diffprocam simulate rgbd`
+        log(f"live: no --calib: using the recording's true rig {truth}")
+        return diffprocam.load(truth)
     raise CommandError(
-        f"--calib FILE is required for --source {args.source} (only the sim source knows its rig)"
+        f"--calib FILE is required for --source {args.source} (only the sim source and recordings with a truth.json know their rig)"
     )
 
 
@@ -131,12 +151,13 @@ def run(args) -> int:
         camera_size = (camera.width, camera.height) if camera is not None else None
     try:
         source = runtime.open_source(args.source, fps=args.fps or None, depth_scale=args.depth_scale,
-                                     camera_size=camera_size, cycle=args.cycle, sim_scale=args.sim_scale)  # fmt: skip
+                                     camera_size=camera_size, cycle=args.cycle, sim_scale=args.sim_scale,
+                                     seed=args.seed)  # fmt: skip
     except runtime.MissingDependency as error:
         raise CommandError(str(error)) from error
     try:
         warper = Warper(
-            _calibration(args, source), camera_size=source.camera_size, projector_size=args.projector
+            _calibration(args, source, log), camera_size=source.camera_size, projector_size=args.projector
         )
         if args.faults:
             source = runtime.FaultInjector(source, runtime.FaultPlan(seed=args.seed))
@@ -148,7 +169,12 @@ def run(args) -> int:
             raise CommandError(str(error)) from error
         try:
             loop = runtime.LiveLoop(
-                source, _content(args.content), warper, sink, log=log, log_every_s=args.log_every
+                source,
+                _content(args.content, args.image_topic),
+                warper,
+                sink,
+                log=log,
+                log_every_s=args.log_every,
             )
             if hasattr(sink, "on_quit"):  # closing the window ends the run
                 sink.on_quit = loop.stop

@@ -23,7 +23,6 @@ of order one; the largest entry of the initial ``M'`` is held fixed to remove th
 
 from dataclasses import dataclass
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import ArrayLike, Float
@@ -143,8 +142,6 @@ def fit_direct_matrix(
     """
     if model not in MODELS:
         raise ValueError(f"model: expected one of {', '.join(MODELS)}, got {model!r}")
-    if not jax.config.jax_enable_x64:
-        raise RuntimeError("fitting needs float64: call jax.config.update('jax_enable_x64', True) first")
     width, height = (int(v) for v in projector_size)
     uv_c = as_points(uv_c, 2, "uv_c")
     uv_p = as_points(uv_p, 2, "uv_p")

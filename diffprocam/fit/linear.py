@@ -24,6 +24,7 @@ input gives an :class:`IllConditionedWarning`.
 
 import warnings
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
@@ -76,8 +77,12 @@ class IllConditionedWarning(UserWarning):
 def as_points(x: ArrayLike, dim: int, name: str) -> np.ndarray:
     """``x`` as a float64 ``(n, dim)`` array; accepts OpenCV's ``(n, 1, dim)``.
 
-    **Raises:** :class:`ShapeMismatchError` for another shape, :class:`NonFiniteInputError` for NaN/inf.
+    **Raises:** :class:`ShapeMismatchError` for another shape, :class:`NonFiniteInputError` for NaN/inf,
+    ``RuntimeError`` when JAX runs in float32 (every fit starts here, and float32 loses the digits a
+    DLT needs).
     """
+    if not jax.config.jax_enable_x64:
+        raise RuntimeError("fitting needs float64: call jax.config.update('jax_enable_x64', True) first")
     a = np.asarray(x, dtype=np.float64)
     if a.ndim == 3 and a.shape[1] == 1:
         a = a[:, 0, :]

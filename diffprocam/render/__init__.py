@@ -18,6 +18,7 @@ from .imaging import ProcamGeometry as ProcamGeometry
 from .imaging import add_sensor_noise as add_sensor_noise
 from .imaging import bilinear_sample as bilinear_sample
 from .imaging import camera_rays as camera_rays
+from .imaging import capture as capture
 from .imaging import gaussian_blur as gaussian_blur
 from .imaging import quantize as quantize
 from .imaging import render_procam as render_procam
@@ -31,6 +32,7 @@ from .patterns import gray_code_bits as gray_code_bits
 from .patterns import gray_code_patterns as gray_code_patterns
 from .rigs import RgbdRig as RgbdRig
 from .rigs import default_procam_rig as default_procam_rig
+from .rigs import board_scene as board_scene
 from .rigs import default_rgbd_rig as default_rgbd_rig
 from .rigs import sample_board_poses as sample_board_poses
 from .rigs import scale_camera as scale_camera
@@ -46,3 +48,4 @@ from .scene import occluded as occluded
 from .warp import Warper as Warper
 from .warp import camera_to_projector_mapping as camera_to_projector_mapping
 from .warp import forward_warp_lookup as forward_warp_lookup
+from .soft_warp import soft_forward_warp as soft_forward_warp

@@ -13,8 +13,8 @@ import jax.numpy as jnp
 from jaxtyping import Array, Bool, Float, UInt16
 
 from ..models import Camera
-from .imaging import (ImagingModel, ProcamGeometry, bilinear_sample, camera_rays, cast_floats, quantize, shade,
-                      trace_geometry, add_sensor_noise)
+from .imaging import (ImagingModel, ProcamGeometry, bilinear_sample, camera_rays, capture, cast_floats, quantize,
+                      trace_geometry)
 from .rigs import RgbdRig
 from .scene import cast_rays
 
@@ -138,5 +138,4 @@ def _render_colour(scene, rig: RgbdRig, rays, projector_image, model, key):
     directions = jnp.einsum("ij,...j->...i", T_depth_colour.R, rays)
     surface = trace_geometry(scene, T_depth_colour.t, directions, rig.projector, rig.T_projector_depth,
                              model.reference_distance)
-    image = shade(ProcamGeometry.from_samples(surface), projector_image, model, grey=False)
-    return quantize(add_sensor_noise(image, key, model.noise_sigma))
+    return capture(ProcamGeometry.from_samples(surface), projector_image, key, model, grey=False)

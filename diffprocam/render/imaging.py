@@ -63,26 +63,30 @@ def sample_offsets(supersample: int, dtype=jnp.float32) -> Float[Array, "S 2"]:
     return jnp.stack([du.ravel(), dv.ravel()], axis=-1)
 
 
-def camera_rays(camera: Camera, supersample: int = 1, dtype=jnp.float32) -> Float[Array, "H W S 3"]:
+def camera_rays(camera: Camera, supersample: int = 1, dtype=jnp.float32,
+                region: tuple[int, int, int, int] | None = None) -> Float[Array, "H W S 3"]:
     """Unit ray directions (camera frame) through ``supersample²`` points of every pixel.
 
     Through the camera's lens distortion (each sample is undistorted to convergence), so that a point
     rendered at a pixel projects back to it with :meth:`Camera.project`. Rays depend only on the
-    camera: compute them once and pass them to every render of that camera.
+    camera: compute them once and pass them to every render of that camera. ``region = (u0, v0, w, h)``
+    restricts them to a ``w × h`` window of pixels starting at pixel ``(u0, v0)`` (a crop renders
+    exactly the pixels of the full image there).
     """
-    return _camera_rays(camera, supersample, dtype)
+    u0, v0, w, h = region if region is not None else (0, 0, camera.width, camera.height)
+    return _camera_rays(camera, supersample, dtype, int(u0), int(v0), int(w), int(h))
 
 
 @eqx.filter_jit
-def _camera_rays(camera: Camera, supersample: int, dtype):
+def _camera_rays(camera: Camera, supersample: int, dtype, u0: int, v0: int, w: int, h: int):
     offsets = sample_offsets(supersample, camera.fx.dtype)
 
     def row(v):  # one image row at a time: bounded memory, and no giant constants for XLA to fold
-        u = jnp.arange(camera.width, dtype=camera.fx.dtype)
+        u = jnp.arange(u0, u0 + w, dtype=camera.fx.dtype)
         uv = jnp.stack(jnp.broadcast_arrays(u[:, None], v), axis=-1) + offsets[None]
         return camera.rays(uv).astype(dtype)
 
-    return jax.lax.map(row, jnp.arange(camera.height, dtype=camera.fx.dtype), batch_size=32)
+    return jax.lax.map(row, jnp.arange(v0, v0 + h, dtype=camera.fx.dtype), batch_size=32)
 
 
 class LitSurface(eqx.Module):
@@ -271,6 +275,12 @@ def quantize(image: Float[Array, "*shape"]) -> UInt8[Array, "*shape"]:
 
 
 @eqx.filter_jit
+def capture(geometry: ProcamGeometry, projector_image: Float[Array, "Hp Wp *C"], key: Array,
+            model: ImagingModel = ImagingModel(), grey: bool = True) -> UInt8[Array, "H W *C"]:
+    """The 8-bit image a camera records of a traced view: :func:`shade`, sensor noise, quantisation."""
+    return quantize(add_sensor_noise(shade(geometry, projector_image, model, grey), key, model.noise_sigma))
+
+
 def render_procam(
     scene: tuple,
     rig: ProcamRig,
@@ -286,7 +296,5 @@ def render_procam(
     """
     if rays is None:
         rays = camera_rays(rig.camera, model.supersample)
-    image = shade(trace_procam_geometry(scene, rig, rays, model), projector_image, model)
-    if key is None:
-        return image
-    return quantize(add_sensor_noise(image, key, model.noise_sigma))
+    geometry = trace_procam_geometry(scene, rig, rays, model)
+    return shade(geometry, projector_image, model) if key is None else capture(geometry, projector_image, key, model)

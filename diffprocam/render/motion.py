@@ -49,7 +49,7 @@ class MovingScene(eqx.Module):
         p = self.positions(jnp.asarray(t, dtype=self.centre.dtype))
         eye = jnp.eye(3, dtype=self.centre.dtype)
         wall = Plane(RigidTransform(eye, jnp.array([0.0, 0.0, _WALL_Z])), albedo=(0.75, 0.72, 0.65))
-        floor_R = jnp.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
+        floor_R = jnp.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])  # plane y → world z
         floor = Plane(RigidTransform(floor_R, jnp.array([0.0, _FLOOR_Y, 0.0])), bounds=(-5.0, 5.0, -0.5, _WALL_Z),
                       albedo=(0.45, 0.4, 0.35))
         ball = Sphere(p[0], 0.12, albedo=(0.8, 0.25, 0.2))

@@ -14,7 +14,7 @@ import numpy as np
 from jaxtyping import Array, Float
 
 from ..models import Camera, ProcamRig, Projector, RigidTransform, so3_exp
-from .scene import Chessboard
+from .scene import Chessboard, Plane
 
 
 class RgbdRig(eqx.Module):
@@ -145,3 +145,10 @@ def sample_board_poses(
         if _visible(rig.camera, corners, margin_px) and _visible(rig.projector, corners @ R_pc.T + t_pc, margin_px):
             poses.append(RigidTransform(jnp.asarray(R), jnp.asarray(t)))
     raise ValueError(f"could not place {n} boards inside both fields of view at {distance} m; widen the range")
+
+
+def board_scene(board: Chessboard, wall_distance: float = 1.8) -> tuple:
+    """A calibration view: the board in front of a grey wall ``wall_distance`` metres from the camera
+    (the board's shadow falls on it)."""
+    wall = Plane(RigidTransform(jnp.eye(3), jnp.array([0.0, 0.0, wall_distance])), albedo=0.35)
+    return (board, wall)

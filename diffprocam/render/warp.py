@@ -70,8 +70,11 @@ class DirectMapping(eqx.Module):
     output_scale: Float[Array, " 2"]
 
     def __call__(self, depth: Float[Array, "h w"]) -> tuple[Float[Array, "h w 2"], Float[Array, "h w"]]:
-        uv = self.matrix(self.pixels, depth)
-        return (uv + 0.5) * self.output_scale - 0.5, self.matrix.projector_depth(self.pixels, depth)
+        # DirectMatrix broadcasts its (2,) centre against (..., 2) pixels.
+        with jax.numpy_rank_promotion("allow"):
+            uv = self.matrix(self.pixels, depth)
+            z = self.matrix.projector_depth(self.pixels, depth)
+        return (uv + 0.5) * self.output_scale[None, None, :] - 0.5, z
 
 
 def _rescaled(device: Camera, size: tuple[int, int], cls):
@@ -130,7 +133,8 @@ def _quad_mesh(mapping, depth, max_depth_jump, orientation):
     **Returns:** ``record (18, N)``: for the lower triangle ``(a, b, c)`` the inverse of its affine map
     (4), ``p_a`` (2), for the upper triangle ``(d, c, b)`` the same (4 + 2), then projector depths
     ``z_a, z_b − z_a, z_c − z_a, z_d, z_c − z_d, z_b − z_d``; ``quad_depth (N,)``: projector depth at
-    the quad centre, ``inf`` for a dropped quad; ``centre (N, 2)``: projector pixel of the quad centre.
+    the quad centre, ``inf`` for a dropped quad; ``centre (N, 2)``: projector pixel of the quad centre;
+    ``pixel_depth (h·w,)``: projector depth of each depth pixel, ``inf`` where it has none.
     """
     h, w = depth.shape
     ok_depth = jnp.isfinite(depth) & (depth > 0)
@@ -157,7 +161,8 @@ def _quad_mesh(mapping, depth, max_depth_jump, orientation):
     columns = [*inv1, pa[..., 0], pa[..., 1], *inv2, pd[..., 0], pd[..., 1], qa, qb - qa, qc - qa, qd, qc - qd, qb - qd]
     record = jnp.stack([c.reshape(-1) for c in columns])
     quad_depth = jnp.where(ok_quad, 0.25 * (qa + qb + qc + qd), jnp.inf).reshape(-1)
-    return record, quad_depth, (0.25 * (pa + pb + pc + pd)).reshape(-1, 2)
+    pixel_depth = jnp.where(ok, zp, jnp.inf).reshape(-1)
+    return record, quad_depth, (0.25 * (pa + pb + pc + pd)).reshape(-1, 2), pixel_depth
 
 
 def _seed_grid(centre, quad_depth, grid_shape, cell):
@@ -220,14 +225,15 @@ def _walk(record, quad_depth, q, x, y, camera_size, steps):
     return found, out
 
 
-def _per_pixel(found, model, quad_depth, projector_size, camera_size, cell, max_depth_jump):
+def _per_pixel(found, model, pixel_depth, projector_size, camera_size, cell, max_depth_jump):
     """Each projector pixel from the affine models of the 2×2 cells whose centres surround it.
 
     The pixels between four neighbouring cell centres form a *dual cell*; each of the four models is
-    extrapolated to them (a broadcast, no gather). A candidate is accepted where its camera point lies
-    in a kept quad at a consistent depth (one gather), so a model never reaches across a dropped quad
-    onto another surface; among accepted candidates the nearest to the projector wins (the per-pixel
-    z-test).
+    extrapolated to them (a broadcast, no gather). A candidate is accepted where the depth pixel nearest
+    to its camera point has a measurement at a consistent depth (one gather): each depth pixel stands
+    for the surface within half a pixel of its centre, so surfaces reach halfway into the dropped quads
+    at an occlusion, and a model never reaches across one onto another surface. Among accepted
+    candidates the nearest to the projector wins (the per-pixel z-test).
     """
     W, H = projector_size
     w, h = camera_size
@@ -248,10 +254,10 @@ def _per_pixel(found, model, quad_depth, projector_size, camera_size, cell, max_
             v = cv + j10 * dx + j11 * dy
             z = z0 + gzx * dx + gzy * dy
             inside = (u >= 0) & (u <= w - 1) & (v >= 0) & (v <= h - 1)
-            qu = jnp.clip(jnp.floor(u), 0, w - 2).astype(jnp.int32)
-            qv = jnp.clip(jnp.floor(v), 0, h - 2).astype(jnp.int32)
-            zq = quad_depth[qv * (w - 1) + qu]
-            accept = (ok > 0) & inside & (jnp.abs(z - zq) <= max_depth_jump * zq)
+            iu = jnp.clip(jnp.round(u), 0, w - 1).astype(jnp.int32)
+            iv = jnp.clip(jnp.round(v), 0, h - 1).astype(jnp.int32)
+            zq = pixel_depth[iv * w + iu]
+            accept = (ok > 0) & inside & jnp.isfinite(zq) & (jnp.abs(z - zq) <= max_depth_jump * zq)
             z = jnp.where(accept, z, jnp.inf)
             if best_z is None:
                 best_z, best_u, best_v = z, u, v
@@ -298,13 +304,13 @@ def forward_warp_lookup(
     """
     h, w = depth.shape
     W, H = projector_size
-    record, quad_depth, centre = _quad_mesh(mapping, depth.astype(jnp.float32), max_depth_jump, orientation)
+    record, quad_depth, centre, pixel_depth = _quad_mesh(mapping, depth.astype(jnp.float32), max_depth_jump, orientation)
     gh, gw = -(-H // cell), -(-W // cell)
     seed = _seed_grid(centre, quad_depth, (gh, gw), cell)
     centre_x = jnp.broadcast_to(jnp.arange(gw, dtype=jnp.float32)[None, :] * cell + (cell - 1) / 2, (gh, gw))
     centre_y = jnp.broadcast_to(jnp.arange(gh, dtype=jnp.float32)[:, None] * cell + (cell - 1) / 2, (gh, gw))
     found, model = _walk(record, quad_depth, seed, centre_x, centre_y, (w, h), steps)
-    return _per_pixel(found, model, quad_depth, projector_size, (w, h), cell, max_depth_jump)
+    return _per_pixel(found, model, pixel_depth, projector_size, (w, h), cell, max_depth_jump)
 
 
 class Warper:

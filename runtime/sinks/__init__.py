@@ -1,4 +1,4 @@
-"""Where projector frames go: nothing, PNG files, a video file, a fullscreen window (see :func:`open_sink`)."""
+"""Where projector frames go: nothing, PNG files, a video file, a fullscreen window, a ROS topic (:func:`open_sink`)."""
 
 from .files import DirectorySink as DirectorySink
 from .files import NullSink as NullSink
@@ -8,7 +8,8 @@ from .window import identification_pattern as identification_pattern
 
 
 def open_sink(spec: str, size, fps: float = 30.0, on_quit=None, identify_s: float = 2.0):
-    """A sink from its command-line spec: ``null``, ``dir:PATH``, ``video:PATH``, ``window[:N]``.
+    """A sink from its command-line spec: ``null``, ``dir:PATH``, ``video:PATH``, ``window[:N]``,
+    ``ros[:TOPIC]`` (publishes ``sensor_msgs/Image``).
 
     **Arguments:** ``size``: ``(W, H)`` of the projector frames; ``fps``: a video file's rate;
     ``on_quit``: a window's close callback; ``identify_s``: how long a window shows its identification
@@ -25,4 +26,8 @@ def open_sink(spec: str, size, fps: float = 30.0, on_quit=None, identify_s: floa
         if arg and not arg.isdigit():
             raise ValueError(f"sink {spec!r}: expected window or window:N with N a display number")
         return WindowSink(size, display=int(arg or 0), identify_s=identify_s, on_quit=on_quit)
-    raise ValueError(f"sink {spec!r}: expected null, dir:PATH, video:PATH or window[:N]")
+    if kind == "ros":
+        from ..ros import RosImageSink
+
+        return RosImageSink(arg or "projector/image")
+    raise ValueError(f"sink {spec!r}: expected null, dir:PATH, video:PATH, window[:N] or ros[:TOPIC]")

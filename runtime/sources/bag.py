@@ -33,10 +33,14 @@ def image_to_array(msg) -> np.ndarray:
     channels = {"16UC1": ("u2", 1), "mono16": ("u2", 1), "32FC1": ("f4", 1), "mono8": ("u1", 1), "8UC1": ("u1", 1),
                 "rgb8": ("u1", 3), "bgr8": ("u1", 3), "rgba8": ("u1", 4), "bgra8": ("u1", 4)}  # fmt: skip
     if msg.encoding not in channels:
-        raise ValueError(f"bag source: unsupported image encoding {msg.encoding!r} (expected one of {sorted(channels)})")
+        raise ValueError(
+            f"bag source: unsupported image encoding {msg.encoding!r} (expected one of {sorted(channels)})"
+        )
     kind, n = channels[msg.encoding]
     dtype = np.dtype(kind).newbyteorder(">" if msg.is_bigendian else "<")
-    row = np.frombuffer(bytes(msg.data), np.uint8).reshape(msg.height, msg.step)[:, : msg.width * n * dtype.itemsize]
+    row = np.frombuffer(bytes(msg.data), np.uint8).reshape(msg.height, msg.step)[
+        :, : msg.width * n * dtype.itemsize
+    ]
     pixels = row.copy().view(dtype).reshape(msg.height, msg.width, n).astype(dtype.newbyteorder("="))
     if msg.encoding.startswith("bgr"):
         pixels = pixels[..., 2::-1]
@@ -64,11 +68,15 @@ class BagSource:
             raise FileNotFoundError(f"bag source: {self.path} does not exist")
         self._reader = reader_cls([self.path], default_typestore=self._typestore)
         self._reader.open()
-        images = sorted({c.topic for c in self._reader.connections if c.msgtype.endswith("sensor_msgs/msg/Image")})
+        images = sorted(
+            {c.topic for c in self._reader.connections if c.msgtype.endswith("sensor_msgs/msg/Image")}
+        )
         self.depth_topic = depth_topic or next((t for t in images if "depth" in t.lower()), None)
         if self.depth_topic not in images:
             self._reader.close()
-            raise ValueError(f"bag source: no depth image topic {self.depth_topic or ''!r} in {self.path} (image topics: {images})")
+            raise ValueError(
+                f"bag source: no depth image topic {self.depth_topic or ''!r} in {self.path} (image topics: {images})"
+            )
         if colour_topic is None:
             others = [t for t in images if t != self.depth_topic]
             colour_topic = next((t for t in others if any(h in t.lower() for h in _COLOUR_HINTS)), None) or (
@@ -92,7 +100,9 @@ class BagSource:
     def _depth_metres(self, msg) -> np.ndarray:
         pixels = image_to_array(msg)
         if pixels.ndim != 2:
-            raise ValueError(f"bag source: depth topic {self.depth_topic} has colour encoding {msg.encoding!r}")
+            raise ValueError(
+                f"bag source: depth topic {self.depth_topic} has colour encoding {msg.encoding!r}"
+            )
         if pixels.dtype == np.float32:
             return pixels
         return pixels.astype(np.float32) * np.float32(self.depth_scale)
@@ -103,11 +113,15 @@ class BagSource:
             msg = self._reader.deserialize(raw, connection.msgtype)
             if connection.topic == self.colour_topic:
                 pixels = image_to_array(msg)
-                colour = self._colour = pixels if pixels.ndim == 3 else np.repeat(pixels[..., None], 3, axis=2)
+                colour = self._colour = (
+                    pixels if pixels.ndim == 3 else np.repeat(pixels[..., None], 3, axis=2)
+                )
             else:
                 return self._depth_metres(msg), colour
         if not self.loop or self._index == 0:
-            raise SourceExhausted(f"bag source: all {self.frames} depth messages of {self.depth_topic} played")
+            raise SourceExhausted(
+                f"bag source: all {self.frames} depth messages of {self.depth_topic} played"
+            )
         self._messages = self._iterate()
         return self._next_pair()
 

@@ -1,7 +1,10 @@
 """Recorded RGB-D sequences in a folder: uint16 depth PNGs with optional colour images beside them.
 
-Layouts found, in this order: ``PATH/depth/*.png`` with ``PATH/colour|color|rgb/*.png|jpg``; or files
-named ``*depth*.png`` and ``*colour*|*color*|*rgb*`` in ``PATH`` itself. Depth and colour are paired by
+Layouts found, in this order: ``PATH/depth/*.png`` with ``PATH/registered|colour|color|rgb/*.png|jpg``
+(what ``diffprocam simulate rgbd`` writes: ``registered/`` is the colour image resampled onto the depth
+pixels, preferred because content drawn on it lands on the depth image; a separate colour camera's
+``colour/`` only where nothing registered exists, assumed to share the depth camera's field of view);
+or files named ``*depth*.png`` and ``*registered*|*colour*|*color*|*rgb*`` in ``PATH`` itself. Depth and colour are paired by
 sorted order. Depth PNG values times ``depth_scale`` are metres (0.001 for Kinect-style millimetres);
 0 stays 0 (no measurement).
 """
@@ -15,7 +18,7 @@ from ..errors import SourceExhausted
 from ..frames import Frame
 from .pacing import Pacer
 
-_COLOUR_NAMES = ("colour", "color", "rgb")
+_COLOUR_NAMES = ("registered", "colour", "color", "rgb")
 _IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
 
 
@@ -32,11 +35,12 @@ def find_sequence(path) -> tuple[list[pathlib.Path], list[pathlib.Path] | None]:
 
     if (root / "depth").is_dir():
         depth = images(root / "depth")
-        colour_dirs = [root / n for n in _COLOUR_NAMES if (root / n).is_dir()]
-        colour = (images(colour_dirs[0]) if colour_dirs else None) or None
+        found = (images(root / n) for n in _COLOUR_NAMES if (root / n).is_dir())
+        colour = next((files for files in found if files), None)
     else:
         depth = images(root, lambda n: "depth" in n)
-        colour = images(root, lambda n: any(c in n for c in _COLOUR_NAMES)) or None
+        found = (images(root, lambda n, c=c: c in n) for c in _COLOUR_NAMES)
+        colour = next((files for files in found if files), None)
     if not depth:
         raise FileNotFoundError(f"dir source: no depth PNGs in {root} (expected depth/*.png or *depth*.png)")
     if colour is not None and len(colour) != len(depth):

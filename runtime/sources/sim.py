@@ -1,81 +1,72 @@
-"""The simulator as a live source: depth and colour frames of the Kinect-v2-like rig watching a moving scene.
+"""The simulator as a live source: the Kinect-v2-like rig watching the simulator's moving scene.
 
-Ray casting a 512×424 frame takes ~0.1 s on a CPU, too slow for 30–60 fps, so the source renders a
-cycle of ``cycle`` frames at start-up (scene times ``k / fps``) and plays it in a loop at ``fps``; the
-scene's motion should be periodic over the cycle for a seamless loop. Sequence numbers keep counting
-across cycles. Frames are timestamped when they are delivered, as a device driver would.
+Each frame is the depth camera's noisy depth (``diffprocam.render.simulate_depth_measurement``: axial
+noise growing with distance, no measurement at depth edges, grazing incidence and out of range) and a
+colour image on the same pixels (the surface albedo under a light at the camera: what a registered
+Kinect colour image gives a content callback). Ray casting a 512×424 frame takes ~0.1 s on a CPU, too
+slow for 30–60 fps, so the source renders ``cycle`` frames at start-up (scene times ``k / fps``) and
+plays them forward and back (a ping-pong loop has no jump where it wraps) at ``fps``. Sequence numbers
+keep counting across cycles; frames are timestamped when they are delivered, as a driver would.
 """
-
-import functools
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from diffprocam.models import RigidTransform
-from diffprocam.render.imaging import camera_rays
-from diffprocam.render.rigs import RgbdRig, default_rgbd_rig
-from diffprocam.render.scene import Box, Plane, Sphere, cast_rays
+from diffprocam.render import (DepthRender, KinectNoise, MovingScene, RgbdRig, camera_rays, cast_rays,
+                               default_rgbd_rig, simulate_depth_measurement)  # fmt: skip
+from diffprocam.render.imaging import cast_floats
 
 from ..frames import Frame
 from .pacing import Pacer
 
 
-def orbiting_ball_scene(t: float, period_s: float = 1.0) -> tuple:
-    """A wall 3 m away, a box standing before it and a ball circling in front of both once per
-    ``period_s`` (periodic, so a pre-rendered cycle of one period loops seamlessly)."""
-    phase = 2 * np.pi * t / period_s
-    ball = Sphere(
-        jnp.array([0.45 * np.cos(phase), 0.1 + 0.2 * np.sin(phase), 2.0]), 0.22, albedo=(0.9, 0.35, 0.25)
-    )
-    box = Box(
-        RigidTransform(jnp.eye(3), jnp.array([-0.55, 0.35, 2.6])), (0.25, 0.35, 0.2), albedo=(0.3, 0.5, 0.85)
-    )
-    wall = Plane(RigidTransform(jnp.eye(3), jnp.array([0.0, 0.0, 3.0])), albedo=0.75)
-    return (wall, box, ball)
-
-
-def render_rgbd(scene: tuple, rays) -> tuple[np.ndarray, np.ndarray]:
-    """Z-depth (float32 metres, NaN on a miss) and a Lambert-shaded colour image (uint8 RGB) of a scene
-    seen along ``rays`` (unit directions ``(h, w, 3)`` from the depth camera's centre)."""
-    depth, colour = _render(scene, rays)
-    return np.asarray(depth), np.asarray(colour)
-
-
 @jax.jit
-def _render(scene, rays):
+def _render(scene, rays, key):
     hit = cast_rays(scene, jnp.zeros(3, rays.dtype), rays)
-    depth = jnp.where(hit.hit, hit.distance * rays[..., 2], jnp.nan).astype(jnp.float32)
-    facing = jnp.abs(jnp.sum(hit.normal * rays, axis=-1))[..., None]  # light at the camera
-    colour = jnp.clip(255.0 * hit.albedo * (0.35 + 0.65 * facing), 0, 255)
+    cos = jnp.abs(jnp.sum(hit.normal * rays, axis=-1))
+    exact = DepthRender(jnp.where(hit.hit, hit.distance * rays[..., 2], jnp.inf), cos, hit.object_id, hit.point)
+    depth = simulate_depth_measurement(exact, key, KinectNoise()).astype(jnp.float32)
+    colour = jnp.clip(255.0 * hit.albedo * (0.35 + 0.65 * cos[..., None]), 0, 255)
     return depth, jnp.round(colour).astype(jnp.uint8)
+
+
+def render_rgbd(scene: tuple, rays, key) -> tuple[np.ndarray, np.ndarray]:
+    """Noisy z-depth (float32 metres, 0 = no measurement) and a Lambert-shaded colour image (uint8 RGB)
+    of ``scene`` seen along ``rays`` (unit float32 directions ``(h, w, 3)`` from the depth camera's centre)."""
+    depth, colour = _render(cast_floats(scene, rays.dtype), rays, key)
+    return np.asarray(depth), np.asarray(colour)
 
 
 class SimSource:
     """Pre-rendered RGB-D frames of a moving scene, played at ``fps``.
 
     **Arguments:** ``scene_at``: ``t (seconds) -> scene`` (a tuple of primitives in the depth camera's
-    frame; default: :func:`orbiting_ball_scene` with one orbit per cycle); ``rig``: an :class:`~diffprocam.render.rigs.RgbdRig` (default: ``default_rgbd_rig()``);
-    ``fps``: playback rate (``None``: as fast as read); ``cycle``: frames rendered and looped.
+    frame; default: ``MovingScene.from_seed(seed).at``, a ball, a box and a person-sized cylinder);
+    ``rig``: an :class:`~diffprocam.render.RgbdRig` (default: ``default_rgbd_rig()``); ``fps``: playback
+    rate (``None``: as fast as read; the scene is sampled at 30 Hz then); ``cycle``: frames rendered;
+    ``seed``: scene paths and depth noise.
 
-    **Attributes:** ``rig``; ``camera_size``: ``(w, h)`` of the depth images; ``frames``: the cycle, a
-    list of ``(depth, colour)``.
+    **Attributes:** ``rig``; ``camera_size``: ``(w, h)`` of the depth images; ``frames``: the rendered
+    ``(depth, colour)`` pairs, played forward and back.
     """
 
-    def __init__(self, scene_at=None, rig: RgbdRig | None = None, fps: float | None = 30.0, cycle: int = 30):
+    def __init__(self, scene_at=None, rig: RgbdRig | None = None, fps: float | None = 30.0, cycle: int = 30,
+                 seed: int = 0):  # fmt: skip
         self.rig = rig if rig is not None else default_rgbd_rig()
         camera = self.rig.depth_camera
         self.camera_size = (camera.width, camera.height)
-        rays = camera_rays(camera, 1)[..., 0, :]
+        scene_at = scene_at or MovingScene.from_seed(seed).at
+        rays = camera_rays(camera, 1)[..., 0, :].astype(jnp.float32)
+        keys = jax.random.split(jax.random.PRNGKey(seed), cycle)
         rate = fps or 30.0
-        if scene_at is None:
-            scene_at = functools.partial(orbiting_ball_scene, period_s=cycle / rate)
-        self.frames = [render_rgbd(scene_at(k / rate), rays) for k in range(cycle)]
+        self.frames = [render_rgbd(scene_at(k / rate), rays, keys[k]) for k in range(cycle)]
+        self._order = list(range(cycle)) + list(range(cycle - 2, 0, -1))
         self._pacer = Pacer(fps)
         self._index = 0
 
     def read(self) -> Frame:
-        depth, colour = self.frames[self._index % len(self.frames)]
+        depth, colour = self.frames[self._order[self._index % len(self._order)]]
         t = self._pacer.wait()
         self._index += 1
         return Frame(self._index - 1, t, depth, colour)
