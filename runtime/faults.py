@@ -91,8 +91,9 @@ class FaultInjector:
         if self._outage:
             self._outage -= 1
             raise SourceDisconnected("fault injector: simulated outage")
-        if self._repeat is not None:
+        if self._repeat is not None:  # counted when delivered: a run may end before the repeat is read
             frame, self._repeat = self._repeat, None
+            self.injected["duplicated"] += 1
             return frame
         every = self.plan.disconnect_every
         if every and self._frames and self._frames % every == 0 and self._frames != self._outage_at:
@@ -105,7 +106,9 @@ class FaultInjector:
         if frame is None:
             return None
         self._frames += 1
-        kind = self._pick()
+        kind = (
+            self._pick() if self._frames > 1 else None
+        )  # the first frame is clean: it is the loop's baseline
         if kind == "missing":  # this frame never arrives: the next sequence number jumps
             self.injected["missing"] += 1
             return self.source.read()
@@ -116,7 +119,6 @@ class FaultInjector:
             self.injected["late"] += 1
             time.sleep(self.plan.late_s)
         elif kind == "duplicated":
-            self.injected["duplicated"] += 1
             self._repeat = frame
         return frame
 

@@ -178,7 +178,8 @@ class LiveLoop:
         invalid = invalid_depth_fraction(frame.depth)
         # A sensor always misses some pixels (edges, black or shiny surfaces): a frame is faulty when it
         # misses clearly more than the source usually does (the median of its recent frames).
-        typical = float(np.median(self._invalid_history)) if self._invalid_history else 0.0
+        # The first frame only sets that baseline.
+        typical = float(np.median(self._invalid_history)) if self._invalid_history else invalid
         self._invalid_history.append(invalid)
         if invalid > typical + p.invalid_threshold:
             h.count("invalid_depth")

@@ -172,7 +172,8 @@ def test_block_normal_equations_match_finite_differences(name, loss):
     y = (shared0, blocks0)
     x0 = np.asarray(flat(y))
     p, (m, k) = shared0.shape[0], blocks0.shape
-    cost = lambda x: 0.5 * np.sum(_residual_vector(problem, (p, blocks0.shape))(x) ** 2)  # noqa: E731
+    residual_fn = _residual_vector(problem, (p, blocks0.shape))
+    cost = lambda x: 0.5 * np.sum(residual_fn(x) ** 2)  # noqa: E731
     grad = np.array([(cost(x0 + 1e-6 * e) - cost(x0 - 1e-6 * e)) / 2e-6 for e in np.eye(len(x0))])
     raw_fn = _residual_vector(problem, (p, blocks0.shape), raw=True)
     J = _central_jacobian(raw_fn, x0)
@@ -181,8 +182,8 @@ def test_block_normal_equations_match_finite_differences(name, loss):
     w_rows = np.repeat(w, raw.shape[-1])
     H = J.T @ (w_rows[:, None] * J) + np.diag(np.r_[np.asarray(problem.prior_inv_std) ** 2, np.zeros(m * k)])
     if loss == "trivial":
-        np.testing.assert_allclose(np.asarray(dense_jacobian(problem, y))[: J.shape[0]], J, atol=1e-6)
-    eq = normal_equations(problem, y)
+        np.testing.assert_allclose(np.asarray(eqx.filter_jit(dense_jacobian)(problem, y))[: J.shape[0]], J, atol=1e-6)
+    eq = eqx.filter_jit(normal_equations)(problem, y)
     np.testing.assert_allclose(eq.g_shared, grad[:p], atol=1e-5, rtol=1e-6)
     np.testing.assert_allclose(np.ravel(eq.g_blocks), grad[p:], atol=1e-5, rtol=1e-6)
     np.testing.assert_allclose(eq.A, H[:p, :p], atol=1e-5, rtol=1e-6)
@@ -201,7 +202,7 @@ def test_schur_covariance_equals_dense_inverse(name):
     problem, shared0, blocks0, _ = build(name)
     result = solve_block_least_squares(problem, shared0, blocks0)
     y = (result.shared, result.blocks)
-    J = np.asarray(dense_jacobian(problem, y))
+    J = np.asarray(eqx.filter_jit(dense_jacobian)(problem, y))
     cov = float(result.sigma2) * np.linalg.inv(J.T @ J)
     p = shared0.shape[0]
     np.testing.assert_allclose(result.shared_cov, cov[:p, :p], rtol=1e-7)
@@ -273,6 +274,6 @@ def test_step_limit_is_reported_as_not_converged():
 
 def test_covariance_of_padded_blocks_is_zero():
     problem, shared0, blocks0, _ = build("exp_offsets", block_mask=np.r_[np.ones(5), 0.0])
-    _, block_var = covariance(problem, (shared0, blocks0), 1.0)
+    _, block_var = eqx.filter_jit(covariance)(problem, (shared0, blocks0), 1.0)
     assert float(block_var[5, 0]) == 0.0
 

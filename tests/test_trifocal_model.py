@@ -4,6 +4,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from diffprocam.models.lie import hat as skew
 from diffprocam.models.trifocal import (
@@ -148,3 +150,19 @@ def test_transfer_derivatives_match_finite_differences():
     h = 1e-6
     J_fd = np.stack([(f(p.at[k].add(h)) - f(p.at[k].add(-h))) / (2 * h) for k in range(4)], axis=1)
     assert np.all(np.isfinite(J)) and np.abs(J - J_fd).max() < 1e-6 * max(1.0, np.abs(J).max())
+
+
+@settings(max_examples=25, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 2**31 - 1))
+def test_tensor_properties_hold_for_random_rigs(seed):
+    """Frame invariance, camera retrieval and transfer on random cameras (property test)."""
+    P2, P3, _, x = _random_rig(seed)
+    T = trifocal_from_canonical_cameras(P2, P3)
+    H = np.random.default_rng(seed + 1).normal(size=(4, 4))
+    assert _up_to_scale(trifocal_from_cameras(P1 @ H, P2 @ H, P3 @ H), T) < 1e-8
+    P = cameras_from_trifocal(T)
+    assert _up_to_scale(trifocal_from_canonical_cameras(P[1], P[2]), T) < 1e-8
+    px = [xi[:, :2] / xi[:, 2:] for xi in x]
+    x3, valid = transfer_point(T, px[0], px[1])
+    scale = 1.0 + np.abs(px[2]).max()
+    assert np.all(~np.asarray(valid) | (np.abs(np.asarray(x3) - px[2]).max(axis=1) < 1e-6 * scale))

@@ -99,3 +99,19 @@ def test_cli_errors_are_one_line(tmp_path, capsys):
     nan.write_text("x1,y1,x2,y2,x3,y3\n" + "1,2,3,4,5,nan\n" * 8)
     assert main(["fit", "trifocal", str(nan), "--out", str(tmp_path / "t.json")]) == 2
     assert "line 2" in capsys.readouterr().err
+
+
+def test_many_outliers_are_detected_too():
+    """30 % outliers drag a non-robust fit so much that no single residual stands out; the median does."""
+    P_true, _, _, x = cube_scene(n=N, sigma=0.5, seed=101)
+    rng = np.random.default_rng(1)
+    bad = rng.choice(N, 18, replace=False)
+    x = x.copy()
+    for i in bad:
+        direction = rng.normal(size=2)
+        x[rng.integers(3), i] += rng.uniform(10, 100) * direction / np.linalg.norm(direction)
+    fit = tri.fit_trifocal(*x)
+    assert fit.robust and int(np.sum(fit.inliers)) == N - 18
+    assert not np.any(np.asarray(fit.inliers)[bad])
+    residuals, _ = tri.trifocal_reprojection_residuals(P_true, *x)
+    assert fit.rms_px <= float(np.sqrt(np.mean(np.delete(np.asarray(residuals), bad) ** 2)))

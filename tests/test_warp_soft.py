@@ -31,6 +31,7 @@ def _scene():
     return jnp.asarray(depth), jnp.asarray(colour)
 
 
+@jax.jit
 def _loss(params, depth, colour, probe):
     image, _ = soft_forward_warp(_rig(params), depth, colour, tau=0.02)
     return jnp.sum(image * probe)
@@ -39,30 +40,32 @@ def _loss(params, depth, colour, probe):
 def test_gradients_match_finite_differences():
     depth, colour = _scene()
     probe = jnp.asarray(np.random.default_rng(0).normal(size=(PROJECTOR[1], PROJECTOR[0], 3)))
-    grads = jax.grad(_loss, argnums=(0, 1, 2))(PARAMS, depth, colour, probe)
-    h = 1e-6
+    grads = jax.jit(jax.grad(_loss, argnums=(0, 1, 2)))(PARAMS, depth, colour, probe)
+    # Bilinear splats have kinks where a point crosses a pixel line, and a pixel's colour jumps when a
+    # point first reaches it: keep the step far below the points' motion between such events.
+    h = 1e-8
 
     def central(f):
-        return (f(h) - f(-h)) / (2 * h)
+        return float(f(h) - f(-h)) / (2 * h)
 
     for name in ("cfx", "ccx", "ck1", "pfx", "pcy", "pk1"):
         fd = central(lambda e, name=name: _loss({**PARAMS, name: PARAMS[name] + e}, depth, colour, probe))
-        assert grads[0][name] == pytest.approx(fd, rel=1e-4, abs=1e-6), name
+        assert float(grads[0][name]) == pytest.approx(fd, rel=1e-4, abs=1e-6), name
     for k in range(6):
         fd = central(lambda e, k=k: _loss({**PARAMS, "xi": PARAMS["xi"].at[k].add(e)}, depth, colour, probe))
-        assert grads[0]["xi"][k] == pytest.approx(fd, rel=1e-4, abs=1e-6), f"pose twist {k}"
+        assert float(grads[0]["xi"][k]) == pytest.approx(fd, rel=1e-4, abs=1e-6), f"pose twist {k}"
     for v, u in ((15, 22), (7, 30), (20, 10)):
         fd = central(lambda e, v=v, u=u: _loss(PARAMS, depth.at[v, u].add(e), colour, probe))
-        assert grads[1][v, u] == pytest.approx(fd, rel=1e-4, abs=1e-6), f"depth {v, u}"
+        assert float(grads[1][v, u]) == pytest.approx(fd, rel=1e-4, abs=1e-6), f"depth {v, u}"
         fd = central(lambda e, v=v, u=u: _loss(PARAMS, depth, colour.at[v, u, 1].add(e), probe))
-        assert grads[2][v, u, 1] == pytest.approx(fd, rel=1e-4, abs=1e-6), f"colour {v, u}"
+        assert float(grads[2][v, u, 1]) == pytest.approx(fd, rel=1e-4, abs=1e-6), f"colour {v, u}"
     assert all(np.all(np.isfinite(np.asarray(g))) for g in jax.tree_util.tree_leaves(grads))
 
 
 def test_nearest_surface_dominates_and_invalid_depth_is_ignored():
     rig = _rig(PARAMS)
     h, w = CAMERA[1], CAMERA[0]
-    near_half = jnp.arange(w)[None, :] < w // 2
+    near_half = jnp.arange(w)[None, :] >= w // 2  # the projector sits to the right: near shifts left
     depth = jnp.where(near_half, 0.7, 1.0) * jnp.ones((h, 1))
     colour = jnp.where(near_half, 1.0, 0.0)[..., None] * jnp.ones((h, 1, 1))
     image, _ = soft_forward_warp(rig, depth, colour)

@@ -49,7 +49,10 @@ def register(subparsers) -> None:
         "--no-ransac", dest="robust", action="store_const", const=False, help="use every correspondence"
     )
     parser.add_argument(
-        "--threshold", type=float, default=3.0, help="inlier threshold, pixels of 2-D RMS error (default 3)"
+        "--threshold",
+        type=float,
+        default=3.0,
+        help="inlier threshold: a triplet's 2-D RMS reprojection error in pixels (default 3; use about 3σ of the matching noise)",
     )
     parser.add_argument("--seed", type=int, default=0, help="RANSAC seed (default 0)")
     parser.add_argument("--json", action="store_true", help="print a JSON summary on stdout")

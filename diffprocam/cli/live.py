@@ -76,7 +76,12 @@ def register(subparsers) -> None:
         action="store_true",
         help="inject faults (invalid depth, missing/late/duplicated frames, disconnects)",
     )
-    parser.add_argument("--seed", type=int, default=0, help="seed of the simulated scene and of the injected faults (default 0)")
+    parser.add_argument(
+        "--seed",
+        type=int,
+        default=0,
+        help="seed of the simulated scene and of the injected faults (default 0)",
+    )
     parser.add_argument(
         "--cycle", type=int, default=30, help="frames the sim source pre-renders and loops (default 30)"
     )

@@ -38,10 +38,10 @@ from .trifocal_rig import fit_ellipse as fit_ellipse
 from .trifocal_rig import spotlight_ellipse as spotlight_ellipse
 # --- end helper "trifocal"
 # --- helper "lm": block Levenberg–Marquardt, robust losses, camera calibration
-from .calibrate_camera import INTRINSIC_NAMES as INTRINSIC_NAMES
-from .calibrate_camera import CameraCalibration as CameraCalibration
-from .calibrate_camera import CameraModelOptions as CameraModelOptions
-from .calibrate_camera import calibrate_camera as calibrate_camera
+from .camera_calibration import INTRINSIC_NAMES as INTRINSIC_NAMES
+from .camera_calibration import CameraCalibration as CameraCalibration
+from .camera_calibration import CameraModelOptions as CameraModelOptions
+from .camera_calibration import calibrate_camera as calibrate_camera
 from .lm import BlockDampedNewtonDescent as BlockDampedNewtonDescent
 from .lm import BlockLevenbergMarquardt as BlockLevenbergMarquardt
 from .lm import BlockProblem as BlockProblem

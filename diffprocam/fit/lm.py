@@ -209,12 +209,13 @@ class BlockDampedNewtonDescent(optx.AbstractDescent):
 
     ``query`` forms the block normal equations at each accepted point; ``step`` solves
     ``(JᵀJ + λ D) δ = −Jᵀr`` with ``λ = λ₀/step_size`` and ``D = diag(JᵀJ)`` (Marquardt). The trust
-    region starts at ``step_size = 1``; ``λ₀ = 10⁻³`` (Marquardt's and MINPACK's customary start) makes
-    the first step nearly Gauss–Newton, which a reasonable initial estimate deserves.
+    region starts at ``step_size = 1``; ``λ₀ = 10⁻⁵`` makes the first step nearly Gauss–Newton, which a
+    closed-form initial estimate deserves (on camera calibration it saves a third of the steps over
+    the customary 10⁻³; a poor start costs a few rejected steps, each shrinking the region fourfold).
     """
 
     problem: BlockProblem
-    lambda_0: float = 1e-3
+    lambda_0: float = 1e-5
 
     def init(self, y, f_info_struct):
         shared, blocks = y
@@ -277,7 +278,7 @@ class BlockLevenbergMarquardt(optx.AbstractGaussNewton):
         rtol: float = 1e-10,
         atol: float = 1e-12,
         norm=optx.max_norm,
-        lambda_0: float = 1e-3,
+        lambda_0: float = 1e-5,
         gtol: float = 1e-8,
     ):
         self.rtol = rtol

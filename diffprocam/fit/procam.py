@@ -34,7 +34,7 @@ import numpy as np
 from jaxtyping import Float
 
 from ..models import Camera, Projector, RigidTransform, distort_normalized, so3_exp, so3_log
-from .calibrate_camera import CameraModelOptions, calibrate_camera
+from .camera_calibration import CameraModelOptions, calibrate_camera
 from .lm import LeastSquaresResult, make_block_problem, solve_block_least_squares
 
 DEVICE_NAMES = ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3")

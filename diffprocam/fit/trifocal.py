@@ -418,7 +418,7 @@ def trifocal_reprojection_residuals(
 
 
 def _seven_point_cameras(x1, x2, x3):
-    """RANSAC's minimal solver: the linear tensor of 7 triplets → pixel cameras (H&Z alg. 15.1)."""
+    """RANSAC's minimal solver: the linear tensor of 7 triplets → pixel cameras (H&Z §15.1.3)."""
     w = jnp.ones(x1.shape[0])
     Hs, xn, _ = _normalise_all(x1, x2, x3, w)
     P, _ = _cameras_to_pixels(_cameras_from_tensor(_linear_normalised(*xn, w)), Hs)
@@ -448,7 +448,7 @@ def ransac_trifocal(
     """The inliers of a set of triplets with gross outliers, by :func:`diffprocam.fit.ransac.ransac`.
 
     Each hypothesis is the normalised linear tensor of 7 random triplets (the minimal set of the linear
-    method: 28 equations for 26 unknowns), its cameras by H&Z alg. 15.1, and every triplet's DLT
+    method: 28 equations for 26 unknowns), its cameras by H&Z §15.1.3, and every triplet's DLT
     reprojection error (2-D RMS over the three views) against ``threshold_px``. The iteration count
     adapts to the best inlier ratio ``w`` (``log(1 − confidence) / log(1 − w⁷)``); deterministic for a
     given ``seed``.
@@ -472,9 +472,14 @@ def ransac_trifocal(
 
 
 def _has_gross_outliers(residuals: np.ndarray, threshold_px: float) -> bool:
-    """Some residual of a non-robust fit exceeds both the threshold and 4 robust standard deviations."""
-    robust_sigma = 1.4826 * float(np.median(residuals))
-    return bool(np.any(residuals > max(threshold_px, 4.0 * robust_sigma)))
+    """Whether a non-robust fit's residuals show gross outliers.
+
+    A few outliers stand out: some residual exceeds the threshold and 4 robust standard deviations
+    (1.4826 × median). Many outliers drag the whole fit, so the median itself exceeds half the threshold
+    (with Gaussian noise it is about 0.8 σ, so this stays quiet up to σ ≈ threshold / 1.6).
+    """
+    median = float(np.median(residuals))
+    return bool(np.any(residuals > max(threshold_px, 4.0 * 1.4826 * median)) or median > threshold_px / 2)
 
 
 def fit_trifocal(
@@ -494,7 +499,8 @@ def fit_trifocal(
     - ``method``: ``"linear"`` (H&Z 16.1), ``"algebraic"`` (16.2) or ``"gold"`` (16.3, maximum likelihood).
     - ``robust``: ``True`` runs :func:`ransac_trifocal` first; ``False`` uses every triplet; ``None``
       (default) makes a non-robust Gold Standard fit and switches to RANSAC when it shows gross outliers
-      (a residual above ``threshold_px`` and above 4 robust standard deviations, 1.4826 × median).
+      (a residual above ``threshold_px`` and above 4 robust standard deviations, 1.4826 × median, or a
+      median residual above ``threshold_px / 2``).
     - ``threshold_px``: inlier threshold on a triplet's 2-D RMS reprojection error, pixels.
     - ``seed``: RANSAC's random seed.
 

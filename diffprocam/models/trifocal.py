@@ -103,7 +103,7 @@ def _null_right(M: Float[Array, "3 3"]) -> Float[Array, "3"]:
 
 
 def epipoles_from_trifocal(T: Float[ArrayLike, "3 3 3"]) -> tuple[Float[Array, "3"], Float[Array, "3"]]:
-    """The epipoles ``e′``, ``e″``: images of the first camera's centre in views 2 and 3 (H&Z alg. 15.1).
+    """The epipoles ``e′``, ``e″``: images of the first camera's centre in views 2 and 3 (H&Z §15.1.3).
 
     Each ``T_i`` has rank 2; its left null vectors ``u_i`` (``u_iᵀ T_i = 0``) are epipolar lines in view 2,
     all through ``e′``, and its right null vectors ``v_i`` are epipolar lines in view 3 through ``e″``. So
@@ -124,7 +124,7 @@ def fundamental_from_trifocal(
 ) -> tuple[Float[Array, "3 3"], Float[Array, "3 3"]]:
     """The fundamental matrices ``F21 = [e′]× [T₁, T₂, T₃] e″`` and ``F31 = [e″]× [T₁ᵀ, T₂ᵀ, T₃ᵀ] e′``.
 
-    ``[T₁, T₂, T₃] e″`` is the 3×3 matrix with columns ``T_i e″`` (H&Z alg. 15.1).
+    ``[T₁, T₂, T₃] e″`` is the 3×3 matrix with columns ``T_i e″`` (H&Z §15.1.3).
 
     **Returns:** ``(F21, F31)`` with ``x′ᵀ F21 x = 0`` and ``x″ᵀ F31 x = 0`` for corresponding points,
     each scaled to unit Frobenius norm.
@@ -137,11 +137,12 @@ def fundamental_from_trifocal(
 
 
 def cameras_from_trifocal(T: Float[ArrayLike, "3 3 3"]) -> Float[Array, "3 3 4"]:
-    """Three cameras consistent with ``T`` (H&Z alg. 15.1), in the frame where the first is ``[I | 0]``.
+    """Three cameras consistent with ``T`` (H&Z §15.1.3, table 15.1), in the frame where the first is ``[I | 0]``.
 
     ``P′ = [[T₁, T₂, T₃] e″ | e′]`` and ``P″ = [(e″e″ᵀ − I) [T₁ᵀ, T₂ᵀ, T₃ᵀ] e′ | e″]`` with unit
     epipoles. They are defined up to the projective ambiguity that fixes ``P = [I | 0]``; for an exact
-    tensor :func:`trifocal_from_canonical_cameras` of them returns ``T`` up to scale.
+    tensor :func:`trifocal_from_canonical_cameras` of them returns ``T`` up to scale. (Shen et al. eq. 4
+    prints ``(e″e″ᵀ)ᵀ`` without the ``− I``; that matrix has rank 1 and would not give a camera.)
 
     **Returns:** ``P`` of shape (3, 3, 4): ``P[0] = [I | 0]``, ``P[1] = P′``, ``P[2] = P″``.
     """
@@ -217,8 +218,9 @@ def transfer_point(
     which writes the same product without the transpose). The line ``l′`` must pass through ``x′``; any
     such line works except the epipolar line of ``x`` (then the back-projected plane contains the first
     camera's centre and the homography degenerates), so we take the line through ``x′`` perpendicular to
-    the epipolar line ``F21 x`` (H&Z alg. 15.1 step (ii)). For noisy ``x ↔ x′`` that is also the choice
-    least sensitive to the epipolar error, as the line's direction is set by the epipolar geometry alone.
+    the epipolar line ``F21 x`` (H&Z §15.1.4). For noisy ``x ↔ x′`` this transfers the point of the
+    epipolar line nearest ``x′`` (the perpendicular line meets it there), i.e. ``x′`` corrected onto the
+    epipolar geometry along the shortest path.
 
     **Arguments:**
 

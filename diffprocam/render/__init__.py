@@ -49,3 +49,7 @@ from .warp import Warper as Warper
 from .warp import camera_to_projector_mapping as camera_to_projector_mapping
 from .warp import forward_warp_lookup as forward_warp_lookup
 from .soft_warp import soft_forward_warp as soft_forward_warp
+from .keystone import ProjectionArea as ProjectionArea
+from .keystone import find_projection_area as find_projection_area
+from .keystone import keystone_homography as keystone_homography
+from .keystone import keystone_warp as keystone_warp

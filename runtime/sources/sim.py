@@ -13,8 +13,16 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from diffprocam.render import (DepthRender, KinectNoise, MovingScene, RgbdRig, camera_rays, cast_rays,
-                               default_rgbd_rig, simulate_depth_measurement)  # fmt: skip
+from diffprocam.render import (
+    DepthRender,
+    KinectNoise,
+    MovingScene,
+    RgbdRig,
+    camera_rays,
+    cast_rays,
+    default_rgbd_rig,  # fmt: skip
+    simulate_depth_measurement,
+)
 from diffprocam.render.imaging import cast_floats
 
 from ..frames import Frame
@@ -25,7 +33,9 @@ from .pacing import Pacer
 def _render(scene, rays, key):
     hit = cast_rays(scene, jnp.zeros(3, rays.dtype), rays)
     cos = jnp.abs(jnp.sum(hit.normal * rays, axis=-1))
-    exact = DepthRender(jnp.where(hit.hit, hit.distance * rays[..., 2], jnp.inf), cos, hit.object_id, hit.point)
+    exact = DepthRender(
+        jnp.where(hit.hit, hit.distance * rays[..., 2], jnp.inf), cos, hit.object_id, hit.point
+    )
     depth = simulate_depth_measurement(exact, key, KinectNoise()).astype(jnp.float32)
     colour = jnp.clip(255.0 * hit.albedo * (0.35 + 0.65 * cos[..., None]), 0, 255)
     return depth, jnp.round(colour).astype(jnp.uint8)

@@ -1,0 +1,277 @@
+"""``diffprocam calibrate procam``: calibrate a camera + projector rig from a structured-light capture set.
+
+Pipeline (composes ``render`` decoding with ``fit``, which must not import each other): per view,
+chessboard corners in the white image (OpenCV detector + ``cornerSubPix``), Gray-code decoding
+(:func:`diffprocam.render.decode_gray`), projector coordinates of the corners by local homographies
+with RANSAC (:func:`diffprocam.fit.procam_corners.projector_corners`), then one joint bundle
+adjustment (:func:`diffprocam.fit.procam.calibrate_procam`). Writes ``diffprocam.calibration/1`` with
+standard deviations, per-view residuals and decode coverage, warnings, and next to it
+``<out>.uncertainty.png`` (projector-space 1σ of the camera-pixel + depth → projector-pixel mapping)
+and ``<out>.residuals.png``.
+"""
+
+import argparse
+import json
+import pathlib
+import sys
+import time
+import warnings
+
+import cv2
+import numpy as np
+
+from . import CommandError
+
+EXAMPLE = """\
+examples:
+  diffprocam simulate procam --out capture/ --views 9
+  diffprocam calibrate procam capture/ --out rig.json --cross-validate
+  diffprocam calibrate procam capture/ --out rig.json --camera camera.json --json
+
+The capture folder is any diffprocam.capture/1 set (capture.json + one folder per board pose holding the
+camera image of every pattern in the manifest): complementary Gray codes or positives with white and
+black, any subset of bits. The board is read from capture.json ("inner_corners", "square_m").
+--camera keeps a calibrated camera's intrinsics fixed (recommended with few or weakly tilted views).
+Output: rig.json (diffprocam.calibration/1), rig.uncertainty.png, rig.residuals.png.
+"""
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "procam",
+        help="calibrate a camera + projector from a structured-light capture set",
+        description="Joint calibration of camera, projector and T_projector_camera from Gray-code captures.",
+        epilog=EXAMPLE,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("capture", type=pathlib.Path, help="capture folder (capture.json inside)")
+    parser.add_argument("--out", type=pathlib.Path, required=True, help="output calibration JSON")
+    parser.add_argument("--camera", type=pathlib.Path, help="calibrated camera (any file diffprocam load reads)")
+    parser.add_argument("--cross-validate", action="store_true",
+                        help="leave-one-view-out prediction error of the projector corners")
+    parser.add_argument("--k3", action="store_true", help="estimate k3 on both devices (default: fixed at 0)")
+    parser.add_argument("--window", type=int, default=12, help="local homography half-window, camera px (default 12)")
+    parser.add_argument("--min-contrast", type=float, default=3.0,
+                        help="smallest bit contrast that decodes, 8-bit grey levels (default 3)")
+    parser.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
+    parser.set_defaults(handler=run)
+
+
+def _progress(text: str) -> None:
+    print(f"calibrate procam: {text}", file=sys.stderr, flush=True)
+
+
+def read_grey(path: pathlib.Path) -> np.ndarray:
+    """An image file as a 2-D grey array, keeping 8 or 16 bits (colour → luminance)."""
+    image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    if image is None:
+        raise CommandError(f"{path}: missing or not an image")
+    if image.ndim == 3:
+        image = cv2.cvtColor(image[..., :3], cv2.COLOR_BGR2GRAY)
+    if image.dtype not in (np.uint8, np.uint16):
+        raise CommandError(f"{path}: expected an 8- or 16-bit image, got {image.dtype}")
+    return image
+
+
+def detect_chessboard(image: np.ndarray, inner_corners: tuple[int, int]) -> np.ndarray | None:
+    """Sub-pixel inner corners ``(n, 2)`` in OpenCV order with the black square at the first corner's
+    outer diagonal (the orientation the board frame assumes), or ``None`` when not found.
+
+    The classic detector first, the sector-based one (``findChessboardCornersSB``, better on small or
+    blurred boards) as fallback; both refined by ``cornerSubPix`` with a window of ~40 % of the
+    corner spacing (larger windows average more noise, but must not reach the next corner).
+    """
+    grey8 = image if image.dtype == np.uint8 else (image / 257).astype(np.uint8)
+    found, corners = cv2.findChessboardCorners(grey8, inner_corners, flags=cv2.CALIB_CB_ADAPTIVE_THRESH)
+    if not found:
+        found, corners = cv2.findChessboardCornersSB(grey8, inner_corners)
+    if not found:
+        return None
+    corners = np.asarray(corners, np.float32).reshape(-1, 1, 2)
+    nx = inner_corners[0]
+    flat = corners.reshape(-1, 2)
+    spacing = min(np.linalg.norm(flat[1] - flat[0]), np.linalg.norm(flat[nx] - flat[0]))
+    win = int(np.clip(0.4 * spacing, 2, 11))
+    criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 100, 1e-5)
+    corners = cv2.cornerSubPix(grey8, corners, (win, win), (-1, -1), criteria).reshape(-1, 2).astype(np.float64)
+    outside = corners[0] - 0.5 * (corners[1] - corners[0]) - 0.5 * (corners[nx] - corners[0])
+    u, v = int(round(outside[0])), int(round(outside[1]))
+    if 0 <= v < grey8.shape[0] and 0 <= u < grey8.shape[1]:
+        inner = corners[0] + 0.5 * (corners[1] - corners[0]) + 0.5 * (corners[nx] - corners[0])
+        ui, vi = int(round(inner[0])), int(round(inner[1]))
+        if 0 <= vi < grey8.shape[0] and 0 <= ui < grey8.shape[1] and grey8[v, u] > grey8[vi, ui]:
+            corners = corners[::-1].copy()  # the detector started at the other end (180° turn)
+    return corners
+
+
+def decode_view(capture_dir: pathlib.Path, manifest, view: str, min_contrast: float):
+    """Read one view's images and decode them: ``(white, projector_map (H, W, 2), valid (H, W))``."""
+    import jax.numpy as jnp
+
+    from ..render import decode_gray
+
+    patterns = manifest.patterns
+    images = [read_grey(manifest.image_path(capture_dir, view, entry)) for entry in patterns.images]
+    shapes = {im.shape for im in images}
+    if len(shapes) != 1:
+        raise CommandError(f"{capture_dir / view}: images of different sizes {sorted(shapes)}")
+    scale = 257.0 if images[0].dtype == np.uint16 else 1.0  # thresholds are in 8-bit grey levels
+    stack = jnp.asarray(np.stack(images).astype(np.float32))
+    decoded = decode_gray(stack, patterns, min_contrast=min_contrast * scale, min_lit_contrast=20.0 * scale)
+    white_index = next((i for i, e in enumerate(patterns.images) if e.role == "white"), None)
+    if white_index is None:
+        raise CommandError("capture.json: the pattern set has no white image (role 'white') to find the board in")
+    proj_map = np.stack([np.asarray(decoded.u), np.asarray(decoded.v)], axis=-1).astype(np.float64)
+    return images[white_index], proj_map, np.asarray(decoded.valid)
+
+
+def _board(manifest) -> tuple[tuple[int, int], float]:
+    board = manifest.board
+    if board.get("kind") != "chessboard" or "inner_corners" not in board or "square_m" not in board:
+        raise CommandError("capture.json: board: expected a chessboard with inner_corners and square_m")
+    return (int(board["inner_corners"][0]), int(board["inner_corners"][1])), float(board["square_m"])
+
+
+def _save_png(path: pathlib.Path, figure) -> None:
+    figure.savefig(path, dpi=100)
+
+
+def _write_figures(out: pathlib.Path, calibration, umap):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    base = out.with_suffix("")
+    fig, ax = plt.subplots(figsize=(8, 5.5))
+    extent = (0, calibration.projector.width, calibration.projector.height, 0)
+    im = ax.imshow(umap, extent=extent, cmap="viridis")
+    fig.colorbar(im, ax=ax, label="1σ mapping error, projector px")
+    ax.set_title("camera pixel + depth → projector pixel: predicted uncertainty")
+    ax.set_xlabel("projector u")
+    ax.set_ylabel("projector v")
+    uncertainty = pathlib.Path(f"{base}.uncertainty.png")
+    _save_png(uncertainty, fig)
+    plt.close(fig)
+    fig, axes = plt.subplots(1, 2, figsize=(12, 5))
+    for ax, residuals, name, size in (
+        (axes[0], calibration.residuals_camera, "camera", calibration.camera.size),
+        (axes[1], calibration.residuals_projector, "projector", calibration.projector.size),
+    ):
+        flat = residuals.reshape(-1, 2)
+        ok = np.all(np.isfinite(flat), axis=1)
+        ax.scatter(flat[ok, 0], flat[ok, 1], s=4, alpha=0.6)
+        r = max(float(np.nanmax(np.abs(flat))) if ok.any() else 1.0, 1e-3)
+        ax.set_xlim(-r, r)
+        ax.set_ylim(r, -r)
+        ax.set_aspect("equal")
+        ax.set_title(f"{name} residuals, px (RMS {calibration.rms_px[name]:.3f}, {size[0]}x{size[1]})")
+    residuals_png = pathlib.Path(f"{base}.residuals.png")
+    _save_png(residuals_png, fig)
+    plt.close(fig)
+    return uncertainty, residuals_png
+
+
+def run(args) -> int:
+    import jax
+
+    jax.config.update("jax_enable_x64", True)
+    from ..fit.procam import (PARAMETER_NAMES, ProcamOptions, calibrate_procam, cross_validate,
+                              projector_uncertainty_map)
+    from ..fit.procam_corners import projector_corners
+    from ..io import Calibration, CaptureManifest, load, save
+
+    t_start = time.perf_counter()
+    manifest = load(args.capture)
+    if not isinstance(manifest, CaptureManifest):
+        raise CommandError(f"{args.capture}: expected a diffprocam.capture/1 folder, got {type(manifest).__name__}")
+    inner, square = _board(manifest)
+    nx, ny = inner
+    k = np.arange(nx * ny)
+    board_points = np.stack([(k % nx) * square, (k // nx) * square, np.zeros(nx * ny)], axis=1)
+    camera = None
+    if args.camera is not None:
+        given = load(args.camera)
+        camera = getattr(given, "camera", given)
+    boards, cam_corners, proj_corners, views, names = [], [], [], [], []
+    camera_size = None
+    for view in manifest.views:
+        white, proj_map, valid = decode_view(args.capture, manifest, view, args.min_contrast)
+        camera_size = (white.shape[1], white.shape[0])
+        corners = detect_chessboard(white, inner)
+        if corners is None:
+            _progress(f"{view}: chessboard {nx}x{ny} not found in the white image; view skipped")
+            views.append({"name": view, "used": False, "reason": "chessboard not found"})
+            continue
+        found = projector_corners(corners, proj_map, valid, half_window=args.window)
+        hull = cv2.convexHull(corners.astype(np.float32))
+        mask = np.zeros(valid.shape, np.uint8)
+        cv2.fillConvexPoly(mask, hull.astype(np.int32), 1)
+        board_coverage = float(valid[mask > 0].mean()) if mask.any() else 0.0
+        _progress(f"{view}: {len(corners)} corners, {int(found.ok.sum())} located in the projector, "
+                  f"decoded {100 * valid.mean():.1f}% of the image / {100 * board_coverage:.1f}% of the board")  # fmt: skip
+        boards.append(board_points)
+        cam_corners.append(corners)
+        proj_corners.append(found.uv)
+        names.append(view)
+        views.append({"name": view, "used": True, "corners": len(corners), "projector_corners": int(found.ok.sum()),
+                      "decode_coverage_image": float(valid.mean()), "decode_coverage_board": board_coverage,
+                      "local_fit_rms_px": float(np.nanmedian(found.rms_px)) if found.ok.any() else None})  # fmt: skip
+    if len(boards) < 2:
+        raise CommandError(f"{args.capture}: the board was found in {len(boards)} views; at least 2 are needed")
+    if camera is not None and camera.size != camera_size:
+        raise CommandError(f"--camera: calibrated for {camera.size[0]}x{camera.size[1]}, images are "
+                           f"{camera_size[0]}x{camera_size[1]}")  # fmt: skip
+    options = ProcamOptions(fix_k3=not args.k3, fix_camera=camera is not None)
+    projector_size = (manifest.projector_width, manifest.projector_height)
+    _progress(f"bundle adjustment of {len(boards)} views ...")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        result = calibrate_procam(boards, cam_corners, proj_corners, camera_size, projector_size, options,
+                                  camera=camera)  # fmt: skip
+    _progress(f"RMS camera {result.rms_px['camera']:.3f} px, projector {result.rms_px['projector']:.3f} px "
+              f"({result.iterations} iterations)")  # fmt: skip
+    cv_errors = None
+    if args.cross_validate:
+        if len(boards) < 3:
+            raise CommandError("--cross-validate needs at least 3 views with the board found")
+        _progress("leave-one-view-out cross-validation ...")
+        cv_errors = cross_validate(boards, cam_corners, proj_corners, result, options)
+        _progress(f"held-out projector corners: RMS {np.sqrt(np.nanmean(cv_errors**2)):.3f} px")
+    used = iter(range(len(names)))
+    for entry in views:
+        if entry["used"]:
+            i = next(used)
+            entry["rms_px"] = {"camera": float(result.view_rms[i, 0]), "projector": float(result.view_rms[i, 1])}
+            entry["T_camera_board"] = {"rvec": result.T_camera_board[i, :3].tolist(),
+                                       "tvec": result.T_camera_board[i, 3:].tolist()}  # fmt: skip
+            if cv_errors is not None:
+                entry["held_out_projector_rms_px"] = float(cv_errors[i])
+    step = max(4, manifest.projector_width // 64)
+    umap = projector_uncertainty_map(result, step_px=step)
+    std = {"parameters": dict(result.std), "T_projector_camera_units": "rvec radians, t metres",
+           "mapping_px": {"median": float(np.nanmedian(umap)), "max": float(np.nanmax(umap))}}  # fmt: skip
+    extra = {"warnings": list(result.warnings), "noise_sigma_px": result.sigma_px,
+             "options": {"fix_k3": options.fix_k3, "fix_camera": options.fix_camera},
+             "parameter_names": list(PARAMETER_NAMES), "covariance": result.cov.tolist()}  # fmt: skip
+    if cv_errors is not None:
+        extra["cross_validation"] = {"held_out_projector_rms_px": float(np.sqrt(np.nanmean(cv_errors**2))),
+                                     "per_view_px": [float(e) for e in cv_errors]}  # fmt: skip
+    calibration = Calibration(result.camera, result.projector, result.T_projector_camera, rms_px=result.rms_px,
+                              std=std, views=views, extra=extra)  # fmt: skip
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    save(calibration, args.out)
+    figures = _write_figures(args.out, result, umap)
+    for note in result.warnings:
+        print(f"diffprocam calibrate procam: warning: {note}", file=sys.stderr)
+    _progress(f"wrote {args.out}, {figures[0].name}, {figures[1].name} in {time.perf_counter() - t_start:.1f} s")
+    if args.json:
+        summary = {"out": str(args.out), "views_used": len(names), "rms_px": result.rms_px,
+                   "projector": {"fx": float(result.projector.fx), "fy": float(result.projector.fy),
+                                 "cx": float(result.projector.cx), "cy": float(result.projector.cy)},
+                   "std": {k: result.std[k] for k in ("projector.fx", "projector.cy", "camera.fx")},
+                   "warnings": list(result.warnings), "figures": [str(f) for f in figures]}  # fmt: skip
+        if cv_errors is not None:
+            summary["cross_validation_px"] = extra["cross_validation"]["held_out_projector_rms_px"]
+        print(json.dumps(summary))
+    return 0

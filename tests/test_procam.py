@@ -1,0 +1,195 @@
+"""Projector–camera calibration end to end on a simulated capture, against truth and against OpenCV.
+
+The capture is the default rig (distortion on both devices, lens-shifted projector, 9 board poses,
+1 grey level noise, 0.6 px camera blur) rendered at half size (640×480 camera, 640×400 projector) to keep
+the test short: Gray-code images with one ray per pixel, the white image (where the corners are found)
+with 3×3 rays per pixel so that aliasing does not dominate the corner error.
+
+The peer is the OpenCV Moreno–Taubin pipeline as users run it (kamino410/procam-calibration): the same
+decoded maps, a ``cv2.findHomography`` RANSAC fit per corner, ``calibrateCamera`` for each device and
+``stereoCalibrate`` with the intrinsics fixed. Both are scored on the same random scene points by the
+error of the mapping camera pixel + depth → projector pixel.
+"""
+
+import json
+import warnings
+
+import cv2
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from diffprocam.cli import main
+from diffprocam.cli.calibrate_procam import decode_view, detect_chessboard
+from diffprocam.fit.procam import ProcamOptions, WeakGeometryWarning, calibrate_procam
+from diffprocam.fit.procam_corners import projector_corners
+from diffprocam.io import CaptureManifest, load, save
+from diffprocam.models import Camera, Projector, RigidTransform
+from diffprocam.render import (Chessboard, ImagingModel, camera_rays, capture, default_procam_rig,
+                               gray_code_patterns, sample_board_poses, trace_procam_geometry)
+
+BOARD = {"kind": "chessboard", "inner_corners": [9, 6], "square_m": 0.03, "margin_m": 0.02}
+N_VIEWS = 9
+
+
+def _board(pose):
+    return Chessboard(pose, BOARD["inner_corners"], BOARD["square_m"], BOARD["margin_m"])
+
+
+def render_capture(out):
+    """Write the half-size default-rig capture set to ``out``; returns the true rig."""
+    rig = default_procam_rig(0.5)
+    width, height = rig.projector.width, rig.projector.height
+    patterns, manifest = gray_code_patterns(width, height)
+    poses = sample_board_poses(rig, _board(RigidTransform.identity()), N_VIEWS, seed=0)
+    fast, fine = ImagingModel(supersample=1), ImagingModel(supersample=3)
+    rays_fast, rays_fine = camera_rays(rig.camera, 1), camera_rays(rig.camera, 3)
+    key = jax.random.key(0)
+    names = []
+    for i, pose in enumerate(poses):
+        name = f"view_{i:02d}"
+        (out / name).mkdir()
+        scene = (_board(pose),)
+        geometry = trace_procam_geometry(scene, rig, rays_fast, fast)
+        fine_geometry = trace_procam_geometry(scene, rig, rays_fine, fine)
+        for j, entry in enumerate(manifest.images):
+            k = jax.random.fold_in(jax.random.fold_in(key, i), j)
+            if entry.role == "white":
+                image = capture(fine_geometry, jnp.asarray(patterns[j], jnp.float32), k, fine)
+            else:
+                image = capture(geometry, jnp.asarray(patterns[j], jnp.float32), k, fast)
+            cv2.imwrite(str(out / name / entry.file), np.asarray(image))
+        names.append(name)
+    save(CaptureManifest(width, height, dict(BOARD), manifest, names), out / "capture.json")
+    return rig
+
+
+@pytest.fixture(scope="session")
+def procam_capture(tmp_path_factory):
+    out = tmp_path_factory.mktemp("procam_capture")
+    return out, render_capture(out)
+
+
+def _scene_points(rig, n=20000, seed=1):
+    rng = np.random.default_rng(seed)
+    cam, proj = rig.camera, rig.projector
+    uv = np.stack([rng.uniform(0, cam.width - 1, n), rng.uniform(0, cam.height - 1, n)], axis=-1)
+    depth = rng.uniform(0.5, 1.0, n)
+    q = np.asarray(rig.T_projector_camera.apply(cam.unproject(jnp.asarray(uv), jnp.asarray(depth))))
+    truth = np.asarray(proj.project(jnp.asarray(q)))
+    inside = (q[:, 2] > 0) & np.all((truth >= 0) & (truth <= np.array([proj.width - 1, proj.height - 1])), axis=1)
+    return uv[inside], depth[inside], truth[inside]
+
+
+def _mapping_error(camera, projector, T, points):
+    uv, depth, truth = points
+    p = T.apply(camera.unproject(jnp.asarray(uv), jnp.asarray(depth)))
+    e = np.linalg.norm(np.asarray(projector.project(p)) - truth, axis=1)
+    return float(e.mean()), float(np.percentile(e, 95))
+
+
+def _opencv_moreno_taubin(capture_dir, half_window=12):
+    """The OpenCV pipeline users run today, on the same decoded maps."""
+    manifest = load(capture_dir)
+    nx, ny = BOARD["inner_corners"]
+    k = np.arange(nx * ny)
+    obj = np.stack([(k % nx) * BOARD["square_m"], (k // nx) * BOARD["square_m"], np.zeros(nx * ny)], 1).astype(np.float32)
+    objs, cams, projs = [], [], []
+    offsets = np.stack(np.meshgrid(np.arange(-half_window, half_window + 1), np.arange(-half_window, half_window + 1)), -1).reshape(-1, 2)
+    for view in manifest.views:
+        white, proj_map, valid = decode_view(capture_dir, manifest, view, 3.0)
+        corners = detect_chessboard(white, (nx, ny))
+        keep, pp = [], []
+        for c in corners:
+            pix = np.round(c).astype(int) + offsets
+            ok = valid[pix[:, 1], pix[:, 0]]
+            src, dst = pix[ok].astype(np.float32), proj_map[pix[ok, 1], pix[ok, 0]].astype(np.float32)
+            H, _ = cv2.findHomography(src, dst, cv2.RANSAC, 1.5) if len(src) >= 8 else (None, None)
+            keep.append(H is not None)
+            if H is not None:
+                h = H @ np.array([c[0], c[1], 1.0])
+                pp.append(h[:2] / h[2])
+        keep = np.array(keep)
+        objs.append(obj[keep])
+        cams.append(corners[keep].astype(np.float32))
+        projs.append(np.array(pp, np.float32))
+    cam, proj = default_procam_rig(0.5).camera, default_procam_rig(0.5).projector
+    _, K1, d1, _, _ = cv2.calibrateCamera(objs, cams, cam.size, None, None)
+    _, K2, d2, _, _ = cv2.calibrateCamera(objs, projs, proj.size, None, None)
+    _, K1, d1, K2, d2, R, T, _, _ = cv2.stereoCalibrate(objs, cams, projs, K1, d1, K2, d2, None,
+                                                        flags=cv2.CALIB_FIX_INTRINSIC)  # fmt: skip
+    return (Camera.from_opencv(K1, d1.ravel(), *cam.size), Projector.from_opencv(K2, d2.ravel(), *proj.size),
+            RigidTransform.from_rvec_tvec(cv2.Rodrigues(R)[0].ravel(), T.ravel()))  # fmt: skip
+
+
+def test_calibrate_procam_cli_against_truth_and_opencv(procam_capture, tmp_path, capsys):
+    capture_dir, rig = procam_capture
+    out = tmp_path / "rig.json"
+    assert main(["calibrate", "procam", str(capture_dir), "--out", str(out), "--cross-validate", "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["views_used"] == N_VIEWS
+    assert out.with_suffix(".uncertainty.png").exists() and out.with_suffix(".residuals.png").exists()
+    calibration = load(out)
+    assert len(calibration.views) == N_VIEWS and all(v["decode_coverage_board"] > 0.5 for v in calibration.views)
+    cross = calibration.extra["cross_validation"]["held_out_projector_rms_px"]
+    assert 0 < cross < 0.5
+
+    points = _scene_points(rig)
+    ours = _mapping_error(calibration.camera, calibration.projector, calibration.T_projector_camera, points)
+    peer = _mapping_error(*_opencv_moreno_taubin(capture_dir), points)
+    print(f"\nmapping error camera px + depth -> projector px (mean, 95th pct): ours {ours[0]:.3f} / {ours[1]:.3f},"
+          f" OpenCV Moreno-Taubin {peer[0]:.3f} / {peer[1]:.3f}; held-out projector corners {cross:.3f} px")
+    # Half-size images: the issue's full-size targets (0.08 / 0.25 px) are not reached here; the joint
+    # fit must still clearly beat the peer computed on the same decoded maps.
+    assert ours[0] <= 0.6 * peer[0] and ours[1] <= 0.5 * peer[1]
+    assert ours[0] <= 0.5 and ours[1] <= 1.0
+    # The projector's principal point is far below the image centre (lens shift); it must be found.
+    assert abs(float(calibration.projector.cy) - float(rig.projector.cy)) < 5.0
+    std = calibration.std["parameters"]
+    assert 0 < std["projector.cy"] < 5.0 and std["camera.k3"] == 0.0
+
+
+def test_projector_corners_exact_on_homography_with_outliers():
+    rng = np.random.default_rng(0)
+    H = np.array([[0.9, 0.05, 12.0], [-0.03, 1.1, 7.0], [1e-4, -5e-5, 1.0]])
+    v, u = np.mgrid[0:200, 0:240]
+    p = np.stack([u, v, np.ones_like(u)], -1) @ H.T
+    exact = p[..., :2] / p[..., 2:3]
+    decoded = np.round(exact)  # Gray codes are integers
+    bad = rng.random(u.shape) < 0.1
+    decoded[bad] += rng.uniform(-300, 300, (bad.sum(), 2))  # wrong bits
+    valid = rng.random(u.shape) > 0.2
+    corners = rng.uniform(30, 170, (20, 2))
+    found = projector_corners(corners, decoded, valid)
+    q = np.concatenate([corners, np.ones((20, 1))], 1) @ H.T
+    assert found.ok.all()
+    assert np.max(np.linalg.norm(found.uv - q[:, :2] / q[:, 2:3], axis=1)) < 0.05
+    assert np.all(found.rms_px < 0.45)
+
+
+def test_weak_geometry_is_reported_and_priors_apply():
+    rig = default_procam_rig(0.5)
+    board = _board(RigidTransform.identity())
+    poses = sample_board_poses(rig, board, 3, seed=3, max_tilt_deg=4.0)
+    X = np.asarray(board.corners())
+    cams, projs = [], []
+    rng = np.random.default_rng(0)
+    for T in poses:
+        p = T.apply(jnp.asarray(X))
+        cams.append(np.asarray(rig.camera.project(p)) + rng.normal(0, 0.05, (len(X), 2)))
+        projs.append(np.asarray(rig.projector.project(rig.T_projector_camera.apply(p))) + rng.normal(0, 0.05, (len(X), 2)))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        result = calibrate_procam([X] * 3, cams, projs, rig.camera.size, rig.projector.size, camera=rig.camera,
+                                  options=ProcamOptions(fix_camera=True))  # fmt: skip
+    assert any(issubclass(w.category, WeakGeometryWarning) for w in caught)
+    assert any("views" in note for note in result.warnings) and any("normals" in note for note in result.warnings)
+    assert result.std["camera.fx"] == 0.0  # locked
+    cy = float(rig.projector.cy)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        prior = calibrate_procam([X] * 3, cams, projs, rig.camera.size, rig.projector.size, camera=rig.camera,
+                                 options=ProcamOptions(fix_camera=True, priors={"projector.cy": (cy, 1.0)}))  # fmt: skip
+    assert prior.std["projector.cy"] < 1.0
+    assert abs(float(prior.projector.cy) - cy) < 3.0

@@ -1,0 +1,71 @@
+"""Gray-code patterns rendered by the simulator and decoded back to projector pixels (issue 3)."""
+
+import cv2
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from diffprocam.models import RigidTransform
+from diffprocam.render import (
+    Chessboard,
+    ImagingModel,
+    camera_rays,
+    capture,
+    decode_gray,
+    default_procam_rig,
+    gray_code_patterns,
+    sample_board_poses,
+    trace_procam_geometry,
+)
+
+
+@pytest.fixture(scope="module")
+def half_rig_view():
+    rig = default_procam_rig(scale=0.5)
+    pose = sample_board_poses(rig, Chessboard(RigidTransform.identity()), 1, seed=3)[0]
+    model = ImagingModel(supersample=2)
+    geometry = trace_procam_geometry((Chessboard(pose),), rig, camera_rays(rig.camera, 2), model)
+    patterns, manifest = gray_code_patterns(rig.projector.width, rig.projector.height)
+    images = np.stack([np.asarray(capture(geometry, jnp.asarray(p, jnp.float32), jax.random.key(i), model))
+                       for i, p in enumerate(patterns)])
+    return rig, pose, geometry, images, manifest
+
+
+def test_gray_decode_recovers_true_projector_pixel(half_rig_view):
+    rig, pose, geometry, images, manifest = half_rig_view
+    decoded = decode_gray(images, manifest)
+    truth = np.asarray(geometry.projector_uv)
+    # Board pixels two pixels inside its silhouette (defocus mixes a pixel with its neighbours, so at a
+    # silhouette the truth is a mixture of two surfaces).
+    lit = np.asarray(jnp.mean(geometry.lit_albedo, axis=-1)) > 0.0
+    lit = cv2.erode(lit.astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)
+    valid = np.asarray(decoded.valid) & lit
+    assert valid.sum() > 0.4 * lit.sum()  # the black squares fail the contrast test
+    du = np.asarray(decoded.u)[valid] - truth[valid, 0]
+    dv = np.asarray(decoded.v)[valid] - truth[valid, 1]
+    # A Gray code names the projector pixel whose square contains the point: uniform error in ±½ px,
+    # RMS 1/√12 ≈ 0.29 px; a few pixels on stripe edges blurred by defocus are one column off.
+    assert np.sqrt(np.mean(du**2)) < 0.4 and np.sqrt(np.mean(dv**2)) < 0.4
+    assert np.mean((np.abs(du) > 1.5) | (np.abs(dv) > 1.5)) < 0.01
+
+
+def test_gray_decode_variants_of_the_manifest():
+    images, manifest = gray_code_patterns(100, 37)
+    u, v = np.meshgrid(np.arange(100), np.arange(37))
+    exact = decode_gray(images, manifest)
+    assert np.array_equal(np.asarray(exact.u), u) and np.array_equal(np.asarray(exact.v), v)
+    # Positives only, against the white/black mid-level.
+    keep = [i for i, e in enumerate(manifest.images) if not e.inverted]
+    positives = type(manifest)(manifest.kind, 100, 37, [manifest.images[i] for i in keep])
+    assert np.array_equal(np.asarray(decode_gray(images[keep], positives).u), u)
+    # Lowest two bits missing: the centre of the 4-pixel stripe.
+    keep = [i for i, e in enumerate(manifest.images) if e.bit is None or e.bit >= 2]
+    coarse = type(manifest)(manifest.kind, 100, 37, [manifest.images[i] for i in keep])
+    result = decode_gray(images[keep], coarse)
+    assert np.all(np.abs(np.asarray(result.u) - u) <= 1.5)
+    # A hole in the middle cannot be decoded.
+    keep = [i for i, e in enumerate(manifest.images) if e.bit != 3]
+    holey = type(manifest)(manifest.kind, 100, 37, [manifest.images[i] for i in keep])
+    with pytest.raises(ValueError, match="every bit"):
+        decode_gray(images[keep], holey)
