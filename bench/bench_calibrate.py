@@ -12,7 +12,9 @@ import os
 import time
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", os.path.join(os.path.dirname(__file__), "..", ".cache", "jax"))
+os.environ.setdefault(
+    "JAX_COMPILATION_CACHE_DIR", os.path.join(os.path.dirname(__file__), "..", ".cache", "jax")
+)
 
 import cv2
 import jax
@@ -65,7 +67,9 @@ def run() -> list[dict]:
         cv_img = [i.astype(np.float32) for i in images]
         cv_rms, cv_K, *_ = cv2.calibrateCamera(cv_obj, cv_img, IMAGE_SIZE, None, None)
         ours = median_ms(lambda images=images, objects=objects: calibrate_camera(images, objects, IMAGE_SIZE))
-        theirs = median_ms(lambda cv_obj=cv_obj, cv_img=cv_img: cv2.calibrateCamera(cv_obj, cv_img, IMAGE_SIZE, None, None))
+        theirs = median_ms(
+            lambda cv_obj=cv_obj, cv_img=cv_img: cv2.calibrateCamera(cv_obj, cv_img, IMAGE_SIZE, None, None)
+        )
         rows.append(
             {
                 "case": f"calibrate_camera {n_views} views",

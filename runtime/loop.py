@@ -93,10 +93,13 @@ class LiveLoop:
     raising :class:`SourceDisconnected` while the device is gone and :class:`SourceExhausted` at the end
     of a finite recording, and ``close()``; ``content``: ``frame -> uint8 (h, w, 3)`` camera-space image
     to project; ``warper``: ``(depth_m, image) -> uint8 (Hp, Wp, 3)`` (a
-    :class:`diffprocam.render.Warper`); ``sink``: ``write(image)``, ``close()`` and optionally ``open()``, which the output thread calls
-    before its first write; ``policy``: a
-    :class:`DropPolicy`; ``log``: called with a progress line every ``log_every_s`` seconds (``None``:
-    quiet); ``warmup``: process one frame before timing starts (JIT compilation is not a frame time).
+    :class:`diffprocam.render.Warper`); ``sink``: ``write(image)``, ``close()`` and optionally
+    ``open()``, which the output thread calls before its first write (for sinks bound to the thread
+    that uses them); ``policy``: a :class:`DropPolicy`; ``log``: called with a progress line every
+    ``log_every_s`` seconds (``None``: quiet); ``warmup``: process one frame before timing starts (JIT
+    compilation is not a frame time).
+
+    The processing stage runs in the thread that calls :meth:`run`; a loop runs once.
     """
 
     def __init__(

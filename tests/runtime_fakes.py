@@ -93,3 +93,19 @@ class FlakySink:
 
     def close(self):
         pass
+
+
+def apt_install(*packages: str) -> None:
+    """Install Debian packages for a test where that is possible (root with apt); a failed install
+    is retried once after ``apt-get update`` (a fresh machine may have no package lists)."""
+    import os
+    import shutil
+    import subprocess
+
+    if not shutil.which("apt-get") or os.geteuid() != 0:
+        return
+    env = {**os.environ, "DEBIAN_FRONTEND": "noninteractive"}
+    install = ["apt-get", "install", "-y", "-qq", *packages]
+    if subprocess.run(install, capture_output=True, timeout=900, env=env).returncode != 0:
+        subprocess.run(["apt-get", "update", "-qq"], capture_output=True, timeout=600, env=env)
+        subprocess.run(install, capture_output=True, timeout=900, env=env)

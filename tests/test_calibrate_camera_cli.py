@@ -3,7 +3,9 @@
 import json
 import os
 
-os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", os.path.join(os.path.dirname(__file__), "..", ".cache", "jax"))
+os.environ.setdefault(
+    "JAX_COMPILATION_CACHE_DIR", os.path.join(os.path.dirname(__file__), "..", ".cache", "jax")
+)
 
 import cv2
 import numpy as np
@@ -16,8 +18,23 @@ from diffprocam.io import Calibration, load
 def test_chessboard_images_to_calibration_file(shared_data, tmp_path, capsys):
     out, plot = tmp_path / "camera.json", tmp_path / "coverage.png"
     pattern = str(shared_data / "opencv" / "samples" / "data" / "left*.jpg")
-    code = main(["calibrate", "camera", "--images", pattern, "--board", "9x6", "--square", "0.025",
-                 "--out", str(out), "--plot", str(plot), "--json"])
+    code = main(
+        [
+            "calibrate",
+            "camera",
+            "--images",
+            pattern,
+            "--board",
+            "9x6",
+            "--square",
+            "0.025",
+            "--out",
+            str(out),
+            "--plot",
+            str(plot),
+            "--json",
+        ]
+    )
     assert code == 0
     captured = capsys.readouterr()
     summary = json.loads(captured.out)
@@ -55,9 +72,27 @@ def _charuco_views(folder, n_views=6):
 def test_charuco_views_calibrate(tmp_path, capsys):
     K = _charuco_views(tmp_path)
     out = tmp_path / "camera.json"
-    code = main(["calibrate", "camera", "--images", str(tmp_path / "view*.png"), "--board", "charuco:5x7",
-                 "--square", "0.04", "--marker", "0.03", "--dictionary", "DICT_5X5_100", "--out", str(out),
-                 "--zero-tangent", "--fix-k3", "--json"])
+    code = main(
+        [
+            "calibrate",
+            "camera",
+            "--images",
+            str(tmp_path / "view*.png"),
+            "--board",
+            "charuco:5x7",
+            "--square",
+            "0.04",
+            "--marker",
+            "0.03",
+            "--dictionary",
+            "DICT_5X5_100",
+            "--out",
+            str(out),
+            "--zero-tangent",
+            "--fix-k3",
+            "--json",
+        ]
+    )
     assert code == 0
     summary = json.loads(capsys.readouterr().out)
     assert summary["views"] >= 5
@@ -66,13 +101,56 @@ def test_charuco_views_calibrate(tmp_path, capsys):
 
 
 def test_user_errors_exit_2(tmp_path, capsys):
-    assert main(["calibrate", "camera", "--images", str(tmp_path / "none*.jpg"), "--board", "9x6",
-                 "--square", "0.025", "--out", str(tmp_path / "c.json")]) == 2
+    assert (
+        main(
+            [
+                "calibrate",
+                "camera",
+                "--images",
+                str(tmp_path / "none*.jpg"),
+                "--board",
+                "9x6",
+                "--square",
+                "0.025",
+                "--out",
+                str(tmp_path / "c.json"),
+            ]
+        )
+        == 2
+    )
     assert "matches no files" in capsys.readouterr().err
     with pytest.raises(SystemExit) as error:
-        main(["calibrate", "camera", "--images", "x", "--board", "nine", "--square", "0.025", "--out", "c.json"])
+        main(
+            [
+                "calibrate",
+                "camera",
+                "--images",
+                "x",
+                "--board",
+                "nine",
+                "--square",
+                "0.025",
+                "--out",
+                "c.json",
+            ]
+        )
     assert error.value.code == 2
     cv2.imwrite(str(tmp_path / "blank.png"), np.full((48, 64), 255, np.uint8))
-    assert main(["calibrate", "camera", "--images", str(tmp_path / "blank.png"), "--board", "9x6",
-                 "--square", "0.025", "--out", str(tmp_path / "c.json")]) == 2
+    assert (
+        main(
+            [
+                "calibrate",
+                "camera",
+                "--images",
+                str(tmp_path / "blank.png"),
+                "--board",
+                "9x6",
+                "--square",
+                "0.025",
+                "--out",
+                str(tmp_path / "c.json"),
+            ]
+        )
+        == 2
+    )
     assert "found in 0 of 1 images" in capsys.readouterr().err

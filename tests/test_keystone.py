@@ -12,7 +12,9 @@ from diffprocam.render import find_projection_area, keystone_homography, keyston
 def _rig(dist=None) -> ProcamRig:
     camera = Camera(500.0, 500.0, 319.5, 239.5, 640, 480)
     projector = Projector.from_throw_ratio(320, 200, throw_ratio=1.2, lens_shift=(0.0, 0.5), dist=dist)
-    T_camera_projector = RigidTransform.from_rvec_tvec(jnp.array([-0.25, 0.05, 0.02]), jnp.array([0.1, 0.2, 0.0]))
+    T_camera_projector = RigidTransform.from_rvec_tvec(
+        jnp.array([-0.25, 0.05, 0.02]), jnp.array([0.1, 0.2, 0.0])
+    )
     return ProcamRig(camera, projector, T_camera_projector.inverse())
 
 

@@ -3,7 +3,9 @@ masks, priors, padding, covariance and the stopping reason."""
 
 import os
 
-os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", os.path.join(os.path.dirname(__file__), "..", ".cache", "jax"))
+os.environ.setdefault(
+    "JAX_COMPILATION_CACHE_DIR", os.path.join(os.path.dirname(__file__), "..", ".cache", "jax")
+)
 
 import equinox as eqx
 import jax
@@ -83,12 +85,21 @@ def make_rational(rng, outliers=False):
     if outliers:
         y[::6] += 2.0
     truth = (np.array([1.0, 2.0, 0.5]), np.zeros((1, 0)))
-    return (jnp.asarray(x[None]), jnp.asarray(y[None])), 3, 0, np.array([0.5, 1.0, 0.1]), np.zeros((1, 0)), truth
+    return (
+        (jnp.asarray(x[None]), jnp.asarray(y[None])),
+        3,
+        0,
+        np.array([0.5, 1.0, 0.1]),
+        np.zeros((1, 0)),
+        truth,
+    )
 
 
 def make_pose_only(rng, outliers=False):
     src = rng.normal(size=(4, 12, 2))
-    params = np.stack([rng.uniform(-1, 1, 4), rng.uniform(0.5, 2, 4), rng.normal(size=4), rng.normal(size=4)], 1)
+    params = np.stack(
+        [rng.uniform(-1, 1, 4), rng.uniform(0.5, 2, 4), rng.normal(size=4), rng.normal(size=4)], 1
+    )
     dst = np.stack([_np_similarity(p, s) for p, s in zip(params, src, strict=True)])
     dst = dst + 0.01 * rng.normal(size=dst.shape)
     if outliers:
@@ -141,8 +152,13 @@ def _central_jacobian(fn, x0, h=1e-6):
 
 @pytest.mark.parametrize(
     "name, loss",
-    [(name, "trivial") for name in PROBLEMS] + [("circle_points", "huber"), ("rational_dense", "cauchy"),
-                                                 ("pose_only", "cauchy"), ("exp_offsets", "huber")],
+    [(name, "trivial") for name in PROBLEMS]
+    + [
+        ("circle_points", "huber"),
+        ("rational_dense", "cauchy"),
+        ("pose_only", "cauchy"),
+        ("exp_offsets", "huber"),
+    ],
 )
 def test_every_solver_on_every_problem_reaches_the_minimum(name, loss):
     """Block LM (plain, Huber, Cauchy) reaches the minimum SciPy's dense least squares finds."""
@@ -182,7 +198,9 @@ def test_block_normal_equations_match_finite_differences(name, loss):
     w_rows = np.repeat(w, raw.shape[-1])
     H = J.T @ (w_rows[:, None] * J) + np.diag(np.r_[np.asarray(problem.prior_inv_std) ** 2, np.zeros(m * k)])
     if loss == "trivial":
-        np.testing.assert_allclose(np.asarray(eqx.filter_jit(dense_jacobian)(problem, y))[: J.shape[0]], J, atol=1e-6)
+        np.testing.assert_allclose(
+            np.asarray(eqx.filter_jit(dense_jacobian)(problem, y))[: J.shape[0]], J, atol=1e-6
+        )
     eq = eqx.filter_jit(normal_equations)(problem, y)
     np.testing.assert_allclose(eq.g_shared, grad[:p], atol=1e-5, rtol=1e-6)
     np.testing.assert_allclose(np.ravel(eq.g_blocks), grad[p:], atol=1e-5, rtol=1e-6)
@@ -259,8 +277,12 @@ def test_padding_blocks_and_points_change_nothing():
 def test_robust_losses_resist_gross_outliers(loss):
     problem, shared0, blocks0, truth = build("rational_dense", LOSSES[loss], outliers=True)
     plain, *_ = build("rational_dense", outliers=True)
-    robust_error = np.abs(np.asarray(solve_block_least_squares(problem, shared0, blocks0).shared) - truth[0]).max()
-    plain_error = np.abs(np.asarray(solve_block_least_squares(plain, shared0, blocks0).shared) - truth[0]).max()
+    robust_error = np.abs(
+        np.asarray(solve_block_least_squares(problem, shared0, blocks0).shared) - truth[0]
+    ).max()
+    plain_error = np.abs(
+        np.asarray(solve_block_least_squares(plain, shared0, blocks0).shared) - truth[0]
+    ).max()
     assert robust_error < 0.2 * plain_error
 
 
@@ -276,4 +298,3 @@ def test_covariance_of_padded_blocks_is_zero():
     problem, shared0, blocks0, _ = build("exp_offsets", block_mask=np.r_[np.ones(5), 0.0])
     _, block_var = eqx.filter_jit(covariance)(problem, (shared0, blocks0), 1.0)
     assert float(block_var[5, 0]) == 0.0
-

@@ -18,6 +18,7 @@ import time
 import jax
 import numpy as np
 import pytest
+from runtime_fakes import apt_install
 
 import diffprocam
 from diffprocam.io import DirectCalibration
@@ -37,9 +38,8 @@ sys.exit(args.handler(args))
 
 
 def _ensure_ros():
-    if shutil.which("rosmaster") is None and shutil.which("apt-get") and os.geteuid() == 0:
-        subprocess.run(["apt-get", "install", "-y", "-qq", *PACKAGES], capture_output=True, timeout=900,
-                       env={**os.environ, "DEBIAN_FRONTEND": "noninteractive"})  # fmt: skip
+    if shutil.which("rosmaster") is None:
+        apt_install(*PACKAGES)
     if shutil.which("rosmaster") is None:
         pytest.skip(f"rosmaster not available and apt cannot install {' '.join(PACKAGES)}")
     from runtime.ros import import_rospy

@@ -12,7 +12,7 @@ import time
 
 import numpy as np
 import pytest
-from runtime_fakes import CountingSource
+from runtime_fakes import CountingSource, apt_install
 
 from runtime import LiveLoop
 from runtime.sinks import WindowSink, identification_pattern
@@ -22,10 +22,8 @@ W, H = 320, 200
 
 def _ensure_tools():
     missing = [tool for tool in ("Xvfb", "xwd") if shutil.which(tool) is None]
-    if missing and shutil.which("apt-get") and os.geteuid() == 0:
-        subprocess.run(
-            ["apt-get", "install", "-y", "-qq", "xvfb", "x11-apps"], capture_output=True, timeout=600
-        )
+    if missing:
+        apt_install("xvfb", "x11-apps")
         missing = [tool for tool in ("Xvfb", "xwd") if shutil.which(tool) is None]
     if missing:
         pytest.skip(

@@ -25,7 +25,9 @@ def _projector_corners(corners, decoded, radius=12):
     u, v, valid = (np.asarray(a) for a in (decoded.u, decoded.v, decoded.valid))
     out = []
     for x, y in corners:
-        ys, xs = np.mgrid[round(y) - radius : round(y) + radius + 1, round(x) - radius : round(x) + radius + 1]
+        ys, xs = np.mgrid[
+            round(y) - radius : round(y) + radius + 1, round(x) - radius : round(x) + radius + 1
+        ]
         keep = valid[ys, xs]
         src = np.stack([xs[keep], ys[keep]], -1).astype(np.float64)
         dst = np.stack([u[ys, xs][keep], v[ys, xs][keep]], -1).astype(np.float64)
@@ -38,7 +40,9 @@ def _projector_corners(corners, decoded, radius=12):
 @pytest.fixture(scope="module")
 def capture_dir(tmp_path_factory):
     out = tmp_path_factory.mktemp("capture")
-    assert main(["simulate", "procam", "--out", str(out), "--views", "6", "--seed", "0", "--scale", "0.5"]) == 0
+    assert (
+        main(["simulate", "procam", "--out", str(out), "--views", "6", "--seed", "0", "--scale", "0.5"]) == 0
+    )
     return out
 
 
@@ -51,8 +55,12 @@ def test_simulated_capture_calibrates_to_truth_with_opencv(capture_dir):
     white = next(e.file for e in capture.patterns.images if e.role == "white")
     camera_points, projector_points = [], []
     for view in capture.views:
-        images = np.stack([cv2.imread(str(capture.image_path(capture_dir, view, e)), cv2.IMREAD_GRAYSCALE)
-                           for e in capture.patterns.images])
+        images = np.stack(
+            [
+                cv2.imread(str(capture.image_path(capture_dir, view, e)), cv2.IMREAD_GRAYSCALE)
+                for e in capture.patterns.images
+            ]
+        )
         image = cv2.imread(str(capture_dir / view / white), cv2.IMREAD_GRAYSCALE)
         found, corners = cv2.findChessboardCorners(image, (nx, ny))
         assert found, view
@@ -61,17 +69,23 @@ def test_simulated_capture_calibrates_to_truth_with_opencv(capture_dir):
         projector_points.append(_projector_corners(corners, decode_gray(images, capture.patterns)))
     objects = [objp] * len(capture.views)
     cam, proj = truth.camera, truth.projector
-    rms_c, Kc, dc, _, _ = cv2.calibrateCamera(objects, camera_points, cam.size, None, None, flags=cv2.CALIB_FIX_K3)
-    rms_p, Kp, dp, _, _ = cv2.calibrateCamera(objects, projector_points, proj.size, None, None,
-                                              flags=cv2.CALIB_FIX_K3)
-    rms_s, *_, R, t, _, _ = cv2.stereoCalibrate(objects, camera_points, projector_points, Kc, dc, Kp, dp, cam.size,
-                                               flags=cv2.CALIB_FIX_INTRINSIC)
+    rms_c, Kc, dc, _, _ = cv2.calibrateCamera(
+        objects, camera_points, cam.size, None, None, flags=cv2.CALIB_FIX_K3
+    )
+    rms_p, Kp, dp, _, _ = cv2.calibrateCamera(
+        objects, projector_points, proj.size, None, None, flags=cv2.CALIB_FIX_K3
+    )
+    rms_s, *_, R, t, _, _ = cv2.stereoCalibrate(
+        objects, camera_points, projector_points, Kc, dc, Kp, dp, cam.size, flags=cv2.CALIB_FIX_INTRINSIC
+    )
     K_c, K_p = np.asarray(cam.K), np.asarray(proj.K)
     R_true, t_true = np.asarray(truth.T_projector_camera.R), np.asarray(truth.T_projector_camera.t)
-    print(f"rms camera {rms_c:.3f} projector {rms_p:.3f} stereo {rms_s:.3f} px; "
-          f"fx error camera {100 * (Kc[0, 0] / K_c[0, 0] - 1):+.2f}% projector {100 * (Kp[0, 0] / K_p[0, 0] - 1):+.2f}%; "
-          f"t error {1000 * np.linalg.norm(t.ravel() - t_true):.2f} mm; "
-          f"R error {np.degrees(np.linalg.norm(cv2.Rodrigues(R @ R_true.T)[0])):.3f} deg")
+    print(
+        f"rms camera {rms_c:.3f} projector {rms_p:.3f} stereo {rms_s:.3f} px; "
+        f"fx error camera {100 * (Kc[0, 0] / K_c[0, 0] - 1):+.2f}% projector {100 * (Kp[0, 0] / K_p[0, 0] - 1):+.2f}%; "
+        f"t error {1000 * np.linalg.norm(t.ravel() - t_true):.2f} mm; "
+        f"R error {np.degrees(np.linalg.norm(cv2.Rodrigues(R @ R_true.T)[0])):.3f} deg"
+    )
     assert rms_c < 0.2 and rms_p < 0.3
     np.testing.assert_allclose(np.diag(Kc)[:2], np.diag(K_c)[:2], rtol=0.01)
     np.testing.assert_allclose(np.diag(Kp)[:2], np.diag(K_p)[:2], rtol=0.01)
@@ -95,20 +109,27 @@ def test_capture_layout_and_truth(capture_dir):
 
 def test_patterns_cli_and_rendering_a_user_manifest(tmp_path, capsys):
     patterns = tmp_path / "patterns"
-    assert main(["patterns", "graycode", "--projector", "64x40", "--out", str(patterns), "--no-complements"]) == 0
+    assert (
+        main(["patterns", "graycode", "--projector", "64x40", "--out", str(patterns), "--no-complements"])
+        == 0
+    )
     manifest = load(patterns / "patterns.json")
     assert len(manifest.images) == 2 + 6 + 6
     images = np.stack([cv2.imread(str(patterns / e.file), cv2.IMREAD_GRAYSCALE) for e in manifest.images])
     decoded = decode_gray(images, manifest)
     assert np.array_equal(np.asarray(decoded.u), np.tile(np.arange(64), (40, 1)))
     # A manifest drawn for another projector size is refused with one clear line.
-    code = main(["simulate", "procam", "--out", str(tmp_path / "c"), "--views", "1", "--patterns", str(patterns)])
+    code = main(
+        ["simulate", "procam", "--out", str(tmp_path / "c"), "--views", "1", "--patterns", str(patterns)]
+    )
     assert code == 2 and "64x40" in capsys.readouterr().err
 
 
 def test_simulate_rgbd_writes_a_depth_sequence(tmp_path):
     out = tmp_path / "seq"
-    assert main(["simulate", "rgbd", "--out", str(out), "--frames", "2", "--scale", "0.2", "--seed", "1"]) == 0
+    assert (
+        main(["simulate", "rgbd", "--out", str(out), "--frames", "2", "--scale", "0.2", "--seed", "1"]) == 0
+    )
     depth = cv2.imread(str(out / "depth" / "000001.png"), cv2.IMREAD_UNCHANGED)
     assert depth.dtype == np.uint16 and depth.shape == (85, 102) and 500 < np.median(depth[depth > 0]) < 4500
     colour = cv2.imread(str(out / "colour" / "000000.png"), cv2.IMREAD_UNCHANGED)

@@ -49,12 +49,17 @@ def test_kinect_noise_statistics_and_validity():
     # Grazing incidence (a plane seen at 80°) and depth edges (a ball in front of a wall) read 0.
     R = np.asarray(cv2.Rodrigues(np.array([0.0, np.deg2rad(80), 0.0]))[0])
     grazing = render_depth((Plane(RigidTransform(jnp.asarray(R), jnp.array([0.0, 0.0, 2.0]))),), camera)
-    assert np.all(np.asarray(simulate_depth_measurement(grazing, jax.random.key(2), noise))[100:110, 120:130] == 0)
-    scene = (Plane(RigidTransform(jnp.eye(3), jnp.array([0.0, 0.0, 3.0]))), Sphere(jnp.array([0.0, 0.0, 1.5]), 0.3))
+    assert np.all(
+        np.asarray(simulate_depth_measurement(grazing, jax.random.key(2), noise))[100:110, 120:130] == 0
+    )
+    scene = (
+        Plane(RigidTransform(jnp.eye(3), jnp.array([0.0, 0.0, 3.0]))),
+        Sphere(jnp.array([0.0, 0.0, 1.5]), 0.3),
+    )
     render = render_depth(scene, camera)
     depth = np.asarray(simulate_depth_measurement(render, jax.random.key(3), noise))
     ids = np.asarray(render.object_id)
-    boundary = (ids != np.roll(ids, 1, axis=1))
+    boundary = ids != np.roll(ids, 1, axis=1)
     assert np.all(depth[boundary] == 0) and np.mean(depth > 0) > 0.95
     mm = np.asarray(depth_to_millimetres(jnp.asarray(depth)))
     assert mm.dtype == np.uint16 and np.all((mm == 0) == (depth == 0))
@@ -80,7 +85,9 @@ def test_depth_gradient_matches_finite_differences():
 def test_rgbd_frame_and_moving_scene_are_deterministic():
     rig = default_rgbd_rig(scale=0.15)
     motion = MovingScene.from_seed(4)
-    assert np.array_equal(np.asarray(motion.positions(1.0)), np.asarray(MovingScene.from_seed(4).positions(1.0)))
+    assert np.array_equal(
+        np.asarray(motion.positions(1.0)), np.asarray(MovingScene.from_seed(4).positions(1.0))
+    )
     assert not np.allclose(np.asarray(motion.positions(0.0)), np.asarray(motion.positions(1.0)))
     frame = render_rgbd_frame(motion.at(0.5), rig, jax.random.key(0))
     again = render_rgbd_frame(motion.at(0.5), rig, jax.random.key(0))

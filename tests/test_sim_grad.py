@@ -28,8 +28,15 @@ def test_image_gradients_match_finite_differences():
 
     def loss(params):
         fx, t_pc, t_cb = params
-        camera = Camera(fx, rig.camera.fy, rig.camera.cx, rig.camera.cy, rig.camera.width, rig.camera.height,
-                        dist=rig.camera.dist)
+        camera = Camera(
+            fx,
+            rig.camera.fy,
+            rig.camera.cx,
+            rig.camera.cy,
+            rig.camera.width,
+            rig.camera.height,
+            dist=rig.camera.dist,
+        )
         r = ProcamRig(camera, rig.projector, RigidTransform(rig.T_projector_camera.R, t_pc))
         board = Chessboard(RigidTransform(pose.R, t_cb), edge_width=0.004)
         rays = camera_rays(camera, 1, dtype=jnp.float64)
@@ -44,4 +51,8 @@ def test_image_gradients_match_finite_differences():
     for i, h in enumerate(steps):
         e = jnp.zeros_like(flat).at[i].set(h)
         fd = float(flat_loss(flat + e) - flat_loss(flat - e)) / (2 * h)
-        assert np.isfinite(g[i]) and abs(g[i] - fd) <= 1e-3 * abs(fd) + 1e-6 * np.max(np.abs(g)), (i, g[i], fd)
+        assert np.isfinite(g[i]) and abs(g[i] - fd) <= 1e-3 * abs(fd) + 1e-6 * np.max(np.abs(g)), (
+            i,
+            g[i],
+            fd,
+        )

@@ -27,8 +27,12 @@ def half_rig_view():
     model = ImagingModel(supersample=2)
     geometry = trace_procam_geometry((Chessboard(pose),), rig, camera_rays(rig.camera, 2), model)
     patterns, manifest = gray_code_patterns(rig.projector.width, rig.projector.height)
-    images = np.stack([np.asarray(capture(geometry, jnp.asarray(p, jnp.float32), jax.random.key(i), model))
-                       for i, p in enumerate(patterns)])
+    images = np.stack(
+        [
+            np.asarray(capture(geometry, jnp.asarray(p, jnp.float32), jax.random.key(i), model))
+            for i, p in enumerate(patterns)
+        ]
+    )
     return rig, pose, geometry, images, manifest
 
 

@@ -40,7 +40,9 @@ def test_opencv_corners_match_projected_truth():
         u0, v0 = np.floor(sheet.min(axis=0)).astype(int) - 4
         u1, v1 = np.ceil(sheet.max(axis=0)).astype(int) + 4
         rays = camera_rays(rig.camera, 4, region=(u0, v0, u1 - u0, v1 - v0))
-        image = np.asarray(render_procam(board_scene(board), rig, _white(rig.projector), model, rays, jax.random.key(0)))
+        image = np.asarray(
+            render_procam(board_scene(board), rig, _white(rig.projector), model, rays, jax.random.key(0))
+        )
         found, corners = cv2.findChessboardCorners(image, board.inner_corners)
         assert found
         corners = cv2.cornerSubPix(image, corners, (9, 9), (-1, -1), SUBPIX).reshape(-1, 2) + [u0, v0]
@@ -61,4 +63,6 @@ def test_shadow_of_an_occluder():
     shadowed = trace_procam_geometry((wall, ball), rig, rays, model)
     # Where the camera sees the wall in both, some pixels lose the projector's light: the ball's shadow.
     ambient_only = np.asarray(shadowed.lit_albedo[..., 0]) == 0
-    assert np.any(ambient_only & (np.asarray(lit.lit_albedo[..., 0]) > 0) & (np.asarray(shadowed.albedo[..., 0]) > 0))
+    assert np.any(
+        ambient_only & (np.asarray(lit.lit_albedo[..., 0]) > 0) & (np.asarray(shadowed.albedo[..., 0]) > 0)
+    )

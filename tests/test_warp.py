@@ -37,10 +37,16 @@ def test_matches_ray_cast_ideal_with_occlusions(setup):
     leak = (lit & ~seen).mean()
     ARTIFACTS.mkdir(parents=True, exist_ok=True)
     error_map = np.zeros_like(image)
-    error_map[seen & lit] = np.clip(8 * np.abs(image.astype(float) - ideal)[seen & lit], 0, 255).astype(np.uint8)
+    error_map[seen & lit] = np.clip(8 * np.abs(image.astype(float) - ideal)[seen & lit], 0, 255).astype(
+        np.uint8
+    )
     error_map[seen & ~lit] = (0, 0, 255)  # seen but dark: red (RGB)
     error_map[lit & ~seen] = (255, 0, 255)  # lit but unseen: magenta
-    for name, picture in (("projector", image), ("ideal", ideal.round().astype(np.uint8)), ("error", error_map)):
+    for name, picture in (
+        ("projector", image),
+        ("ideal", ideal.round().astype(np.uint8)),
+        ("error", error_map),
+    ):
         cv2.imwrite(str(ARTIFACTS / f"{name}.png"), picture[..., ::-1])
     print(f"coverage {coverage:.4%}, colour error {colour_error:.3f}, leak {leak:.4%}")
     assert coverage >= 0.995
@@ -87,7 +93,9 @@ def test_invalid_depth_projects_nothing_and_never_crashes(setup):
         ((212, 256), np.float32, (212, 256, 4), np.uint8, "image: expected uint8"),
     ],
 )
-def test_wrong_shape_or_dtype_names_what_was_expected(setup, depth_shape, depth_dtype, image_shape, image_dtype, match):
+def test_wrong_shape_or_dtype_names_what_was_expected(
+    setup, depth_shape, depth_dtype, image_shape, image_dtype, match
+):
     warper = setup[3]
     with pytest.raises(ValueError, match=match):
         warper(np.ones(depth_shape, depth_dtype), np.zeros(image_shape, image_dtype))

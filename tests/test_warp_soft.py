@@ -12,8 +12,12 @@ CAMERA, PROJECTOR = (40, 30), (64, 48)
 
 
 def _rig(p):
-    camera = Camera(p["cfx"], p["cfx"] * 1.01, p["ccx"], 14.7, *CAMERA, dist=jnp.stack([p["ck1"], -0.05, 0.001, 0.0, 0.0]))
-    projector = Projector(p["pfx"], p["pfx"], 31.2, p["pcy"], *PROJECTOR, dist=jnp.stack([p["pk1"], 0.0, 0.0, 0.0, 0.0]))
+    camera = Camera(
+        p["cfx"], p["cfx"] * 1.01, p["ccx"], 14.7, *CAMERA, dist=jnp.stack([p["ck1"], -0.05, 0.001, 0.0, 0.0])
+    )
+    projector = Projector(
+        p["pfx"], p["pfx"], 31.2, p["pcy"], *PROJECTOR, dist=jnp.stack([p["pk1"], 0.0, 0.0, 0.0, 0.0])
+    )
     base = RigidTransform.from_rvec_tvec(jnp.array([0.02, -0.08, 0.01]), jnp.array([-0.12, -0.05, 0.01]))
     return ProcamRig(camera, projector, RigidTransform.exp(p["xi"]) @ base)
 

@@ -92,7 +92,9 @@ def ideal_projector_image(rig: ProcamRig, scene, content: np.ndarray):
     """
     cam = rig.camera
     hit, uv, blocked = (np.asarray(a) for a in _projector_hits(rig, scene))
-    inside = (uv[..., 0] >= 0) & (uv[..., 0] <= cam.width - 1) & (uv[..., 1] >= 0) & (uv[..., 1] <= cam.height - 1)
+    inside = (
+        (uv[..., 0] >= 0) & (uv[..., 0] <= cam.width - 1) & (uv[..., 1] >= 0) & (uv[..., 1] <= cam.height - 1)
+    )
     seen = hit & inside & ~blocked & np.all(np.isfinite(uv), axis=-1)
     scale = np.array([content.shape[1] / cam.width, content.shape[0] / cam.height])
     image = _bilinear(content, (np.where(seen[..., None], uv, 0) + 0.5) * scale - 0.5)

@@ -10,7 +10,7 @@ import importlib
 import sys
 
 # Modules providing subcommands, in the order `--help` lists them.
-_COMMAND_MODULES = ("info", "convert", "simulate", "calibrate", "fit", "warp", "patterns", "demo")
+_COMMAND_MODULES = ("info", "convert", "simulate", "calibrate", "fit", "warp", "patterns", "live", "demo")
 
 
 class CommandError(Exception):

@@ -53,19 +53,31 @@ def register(subparsers) -> None:
         epilog=EXAMPLE,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    parser.add_argument("--images", required=True, help="glob of the board images (quote it), e.g. 'dir/*.jpg'")
-    parser.add_argument("--board", type=board_spec, required=True, help="COLSxROWS inner corners, or charuco:XxY")
+    parser.add_argument(
+        "--images", required=True, help="glob of the board images (quote it), e.g. 'dir/*.jpg'"
+    )
+    parser.add_argument(
+        "--board", type=board_spec, required=True, help="COLSxROWS inner corners, or charuco:XxY"
+    )
     parser.add_argument("--square", type=float, required=True, help="square side in metres")
     parser.add_argument("--marker", type=float, help="ChArUco marker side in metres")
-    parser.add_argument("--dictionary", default="DICT_5X5_100", help="ChArUco ArUco dictionary (default DICT_5X5_100)")
-    parser.add_argument("--out", type=pathlib.Path, required=True, help="output diffprocam.calibration/1 JSON")
+    parser.add_argument(
+        "--dictionary", default="DICT_5X5_100", help="ChArUco ArUco dictionary (default DICT_5X5_100)"
+    )
+    parser.add_argument(
+        "--out", type=pathlib.Path, required=True, help="output diffprocam.calibration/1 JSON"
+    )
     parser.add_argument("--fix-k3", action="store_true", help="keep k3 = 0")
     parser.add_argument("--rational", action="store_true", help="8 distortion coefficients (k4, k5, k6 too)")
     parser.add_argument("--zero-tangent", action="store_true", help="keep p1 = p2 = 0")
     parser.add_argument("--fix-aspect", action="store_true", help="keep fx = fy")
-    parser.add_argument("--fix-principal-point", action="store_true", help="keep (cx, cy) at the image centre")
+    parser.add_argument(
+        "--fix-principal-point", action="store_true", help="keep (cx, cy) at the image centre"
+    )
     parser.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
-    parser.add_argument("--plot", type=pathlib.Path, help="write a PNG of corner coverage and residual vectors")
+    parser.add_argument(
+        "--plot", type=pathlib.Path, help="write a PNG of corner coverage and residual vectors"
+    )
     parser.set_defaults(handler=run)
 
 
@@ -88,11 +100,15 @@ class BoardDetector:
             self.objects = _object_points_chessboard(cols, rows, square)
             return
         if marker is None or not 0 < marker < square:
-            raise CommandError("a ChArUco board needs --marker, the marker side in metres, smaller than --square")
+            raise CommandError(
+                "a ChArUco board needs --marker, the marker side in metres, smaller than --square"
+            )
         name = dictionary.upper()
         if not hasattr(cv2.aruco, name):
             raise CommandError(f"--dictionary: unknown ArUco dictionary {dictionary!r} (e.g. DICT_5X5_100)")
-        board = cv2.aruco.CharucoBoard((cols, rows), square, marker, cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, name)))
+        board = cv2.aruco.CharucoBoard(
+            (cols, rows), square, marker, cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, name))
+        )
         self.objects = np.asarray(board.getChessboardCorners(), dtype=np.float64).reshape(-1, 3)
         self.detector = cv2.aruco.CharucoDetector(board)
 
@@ -153,7 +169,9 @@ def run(args) -> int:
             objects.append(found[1])
             names.append(path)
     if len(images) < 2:
-        raise CommandError(f"the board was found in {len(images)} of {len(paths)} images; need at least 2 (3+ recommended)")
+        raise CommandError(
+            f"the board was found in {len(images)} of {len(paths)} images; need at least 2 (3+ recommended)"
+        )
 
     _enable_fitting_runtime()
     from ..fit import CameraModelOptions, calibrate_camera
@@ -182,15 +200,29 @@ def run(args) -> int:
     model = {
         "board": {"kind": kind, "size": [cols, rows], "square_m": args.square},
         "options": dataclasses.asdict(options),
-        "solver": {"converged": bool(fit.solver.converged), "reason": fit.solver.reason,
-                   "iterations": int(fit.solver.iterations)},
+        "solver": {
+            "converged": bool(fit.solver.converged),
+            "reason": fit.solver.reason,
+            "iterations": int(fit.solver.iterations),
+        },
     }
-    save(Calibration(fit.camera, rms_px={"camera": fit.rms}, std=fit.std, views=views, extra={"calibration": model}), args.out)
+    save(
+        Calibration(
+            fit.camera, rms_px={"camera": fit.rms}, std=fit.std, views=views, extra={"calibration": model}
+        ),
+        args.out,
+    )
     if args.plot is not None:
         plot_coverage(args.plot, fit, images, size)
-    summary = {"out": str(args.out), "views": len(images), "rms_px": fit.rms, "K": np.asarray(fit.camera.K).tolist(),
-               "dist": np.asarray(fit.camera.dist).tolist(), "std": fit.std,
-               "outlier_views": [names[i] for i in fit.outlier_views]}
+    summary = {
+        "out": str(args.out),
+        "views": len(images),
+        "rms_px": fit.rms,
+        "K": np.asarray(fit.camera.K).tolist(),
+        "dist": np.asarray(fit.camera.dist).tolist(),
+        "std": fit.std,
+        "outlier_views": [names[i] for i in fit.outlier_views],
+    }
     if args.json:
         print(json.dumps(summary))
     else:
@@ -219,8 +251,17 @@ def plot_coverage(path: pathlib.Path, fit, images, size) -> None:
     errors = np.concatenate([fit.residuals[i, : len(uv)] for i, uv in enumerate(images)])
     points = np.concatenate(images)
     scale = 0.05 * max(width, height) / max(float(np.percentile(np.linalg.norm(errors, axis=1), 95)), 1e-9)
-    right.quiver(points[:, 0], points[:, 1], errors[:, 0] * scale, errors[:, 1] * scale,
-                 np.linalg.norm(errors, axis=1), angles="xy", scale_units="xy", scale=1, cmap="magma")
+    right.quiver(
+        points[:, 0],
+        points[:, 1],
+        errors[:, 0] * scale,
+        errors[:, 1] * scale,
+        np.linalg.norm(errors, axis=1),
+        angles="xy",
+        scale_units="xy",
+        scale=1,
+        cmap="magma",
+    )
     right.set_title(f"residuals (projected - detected) x{scale:.0f}, rms {fit.rms:.3f} px")
     for axis in (left, right):
         axis.set_xlim(-0.5, width - 0.5)

@@ -57,8 +57,11 @@ def register(subparsers) -> None:
     parser.set_defaults(handler=run)
 
 
+_START = [time.perf_counter()]
+
+
 def _progress(text: str) -> None:
-    print(f"calibrate procam: {text}", file=sys.stderr, flush=True)
+    print(f"calibrate procam: [{time.perf_counter() - _START[0]:5.1f} s] {text}", file=sys.stderr, flush=True)
 
 
 def read_grey(path: pathlib.Path) -> np.ndarray:
@@ -181,7 +184,7 @@ def run(args) -> int:
     from ..fit.procam_corners import projector_corners
     from ..io import Calibration, CaptureManifest, load, save
 
-    t_start = time.perf_counter()
+    _START[0] = t_start = time.perf_counter()
     manifest = load(args.capture)
     if not isinstance(manifest, CaptureManifest):
         raise CommandError(f"{args.capture}: expected a diffprocam.capture/1 folder, got {type(manifest).__name__}")
@@ -247,6 +250,7 @@ def run(args) -> int:
                                        "tvec": result.T_camera_board[i, 3:].tolist()}  # fmt: skip
             if cv_errors is not None:
                 entry["held_out_projector_rms_px"] = float(cv_errors[i])
+    _progress("uncertainty map ...")
     step = max(4, manifest.projector_width // 64)
     umap = projector_uncertainty_map(result, step_px=step)
     std = {"parameters": dict(result.std), "T_projector_camera_units": "rvec radians, t metres",

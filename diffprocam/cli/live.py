@@ -122,11 +122,12 @@ def _content(name: str, image_topic: str = "image"):
     return {"spotlight": spotlight, "grid": content.Grid(), "camera": content.CameraImage()}[name]
 
 
-def _calibration(args, source, log):
+def _calibration(args, source, loaded, log):
+    """The calibration to warp with: ``--calib``, else what the source knows about its rig."""
     import diffprocam
 
-    if args.calib is not None:
-        return diffprocam.load(args.calib)
+    if loaded is not None:
+        return loaded
     if hasattr(source, "rig"):
         return source.rig.procam
     truth = pathlib.Path(args.source.partition(":")[2]) / "truth.json"
@@ -134,36 +135,32 @@ def _calibration(args, source, log):
         log(f"live: no --calib: using the recording's true rig {truth}")
         return diffprocam.load(truth)
     raise CommandError(
-        f"--calib FILE is required for --source {args.source} (only the sim source and recordings with a truth.json know their rig)"
+        f"--calib FILE is required for --source {args.source} "
+        "(only the sim source and recordings with a truth.json know their rig)"
     )
 
 
 def run(args) -> int:
     if args.frames is not None and args.frames < 1:
         raise CommandError("--frames: expected a positive number of frames")
+    import diffprocam
     import runtime
     from diffprocam.render import Warper
 
     def log(line: str) -> None:
         print(line, file=sys.stderr, flush=True)
 
-    camera_size = None
-    if args.calib is not None and args.source.startswith("video:"):
-        import diffprocam
-
-        calibration = diffprocam.load(args.calib)
-        camera = getattr(calibration, "camera", None)
-        camera_size = (camera.width, camera.height) if camera is not None else None
+    loaded = diffprocam.load(args.calib) if args.calib is not None else None
+    camera = getattr(loaded, "camera", None)  # a colour-only camera is resized to the calibrated size
     try:
         source = runtime.open_source(args.source, fps=args.fps or None, depth_scale=args.depth_scale,
-                                     camera_size=camera_size, cycle=args.cycle, sim_scale=args.sim_scale,
-                                     seed=args.seed)  # fmt: skip
+                                     camera_size=(camera.width, camera.height) if camera is not None else None,
+                                     cycle=args.cycle, sim_scale=args.sim_scale, seed=args.seed)  # fmt: skip
     except runtime.MissingDependency as error:
         raise CommandError(str(error)) from error
     try:
-        warper = Warper(
-            _calibration(args, source, log), camera_size=source.camera_size, projector_size=args.projector
-        )
+        calibration = _calibration(args, source, loaded, log)
+        warper = Warper(calibration, camera_size=source.camera_size, projector_size=args.projector)
         if args.faults:
             source = runtime.FaultInjector(source, runtime.FaultPlan(seed=args.seed))
         try:
@@ -173,18 +170,15 @@ def run(args) -> int:
         except runtime.MissingDependency as error:
             raise CommandError(str(error)) from error
         try:
-            loop = runtime.LiveLoop(
-                source,
-                _content(args.content, args.image_topic),
-                warper,
-                sink,
-                log=log,
-                log_every_s=args.log_every,
-            )
+            content = _content(args.content, args.image_topic)
+            loop = runtime.LiveLoop(source, content, warper, sink, log=log, log_every_s=args.log_every)
             if hasattr(sink, "on_quit"):  # closing the window ends the run
                 sink.on_quit = loop.stop
-            log(f"live: {args.source} {source.camera_size[0]}x{source.camera_size[1]} -> {args.sink} "
-                f"{warper.projector_size[0]}x{warper.projector_size[1]}" + (" with faults" if args.faults else ""))  # fmt: skip
+            (w, h), (pw, ph) = source.camera_size, warper.projector_size
+            log(
+                f"live: {args.source} {w}x{h} -> {args.sink} {pw}x{ph}"
+                + (" with faults" if args.faults else "")
+            )
             result = loop.run(frames=args.frames)
         finally:
             sink.close()

@@ -31,9 +31,15 @@ def register(subparsers) -> None:
     )
     gray.add_argument("--projector", type=image_size, required=True, help="projector size WIDTHxHEIGHT")
     gray.add_argument("--out", type=pathlib.Path, required=True, help="output folder")
-    gray.add_argument("--axes", choices=("xy", "x", "y"), default="xy", help="columns, rows or both (default xy)")
-    gray.add_argument("--no-complements", dest="complementary", action="store_false",
-                      help="positive images only (decoded against white/black)")
+    gray.add_argument(
+        "--axes", choices=("xy", "x", "y"), default="xy", help="columns, rows or both (default xy)"
+    )
+    gray.add_argument(
+        "--no-complements",
+        dest="complementary",
+        action="store_false",
+        help="positive images only (decoded against white/black)",
+    )
     gray.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
     gray.set_defaults(handler=run_graycode)
 
@@ -49,5 +55,7 @@ def run_graycode(args) -> int:
             raise OSError(f"could not write {args.out / entry.file}")
     save(manifest, args.out / "patterns.json")
     if args.json:
-        print(json.dumps({"out": str(args.out), "images": len(manifest.images), "projector": [width, height]}))
+        print(
+            json.dumps({"out": str(args.out), "images": len(manifest.images), "projector": [width, height]})
+        )
     return 0

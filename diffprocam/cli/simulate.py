@@ -1,6 +1,7 @@
 """``diffprocam simulate``: synthetic capture sets and RGB-D sequences with their ground truth."""
 
 import argparse
+import dataclasses
 import json
 import pathlib
 import sys
@@ -38,16 +39,26 @@ def register(subparsers) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     kinds = parser.add_subparsers(dest="simulate_command", metavar="RIG", required=True)
-    procam = kinds.add_parser("procam", help="a projector-camera calibration capture set + truth.json",
-                              epilog=EXAMPLE, formatter_class=argparse.RawDescriptionHelpFormatter)
+    procam = kinds.add_parser(
+        "procam",
+        help="a projector-camera calibration capture set + truth.json",
+        epilog=EXAMPLE,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     procam.add_argument("--out", type=pathlib.Path, required=True, help="output capture folder")
     procam.add_argument("--views", type=int, default=9, help="board poses (default 9)")
     procam.add_argument("--seed", type=int, default=0, help="poses and noise (default 0)")
-    procam.add_argument("--patterns", type=pathlib.Path, help="folder with patterns.json to render instead of Gray code")
+    procam.add_argument(
+        "--patterns", type=pathlib.Path, help="folder with patterns.json to render instead of Gray code"
+    )
     _common(procam, supersample=2)
     procam.set_defaults(handler=run_procam)
-    rgbd = kinds.add_parser("rgbd", help="a depth + colour sequence of moving objects + truth.json",
-                            epilog=EXAMPLE, formatter_class=argparse.RawDescriptionHelpFormatter)
+    rgbd = kinds.add_parser(
+        "rgbd",
+        help="a depth + colour sequence of moving objects + truth.json",
+        epilog=EXAMPLE,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     rgbd.add_argument("--out", type=pathlib.Path, required=True, help="output folder")
     rgbd.add_argument("--frames", type=int, default=30, help="number of frames (default 30)")
     rgbd.add_argument("--fps", type=float, default=30.0, help="frame rate (default 30)")
@@ -57,11 +68,21 @@ def register(subparsers) -> None:
 
 
 def _common(parser, supersample: int) -> None:
-    parser.add_argument("--scale", type=float, default=1.0,
-                        help="image size factor of every device, same optics (default 1; 0.5 for quick runs)")
-    parser.add_argument("--supersample", type=int, default=supersample,
-                        help=f"rays per pixel side for anti-aliasing (default {supersample})")
-    parser.add_argument("--noise", type=float, default=1.0, help="camera noise sigma in grey levels (default 1)")
+    parser.add_argument(
+        "--scale",
+        type=float,
+        default=1.0,
+        help="image size factor of every device, same optics (default 1; 0.5 for quick runs)",
+    )
+    parser.add_argument(
+        "--supersample",
+        type=int,
+        default=supersample,
+        help=f"rays per pixel side for anti-aliasing (default {supersample})",
+    )
+    parser.add_argument(
+        "--noise", type=float, default=1.0, help="camera noise sigma in grey levels (default 1)"
+    )
     parser.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
 
 
@@ -97,7 +118,9 @@ def _read_patterns(folder: pathlib.Path, width: int, height: int):
         if image is None:
             raise CommandError(f"{folder / entry.file}: missing or not an image")
         if image.shape != (height, width):
-            raise CommandError(f"{folder / entry.file}: expected {width}x{height}, got {image.shape[1]}x{image.shape[0]}")
+            raise CommandError(
+                f"{folder / entry.file}: expected {width}x{height}, got {image.shape[1]}x{image.shape[0]}"
+            )
         images.append(image)
     return np.stack(images), manifest
 
@@ -116,8 +139,17 @@ def run_procam(args) -> int:
 
     from ..io import Calibration, CaptureManifest, save
     from ..models import RigidTransform
-    from ..render import (Chessboard, ImagingModel, board_scene, camera_rays, capture, default_procam_rig,
-                          gray_code_patterns, sample_board_poses, trace_procam_geometry)
+    from ..render import (
+        Chessboard,
+        ImagingModel,
+        board_scene,
+        camera_rays,
+        capture,
+        default_procam_rig,
+        gray_code_patterns,
+        sample_board_poses,
+        trace_procam_geometry,
+    )
 
     _check(args)
     if args.views < 1:
@@ -128,7 +160,9 @@ def run_procam(args) -> int:
         patterns, manifest = _read_patterns(args.patterns, width, height)
     else:
         patterns, manifest = gray_code_patterns(width, height)
-    board = Chessboard(RigidTransform.identity(), _BOARD["inner_corners"], _BOARD["square_m"], _BOARD["margin_m"])
+    board = Chessboard(
+        RigidTransform.identity(), _BOARD["inner_corners"], _BOARD["square_m"], _BOARD["margin_m"]
+    )
     poses = sample_board_poses(rig, board, args.views, args.seed)
     model = ImagingModel(noise_sigma=args.noise, supersample=args.supersample)
     rays = camera_rays(rig.camera, args.supersample)
@@ -139,24 +173,41 @@ def run_procam(args) -> int:
     for i, pose in enumerate(poses):
         name = f"view_{i:02d}"
         (args.out / name).mkdir(exist_ok=True)
-        geometry = trace_procam_geometry(board_scene(Chessboard(pose, _BOARD["inner_corners"], _BOARD["square_m"],
-                                                                _BOARD["margin_m"])), rig, rays, model)
+        geometry = trace_procam_geometry(
+            board_scene(Chessboard(pose, _BOARD["inner_corners"], _BOARD["square_m"], _BOARD["margin_m"])),
+            rig,
+            rays,
+            model,
+        )
         for j, entry in enumerate(manifest.images):
             image = capture(geometry, patterns[j], jax.random.fold_in(jax.random.fold_in(key, i), j), model)
             _write(args.out / name / entry.file, image)
         T = np.asarray(pose.matrix(), np.float64)
         centre = np.asarray(pose.apply(jnp.mean(board.sheet_corners(), axis=0)))
         tilt = np.degrees(np.arccos(np.clip(T[:3, 2] @ centre / np.linalg.norm(centre), -1, 1)))
-        print(f"{name}: {len(manifest.images)} images, board {np.linalg.norm(centre):.2f} m away, "
-              f"tilted {tilt:.0f} deg", file=sys.stderr, flush=True)
+        print(
+            f"{name}: {len(manifest.images)} images, board {np.linalg.norm(centre):.2f} m away, "
+            f"tilted {tilt:.0f} deg",
+            file=sys.stderr,
+            flush=True,
+        )
         names.append(name)
         views.append({"name": name, "T_camera_board": T.tolist()})
     save(CaptureManifest(width, height, dict(_BOARD), manifest, names), args.out / "capture.json")
-    simulator = {"seed": args.seed, "scale": args.scale, "supersample": args.supersample, "noise_sigma": args.noise}
-    save(Calibration.from_rig(rig, views=views, extra={"board": dict(_BOARD), "simulator": simulator}),
-         args.out / "truth.json")
+    simulator = {
+        "seed": args.seed,
+        "scale": args.scale,
+        "supersample": args.supersample,
+        "noise_sigma": args.noise,
+    }
+    save(
+        Calibration.from_rig(rig, views=views, extra={"board": dict(_BOARD), "simulator": simulator}),
+        args.out / "truth.json",
+    )
     if args.json:
-        print(json.dumps({"out": str(args.out), "views": len(names), "images_per_view": len(manifest.images)}))
+        print(
+            json.dumps({"out": str(args.out), "views": len(names), "images_per_view": len(manifest.images)})
+        )
     return 0
 
 
@@ -167,15 +218,21 @@ def run_rgbd(args) -> int:
 
     from ..io import Calibration, save
     from ..io.calibration import device_to_json, transform_to_json
-    from ..render import MovingScene, camera_rays, default_rgbd_rig, depth_to_millimetres, render_rgbd_frame
-    from ..render.imaging import ImagingModel
+    from ..render import (
+        ROOM_LIGHT_MODEL,
+        MovingScene,
+        camera_rays,
+        default_rgbd_rig,
+        depth_to_millimetres,
+        render_rgbd_frame,
+    )
 
     _check(args)
     if args.frames < 1:
         raise CommandError(f"--frames: expected at least 1, got {args.frames}")
     rig = default_rgbd_rig(args.scale)
     motion = MovingScene.from_seed(args.seed)
-    model = ImagingModel(ambient=0.55, gain=0.6, noise_sigma=args.noise, supersample=args.supersample)
+    model = dataclasses.replace(ROOM_LIGHT_MODEL, noise_sigma=args.noise, supersample=args.supersample)
     colour_rays = camera_rays(rig.colour_camera, args.supersample)
     depth_rays = camera_rays(rig.depth_camera)[..., 0, :]
     key = jax.random.key(args.seed)
@@ -184,8 +241,14 @@ def run_rgbd(args) -> int:
         folder.mkdir(parents=True, exist_ok=True)
     for i in range(args.frames):
         t = i / args.fps
-        frame = render_rgbd_frame(motion.at(jnp.asarray(t)), rig, jax.random.fold_in(key, i), model=model,
-                                  colour_rays=colour_rays, depth_rays=depth_rays)
+        frame = render_rgbd_frame(
+            motion.at(jnp.asarray(t)),
+            rig,
+            jax.random.fold_in(key, i),
+            model=model,
+            colour_rays=colour_rays,
+            depth_rays=depth_rays,
+        )
         _write(folders["depth"] / f"{i:06d}.png", depth_to_millimetres(frame.depth))
         _write(folders["colour"] / f"{i:06d}.png", np.asarray(frame.colour)[..., ::-1])
         _write(folders["registered"] / f"{i:06d}.png", np.asarray(frame.registered_colour)[..., ::-1])
@@ -194,8 +257,13 @@ def run_rgbd(args) -> int:
     extra = {
         "colour_camera": device_to_json(rig.colour_camera),
         "T_colour_depth": transform_to_json(rig.T_colour_depth),
-        "sequence": {"frames": args.frames, "fps": args.fps, "depth_scale": 0.001, "seed": args.seed,
-                     "folders": sorted(folders)},
+        "sequence": {
+            "frames": args.frames,
+            "fps": args.fps,
+            "depth_scale": 0.001,
+            "seed": args.seed,
+            "folders": sorted(folders),
+        },
     }
     save(Calibration.from_rig(rig.procam, extra=extra), args.out / "truth.json")
     if args.json:

@@ -23,9 +23,13 @@ def register(subparsers) -> None:
         epilog=_EXAMPLE,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    parser.add_argument("--calib", required=True, help="rig.json (calibration/1 with a projector) or direct.json")
+    parser.add_argument(
+        "--calib", required=True, help="rig.json (calibration/1 with a projector) or direct.json"
+    )
     parser.add_argument("--depth", required=True, help="depth image (uint16 PNG, or float32 metres)")
-    parser.add_argument("--depth-scale", type=float, default=0.001, help="metres per depth unit (default 0.001)")
+    parser.add_argument(
+        "--depth-scale", type=float, default=0.001, help="metres per depth unit (default 0.001)"
+    )
     parser.add_argument("--image", required=True, help="content image in the camera's view (8-bit colour)")
     parser.add_argument("--out", required=True, help="projector image to write (PNG)")
     parser.add_argument("--projector", help="output size WxH (default: the calibrated projector's)")
@@ -53,13 +57,17 @@ def run(args) -> int:
     from ..render import Warper
 
     if not args.depth_scale > 0:
-        raise CommandError(f"--depth-scale: expected a positive number of metres per unit, got {args.depth_scale}")
+        raise CommandError(
+            f"--depth-scale: expected a positive number of metres per unit, got {args.depth_scale}"
+        )
     calibration = load(args.calib)
     raw = cv2.imread(args.depth, cv2.IMREAD_UNCHANGED)
     if raw is None:
         raise CommandError(f"--depth: cannot read an image from {args.depth}")
     if raw.ndim != 2:
-        raise CommandError(f"--depth: expected a single-channel depth image, got shape {raw.shape} in {args.depth}")
+        raise CommandError(
+            f"--depth: expected a single-channel depth image, got shape {raw.shape} in {args.depth}"
+        )
     if raw.dtype in (np.uint16, np.uint8):
         depth = raw.astype(np.float32) * np.float32(args.depth_scale)
     elif raw.dtype in (np.float32, np.float64):
@@ -88,5 +96,7 @@ def run(args) -> int:
     if args.json:
         print(json.dumps(summary))
     else:
-        print(f"wrote {args.out} ({warper.projector_size[0]}x{warper.projector_size[1]}, {lit:.1%} non-black)")
+        print(
+            f"wrote {args.out} ({warper.projector_size[0]}x{warper.projector_size[1]}, {lit:.1%} non-black)"
+        )
     return 0

@@ -26,9 +26,9 @@ import numpy as np
 from jaxtyping import Float
 
 from ..models import Camera, RigidTransform, distort_normalized, so3_exp, so3_log
+from .linear import apply_homogeneous, hartley_normalization, homography_design
 from .lm import LeastSquaresResult, make_block_problem, solve_block_least_squares
 from .robust import AbstractLoss
-from .linear import apply_homogeneous, hartley_normalization, homography_design
 from .zhang import intrinsics_from_homographies, pose_from_homography
 
 INTRINSIC_NAMES = ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6")
@@ -124,7 +124,9 @@ def _bucket(m: int) -> int:
 
 def _check_views(image_points, object_points):
     if len(image_points) != len(object_points):
-        raise ValueError(f"got {len(image_points)} image point sets but {len(object_points)} object point sets")
+        raise ValueError(
+            f"got {len(image_points)} image point sets but {len(object_points)} object point sets"
+        )
     if len(image_points) < 2:
         raise ValueError(f"need at least 2 views of the board to calibrate, got {len(image_points)}")
     images, boards = [], []
@@ -163,7 +165,7 @@ def board_homographies(images, boards) -> np.ndarray:
         T_dst = np.stack([hartley_normalization(images[i]) for i in idx])
         src = np.stack([apply_homogeneous(T, boards[i][:, :2]) for T, i in zip(T_src, idx, strict=True)])
         dst = np.stack([apply_homogeneous(T, images[i]) for T, i in zip(T_dst, idx, strict=True)])
-        design = np.asarray(_batched_homography_design(jnp.asarray(src), jnp.asarray(dst)))
+        design = np.asarray(_batched_homography_design(src, dst))
         Hn = np.linalg.svd(design, full_matrices=False)[2][:, -1].reshape(-1, 3, 3)
         H = np.linalg.solve(T_dst, Hn @ T_src)
         Hs[idx] = H / H[:, 2:3, 2:3]
@@ -179,7 +181,7 @@ def initial_estimate(images, boards, width, height, options: CameraModelOptions)
         f = np.sqrt(K[0, 0] * K[1, 1] * options.aspect_ratio)
         K[0, 0], K[1, 1] = f, f / options.aspect_ratio
     Rs, ts = pose_from_homography(K, Hs)
-    return K, np.concatenate([np.asarray(_rvecs(jnp.asarray(Rs))), ts], axis=1)
+    return K, np.concatenate([np.asarray(_rvecs(Rs)), ts], axis=1)
 
 
 def calibrate_camera(
@@ -233,7 +235,7 @@ def calibrate_camera(
     theta0[:4] = K[0, 0], K[1, 1], K[0, 2], K[1, 2]
     problem = make_block_problem(
         _corner_residuals,
-        (jnp.asarray(board_arr), jnp.asarray(image_arr), jnp.asarray(inv_aspect)),
+        (board_arr, image_arr, inv_aspect),
         len(INTRINSIC_NAMES),
         6,
         point_mask=point_mask,
@@ -246,27 +248,40 @@ def calibrate_camera(
 
 
 def _package(result: LeastSquaresResult, m: int, width: int, height: int, options: CameraModelOptions):
-    theta = np.asarray(result.shared)
-    std = np.asarray(result.shared_std)
+    host = jax.device_get(
+        (
+            result.shared,
+            result.shared_std,
+            result.blocks,
+            result.block_rms,
+            result.block_std,
+            result.residuals,
+            result.rms,
+        )
+    )
+    theta, std, blocks, block_rms, block_std, residuals, rms = host
     fy, fy_std = theta[1], std[1]
     if options.fix_aspect:
         fy, fy_std = theta[0] / options.aspect_ratio, std[0] / options.aspect_ratio
     nd = options.n_dist
     camera = Camera(theta[0], fy, theta[2], theta[3], width, height, dist=theta[4 : 4 + nd])
-    poses = np.asarray(result.blocks[:m])
-    view_rms = np.asarray(result.block_rms[:m])
-    median = float(np.median(view_rms))
-    outliers = [int(i) for i in np.flatnonzero(view_rms > 3.0 * median)]
+    poses, view_rms = blocks[:m], block_rms[:m]
+    outliers = [int(i) for i in np.flatnonzero(view_rms > 3.0 * np.median(view_rms))]
     return CameraCalibration(
         camera=camera,
-        T_camera_board=RigidTransform(_rotations(jnp.asarray(poses[:, :3])), jnp.asarray(poses[:, 3:])),
-        rms=float(result.rms),
+        T_camera_board=RigidTransform(_rotations(poses[:, :3]), poses[:, 3:]),
+        rms=float(rms),
         view_rms=view_rms,
-        std={"fx": float(std[0]), "fy": float(fy_std), "cx": float(std[2]), "cy": float(std[3]),
-             "dist": [float(s) for s in std[4 : 4 + nd]]},
-        pose_std=np.asarray(result.block_std[:m]),
+        std={
+            "fx": float(std[0]),
+            "fy": float(fy_std),
+            "cx": float(std[2]),
+            "cy": float(std[3]),
+            "dist": [float(s) for s in std[4 : 4 + nd]],
+        },
+        pose_std=block_std[:m],
         outlier_views=outliers,
-        residuals=np.asarray(result.residuals[:m]),
+        residuals=residuals[:m],
         solver=result,
         options=options,
     )

@@ -37,6 +37,7 @@ import jax
 import jax.flatten_util
 import jax.numpy as jnp
 import lineax as lx
+import numpy as np
 import optimistix as optx
 from jaxtyping import Array, Bool, Float, Int, PyTree, Scalar
 
@@ -237,7 +238,9 @@ class BlockDampedNewtonDescent(optx.AbstractDescent):
     def step(self, step_size: Scalar, state: _BlockDescentState):
         eq = state.equations
         tiny = jnp.finfo(step_size.dtype).eps
-        lam = self.lambda_0 * jnp.where(step_size > tiny, 1.0 / jnp.where(step_size > tiny, step_size, 1.0), 1 / tiny)
+        lam = self.lambda_0 * jnp.where(
+            step_size > tiny, 1.0 / jnp.where(step_size > tiny, step_size, 1.0), 1 / tiny
+        )
         A = eq.A + lam * jnp.diag(_damped_diagonal(jnp.diag(eq.A)))
         C_diag = jnp.diagonal(eq.C, axis1=-2, axis2=-1)
         C = eq.C + lam * jax.vmap(jnp.diag)(_damped_diagonal(C_diag))
@@ -365,6 +368,11 @@ def covariance(problem: BlockProblem, y: Params, sigma2):
     return shared_cov, block_var
 
 
+def _as_float64(x):
+    # JAX arrays (tracers included) stay JAX arrays; NumPy input goes to the jitted solver as is.
+    return x.astype(jnp.float64) if isinstance(x, jax.Array) else np.asarray(x, dtype=np.float64)
+
+
 @eqx.filter_jit
 def _solve(problem: BlockProblem, y0: Params, rtol, atol, max_steps: int):
     solver = BlockLevenbergMarquardt(problem, rtol=rtol, atol=atol)
@@ -421,9 +429,8 @@ def solve_block_least_squares(
         raise RuntimeError(
             "fitting needs float64: call jax.config.update('jax_enable_x64', True) before fitting"
         )
-    shared0 = jnp.asarray(shared0, dtype=jnp.float64)
-    blocks0 = jnp.asarray(blocks0, dtype=jnp.float64)
-    return _solve(problem, (shared0, blocks0), jnp.asarray(rtol), jnp.asarray(atol), max_steps)
+    y0 = (_as_float64(shared0), _as_float64(blocks0))
+    return _solve(problem, y0, np.float64(rtol), np.float64(atol), max_steps)
 
 
 def make_block_problem(
@@ -446,21 +453,22 @@ def make_block_problem(
     ``jax.eval_shape``); ``prior_std`` uses ``inf`` for "no prior" on a parameter.
     """
     m = jax.tree_util.tree_leaves(data)[0].shape[0]
-    f64 = jnp.float64
+    f64 = np.float64
     if point_mask is None:
         first = jax.tree_util.tree_map(lambda a: a[0], data)
         out = jax.eval_shape(residual_fn, jnp.zeros(n_shared, f64), jnp.zeros(n_block, f64), first)
-        point_mask = jnp.ones((m, out.shape[0]), f64)
-    ones = lambda n: jnp.ones(n, f64)  # noqa: E731
-    prior_inv_std = jnp.zeros(n_shared, f64) if prior_std is None else 1.0 / jnp.asarray(prior_std, f64)
+        point_mask = np.ones((m, out.shape[0]), f64)
+    # NumPy arrays: the jitted solver takes them as inputs directly, without an eager device copy each.
+    ones = lambda n: np.ones(n, f64)  # noqa: E731
+    prior_inv_std = np.zeros(n_shared, f64) if prior_std is None else 1.0 / np.asarray(prior_std, f64)
     return BlockProblem(
         residual_fn=residual_fn,
         data=data,
-        point_mask=jnp.asarray(point_mask, f64),
-        block_mask=ones(m) if block_mask is None else jnp.asarray(block_mask, f64),
-        shared_free=ones(n_shared) if shared_free is None else jnp.asarray(shared_free, f64),
-        block_free=ones(n_block) if block_free is None else jnp.asarray(block_free, f64),
-        prior_mean=jnp.zeros(n_shared, f64) if prior_mean is None else jnp.asarray(prior_mean, f64),
+        point_mask=np.asarray(point_mask, f64),
+        block_mask=ones(m) if block_mask is None else np.asarray(block_mask, f64),
+        shared_free=ones(n_shared) if shared_free is None else np.asarray(shared_free, f64),
+        block_free=ones(n_block) if block_free is None else np.asarray(block_free, f64),
+        prior_mean=np.zeros(n_shared, f64) if prior_mean is None else np.asarray(prior_mean, f64),
         prior_inv_std=prior_inv_std,
         loss=TrivialLoss() if loss is None else loss,
     )

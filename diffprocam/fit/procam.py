@@ -20,9 +20,9 @@ residuals scaled by ``1/σ`` from the first pass (maximum likelihood under Gauss
 covariance ``(JᵀJ)⁻¹`` is then in honest units).
 
 Initialisation: each device alone by Zhang's method with the principal point *free* (a projector's
-principal point lies at or beyond its bottom edge; the image centre is a bad guess) and its own
-bundle adjustment (:func:`diffprocam.fit.calibrate_camera.calibrate_camera`), then
-``T_projector_camera`` as the rotation average of ``T_projector_board,i · T_camera_board,i⁻¹``.
+principal point lies at or beyond its bottom edge; the image centre is a bad guess), planar-PnP board
+poses (:func:`diffprocam.fit.camera_calibration.initial_estimate`), then ``T_projector_camera`` as the
+rotation average of ``T_projector_board,i · T_camera_board,i⁻¹``.
 """
 
 import dataclasses
@@ -34,7 +34,7 @@ import numpy as np
 from jaxtyping import Float
 
 from ..models import Camera, Projector, RigidTransform, distort_normalized, so3_exp, so3_log
-from .camera_calibration import CameraModelOptions, calibrate_camera
+from .camera_calibration import CameraModelOptions, initial_estimate
 from .lm import LeastSquaresResult, make_block_problem, solve_block_least_squares
 
 DEVICE_NAMES = ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3")
@@ -242,32 +242,32 @@ def _geometry_warnings(poses: np.ndarray, options: ProcamOptions) -> list[str]:
     return out
 
 
-def _initial(boards, cam_corners, proj_corners, proj_ok, camera_size, projector_size, camera, options):
-    device_options = CameraModelOptions(fix_k3=options.fix_k3, zero_tangent=options.zero_tangent)
-    cam_fit = calibrate_camera(cam_corners, boards, camera_size, device_options)
-    poses_c = np.concatenate(
-        [np.asarray(so3_log(cam_fit.T_camera_board.R)), np.asarray(cam_fit.T_camera_board.t)], axis=1
-    )
-    cam_theta = _device_theta(cam_fit.camera if camera is None else camera)
+def _initial(boards, cam_corners, proj_corners, proj_ok, camera_size, projector_size, camera):
+    """Zhang's closed form (principal point free) for each device, planar-PnP poses, and
+    ``T_projector_camera`` from the rotation average over views. Distortion starts at zero (or at the
+    given camera's): the joint bundle adjustment estimates it; a separate per-device adjustment first
+    would only cost compile time."""
+    options = CameraModelOptions()
+    K_c, poses_c = initial_estimate(cam_corners, boards, *camera_size, options)
+    cam_theta = np.concatenate([[K_c[0, 0], K_c[1, 1], K_c[0, 2], K_c[1, 2]], np.zeros(5)])
+    if camera is not None:
+        cam_theta = _device_theta(camera)  # the poses from Zhang's K are close enough to start from
     usable = [i for i in range(len(boards)) if proj_ok[i].sum() >= 6]
     if len(usable) < 2:
         raise ValueError(
             f"only {len(usable)} views have at least 6 decoded projector corners: check that the patterns "
             "light the board and decode (decode coverage)"
         )
-    proj_fit = calibrate_camera(
-        [proj_corners[i][proj_ok[i]] for i in usable],
-        [boards[i][proj_ok[i]] for i in usable],
-        projector_size,
-        device_options,
-    )
+    K_p, poses_p = initial_estimate([proj_corners[i][proj_ok[i]] for i in usable],
+                                    [boards[i][proj_ok[i]] for i in usable], *projector_size, options)  # fmt: skip
     R_c = np.asarray(so3_exp(jnp.asarray(poses_c[usable, :3])))
-    R_p = np.asarray(proj_fit.T_camera_board.R)
-    t_c, t_p = poses_c[usable, 3:], np.asarray(proj_fit.T_camera_board.t)
+    R_p = np.asarray(so3_exp(jnp.asarray(poses_p[:, :3])))
+    t_c, t_p = poses_c[usable, 3:], poses_p[:, 3:]
     R_pc = np.einsum("mij,mkj->mik", R_p, R_c)  # R_p R_cᵀ
     t_pc = t_p - np.einsum("mij,mj->mi", R_pc, t_c)
     R, t = _average_pose(R_pc, t_pc)
-    shared = np.concatenate([cam_theta, _device_theta(proj_fit.camera), np.asarray(so3_log(jnp.asarray(R))), t])
+    proj_theta = np.concatenate([[K_p[0, 0], K_p[1, 1], K_p[0, 2], K_p[1, 2]], np.zeros(5)])
+    shared = np.concatenate([cam_theta, proj_theta, np.asarray(so3_log(jnp.asarray(R))), t])
     return shared, poses_c
 
 
@@ -302,7 +302,7 @@ def calibrate_procam(
     cam_corners = [np.asarray(c, np.float64).reshape(-1, 2) for c in camera_corners]
     proj_corners = [np.asarray(p, np.float64).reshape(-1, 2) for p in projector_corners]
     proj_ok = [np.all(np.isfinite(p), axis=1) for p in proj_corners]
-    shared0, poses0 = _initial(boards, cam_corners, proj_corners, proj_ok, camera_size, projector_size, camera, options)
+    shared0, poses0 = _initial(boards, cam_corners, proj_corners, proj_ok, camera_size, projector_size, camera)
     obs = _Observations(boards, cam_corners, proj_corners, proj_ok)
     poses_pad = np.repeat(poses0[:1], obs.m_pad, axis=0)
     poses_pad[: obs.m] = poses0

@@ -126,7 +126,8 @@ def projector_corners(
     *,
     half_window: int = 12,
     threshold_px: float = 1.5,
-    min_inlier_fraction: float = 0.5,
+    min_inlier_fraction: float = 0.7,
+    min_inliers: int = 24,
     hypotheses: int = 64,
     refits: int = 2,
     seed: int = 0,
@@ -141,8 +142,10 @@ def projector_corners(
     - ``half_window``: the window is ``(2·half_window + 1)²`` camera pixels centred on the corner.
     - ``threshold_px``: RANSAC inlier threshold on the transfer error, projector pixels (Gray codes are
       quantised to ±0.5 px, blur adds a pixel near stripe edges).
-    - ``min_inlier_fraction``: a corner is ``ok`` when at least this fraction of its window's pixels
-      are inliers (fewer means a shadow or the board's edge covers the window).
+    - ``min_inlier_fraction``, ``min_inliers``: a corner is ``ok`` when at least this fraction of the
+      decoded pixels in its window, and at least ``min_inliers`` pixels, are inliers (fewer means a
+      shadow edge, the board's edge or a decoding failure splits the window). Dark print often fails
+      to decode, so the fraction is of the decoded pixels, not of the window.
     - ``hypotheses``: RANSAC 4-point samples per corner; ``refits``: inlier re-selection rounds;
       ``seed``: the sampler's seed (results are deterministic in it).
 
@@ -165,6 +168,6 @@ def projector_corners(
         jnp.asarray(threshold_px, jnp.float64), hypotheses, refits,
     )  # fmt: skip
     uv, n_in, n_valid, rms = (np.asarray(a)[:n] for a in (uv, n_in, n_valid, rms))
-    ok = (n_in >= max(8, min_inlier_fraction * offsets.shape[0])) & np.all(np.isfinite(uv), axis=1)
+    ok = (n_in >= np.maximum(max(8, min_inliers), min_inlier_fraction * n_valid)) & np.all(np.isfinite(uv), axis=1)
     uv = np.where(ok[:, None], uv, np.nan)
     return ProjectorCorners(uv, ok, n_in.astype(int), n_valid.astype(int), np.where(ok, rms, np.nan))

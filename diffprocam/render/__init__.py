@@ -3,6 +3,7 @@
 Pure JAX, float32 by default; nothing here touches files (``diffprocam.cli`` writes the images).
 """
 
+from .depth import ROOM_LIGHT_MODEL as ROOM_LIGHT_MODEL
 from .depth import DepthRender as DepthRender
 from .depth import KinectNoise as KinectNoise
 from .depth import RgbdFrame as RgbdFrame
@@ -12,6 +13,7 @@ from .depth import kinect_depth_sigma as kinect_depth_sigma
 from .depth import render_depth as render_depth
 from .depth import render_rgbd_frame as render_rgbd_frame
 from .depth import simulate_depth_measurement as simulate_depth_measurement
+from .imaging import DEFAULT_MODEL as DEFAULT_MODEL
 from .imaging import ImagingModel as ImagingModel
 from .imaging import LitSurface as LitSurface
 from .imaging import ProcamGeometry as ProcamGeometry

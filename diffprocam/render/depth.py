@@ -13,8 +13,16 @@ import jax.numpy as jnp
 from jaxtyping import Array, Bool, Float, UInt16
 
 from ..models import Camera
-from .imaging import (ImagingModel, ProcamGeometry, bilinear_sample, camera_rays, capture, cast_floats, quantize,
-                      trace_geometry)
+from .imaging import (
+    ImagingModel,
+    ProcamGeometry,
+    bilinear_sample,
+    camera_rays,
+    capture,
+    cast_floats,
+    quantize,
+    trace_geometry,
+)
 from .rigs import RgbdRig
 from .scene import cast_rays
 
@@ -34,7 +42,14 @@ class KinectNoise(eqx.Module):
     edge_jump: float = 0.04
 
 
-def kinect_depth_sigma(z: Float[Array, "*shape"], noise: KinectNoise = KinectNoise()) -> Float[Array, "*shape"]:
+DEFAULT_NOISE = KinectNoise()
+# The colour camera of an RGB-D rig works in room light; the projector adds to it.
+ROOM_LIGHT_MODEL = ImagingModel(ambient=0.55, gain=0.6, supersample=1)
+
+
+def kinect_depth_sigma(
+    z: Float[Array, "*shape"], noise: KinectNoise = DEFAULT_NOISE
+) -> Float[Array, "*shape"]:
     """Axial noise σ(z) in metres at z-depth ``z`` metres."""
     return noise.sigma0 + noise.sigma2 * (z - noise.z0) ** 2
 
@@ -71,7 +86,9 @@ def depth_edges(depth: Float[Array, "H W"], edge_jump: float) -> Bool[Array, "H 
     return jnp.any(jnp.abs(neighbours - finite[None]) > edge_jump * finite[None], axis=0)
 
 
-def simulate_depth_measurement(render: DepthRender, key: Array, noise: KinectNoise = KinectNoise()) -> Float[Array, "H W"]:
+def simulate_depth_measurement(
+    render: DepthRender, key: Array, noise: KinectNoise = DEFAULT_NOISE
+) -> Float[Array, "H W"]:
     """A noisy depth image in metres, 0 where the sensor returns nothing (see the module docstring)."""
     z = render.depth
     valid = jnp.isfinite(z) & (z >= noise.min_depth) & (z <= noise.max_depth)
@@ -105,8 +122,8 @@ def render_rgbd_frame(
     rig: RgbdRig,
     key: Array,
     projector_image: Float[Array, "Hp Wp *C"] | None = None,
-    model: ImagingModel = ImagingModel(ambient=0.55, gain=0.6, supersample=1),
-    noise: KinectNoise = KinectNoise(),
+    model: ImagingModel = ROOM_LIGHT_MODEL,
+    noise: KinectNoise = DEFAULT_NOISE,
     colour_rays: Float[Array, "Hc Wc S 3"] | None = None,
     depth_rays: Float[Array, "Hd Wd 3"] | None = None,
 ) -> RgbdFrame:
@@ -128,7 +145,9 @@ def render_rgbd_frame(
     uv = rig.colour_camera.project(point_colour)
     registered = bilinear_sample(colour.astype(jnp.float32), uv.astype(jnp.float32))
     registered = jnp.where((depth > 0)[..., None] & (point_colour[..., 2:] > 0), registered, 0.0)
-    return RgbdFrame(depth, colour, quantize(registered), jnp.where(jnp.isfinite(render.depth), render.depth, 0.0))
+    return RgbdFrame(
+        depth, colour, quantize(registered), jnp.where(jnp.isfinite(render.depth), render.depth, 0.0)
+    )
 
 
 @eqx.filter_jit
@@ -136,6 +155,7 @@ def _render_colour(scene, rig: RgbdRig, rays, projector_image, model, key):
     scene, rig = cast_floats((scene, rig), rays.dtype)
     T_depth_colour = rig.T_colour_depth.inverse()
     directions = jnp.einsum("ij,...j->...i", T_depth_colour.R, rays)
-    surface = trace_geometry(scene, T_depth_colour.t, directions, rig.projector, rig.T_projector_depth,
-                             model.reference_distance)
+    surface = trace_geometry(
+        scene, T_depth_colour.t, directions, rig.projector, rig.T_projector_depth, model.reference_distance
+    )
     return capture(ProcamGeometry.from_samples(surface), projector_image, key, model, grey=False)

@@ -29,6 +29,7 @@ from .scene import cast_rays, occluded
 def cast_floats(tree, dtype):
     """Every floating-point array leaf of ``tree`` cast to ``dtype`` (renders run in the rays' precision,
     float32 for speed even when x64 is on; float64 rays for gradient checks)."""
+
     def cast(x):
         return x.astype(dtype) if eqx.is_array(x) and jnp.issubdtype(x.dtype, jnp.floating) else x
 
@@ -56,6 +57,9 @@ class ImagingModel(eqx.Module):
     supersample: int = eqx.field(static=True, default=2)
 
 
+DEFAULT_MODEL = ImagingModel()
+
+
 def sample_offsets(supersample: int, dtype=jnp.float32) -> Float[Array, "S 2"]:
     """Sub-pixel offsets of a regular ``supersample × supersample`` grid inside a pixel ``[-0.5, 0.5]²``."""
     k = (jnp.arange(supersample, dtype=dtype) + 0.5) / supersample - 0.5
@@ -63,8 +67,9 @@ def sample_offsets(supersample: int, dtype=jnp.float32) -> Float[Array, "S 2"]:
     return jnp.stack([du.ravel(), dv.ravel()], axis=-1)
 
 
-def camera_rays(camera: Camera, supersample: int = 1, dtype=jnp.float32,
-                region: tuple[int, int, int, int] | None = None) -> Float[Array, "H W S 3"]:
+def camera_rays(
+    camera: Camera, supersample: int = 1, dtype=jnp.float32, region: tuple[int, int, int, int] | None = None
+) -> Float[Array, "H W S 3"]:
     """Unit ray directions (camera frame) through ``supersample²`` points of every pixel.
 
     Through the camera's lens distortion (each sample is undistorted to convergence), so that a point
@@ -125,7 +130,9 @@ class ProcamGeometry(eqx.Module):
         """Resolve ``(H, W, S)`` ray samples to pixels (means over the sample axis)."""
         weight = surface.irradiance * jnp.mean(surface.albedo, axis=-1)
         total = jnp.sum(weight, axis=-1, keepdims=True)
-        uv_weighted = jnp.sum(weight[..., None] * surface.projector_uv, axis=-2) / jnp.where(total > 0, total, 1.0)
+        uv_weighted = jnp.sum(weight[..., None] * surface.projector_uv, axis=-2) / jnp.where(
+            total > 0, total, 1.0
+        )
         uv = jnp.where(total > 0, uv_weighted, jnp.mean(surface.projector_uv, axis=-2))
         lit = jnp.mean(surface.albedo * surface.irradiance[..., None], axis=-2)
         return cls(jnp.mean(surface.albedo, axis=-2), lit, uv)
@@ -136,12 +143,14 @@ def _image_window(projector: Projector):
     far outside the frustum that a distortion polynomial would fold back inside)."""
     w, h = projector.width, projector.height
     s = jnp.linspace(0.0, 1.0, 9)
-    border = jnp.concatenate([
-        jnp.stack([s * w - 0.5, jnp.full_like(s, -0.5)], -1),
-        jnp.stack([s * w - 0.5, jnp.full_like(s, h - 0.5)], -1),
-        jnp.stack([jnp.full_like(s, -0.5), s * h - 0.5], -1),
-        jnp.stack([jnp.full_like(s, w - 0.5), s * h - 0.5], -1),
-    ]).astype(projector.fx.dtype)
+    border = jnp.concatenate(
+        [
+            jnp.stack([s * w - 0.5, jnp.full_like(s, -0.5)], -1),
+            jnp.stack([s * w - 0.5, jnp.full_like(s, h - 0.5)], -1),
+            jnp.stack([jnp.full_like(s, -0.5), s * h - 0.5], -1),
+            jnp.stack([jnp.full_like(s, w - 0.5), s * h - 0.5], -1),
+        ]
+    ).astype(projector.fx.dtype)
     xy = jax.lax.stop_gradient(projector.normalized_from_pixel(border))
     return jnp.nanmin(xy, axis=0) - 0.1, jnp.nanmax(xy, axis=0) + 0.1
 
@@ -168,28 +177,39 @@ def trace_geometry(
     safe = jnp.where(z > 1e-6, z, 1.0)[..., None]
     xy = p_proj[..., :2] / safe
     lo, hi = _image_window(projector)
-    in_window = jnp.all((xy > jnp.broadcast_to(lo, xy.shape)) & (xy < jnp.broadcast_to(hi, xy.shape)), axis=-1)
+    in_window = jnp.all(
+        (xy > jnp.broadcast_to(lo, xy.shape)) & (xy < jnp.broadcast_to(hi, xy.shape)), axis=-1
+    )
     uv = projector.pixel_from_normalized(xy)
     inside = (
-        (uv[..., 0] > -0.5) & (uv[..., 0] < projector.width - 0.5)
-        & (uv[..., 1] > -0.5) & (uv[..., 1] < projector.height - 0.5)
+        (uv[..., 0] > -0.5)
+        & (uv[..., 0] < projector.width - 0.5)
+        & (uv[..., 1] > -0.5)
+        & (uv[..., 1] < projector.height - 0.5)
     )
     lit = hit.hit & (z > 1e-6) & in_window & inside & (cos_incidence > 0)
     if shadows:
         lit = lit & ~occluded(scene, hit.point, centre)
     irradiance = jnp.where(lit, cos_incidence * (reference_distance / distance) ** 2, 0.0)
-    return LitSurface(hit.albedo, irradiance.astype(directions.dtype), uv.astype(directions.dtype),
-                      hit.distance)
+    return LitSurface(
+        hit.albedo, irradiance.astype(directions.dtype), uv.astype(directions.dtype), hit.distance
+    )
 
 
 @eqx.filter_jit
-def trace_procam_geometry(scene: tuple, rig: ProcamRig, rays: Float[Array, "H W S 3"],
-                          model: ImagingModel = ImagingModel(), shadows: bool = True) -> ProcamGeometry:
+def trace_procam_geometry(
+    scene: tuple,
+    rig: ProcamRig,
+    rays: Float[Array, "H W S 3"],
+    model: ImagingModel = DEFAULT_MODEL,
+    shadows: bool = True,
+) -> ProcamGeometry:
     """Geometry pass of a rig whose world frame is the camera frame; ``rays`` from :func:`camera_rays`."""
     scene, rig = cast_floats((scene, rig), rays.dtype)
     origin = jnp.zeros(3, dtype=rays.dtype)
-    surface = trace_geometry(scene, origin, rays, rig.projector, rig.T_projector_camera,
-                             model.reference_distance, shadows)
+    surface = trace_geometry(
+        scene, origin, rays, rig.projector, rig.T_projector_camera, model.reference_distance, shadows
+    )
     return ProcamGeometry.from_samples(surface)
 
 
@@ -204,10 +224,10 @@ def gaussian_blur(image: Float[Array, "H W *C"], sigma: float) -> Float[Array, "
     h, w = image.shape[:2]
     pad = [(radius, radius), (0, 0)] + [(0, 0)] * (image.ndim - 2)
     padded = jnp.pad(image, pad, mode="edge")
-    image = sum(kernel[i] * padded[i:i + h] for i in range(2 * radius + 1))
+    image = sum(kernel[i] * padded[i : i + h] for i in range(2 * radius + 1))
     pad = [(0, 0), (radius, radius)] + [(0, 0)] * (image.ndim - 2)
     padded = jnp.pad(image, pad, mode="edge")
-    return sum(kernel[i] * padded[:, i:i + w] for i in range(2 * radius + 1))
+    return sum(kernel[i] * padded[:, i : i + w] for i in range(2 * radius + 1))
 
 
 def bilinear_sample(image: Float[Array, "H W *C"], uv: Float[Array, "*batch 2"]) -> Float[Array, "..."]:
@@ -230,12 +250,16 @@ def bilinear_sample(image: Float[Array, "H W *C"], uv: Float[Array, "*batch 2"])
 def projector_radiance(projector_image: Float[Array, "Hp Wp *C"], model: ImagingModel, dtype=jnp.float32):
     """Emitted radiance of each projector pixel: gamma response to grey levels, then defocus."""
     p = jnp.clip(jnp.asarray(projector_image, dtype=dtype) / 255.0, 0.0, 1.0)
-    return gaussian_blur(p ** model.projector_gamma, model.projector_blur_px)
+    return gaussian_blur(p**model.projector_gamma, model.projector_blur_px)
 
 
 @eqx.filter_jit
-def shade(geometry: ProcamGeometry, projector_image: Float[Array, "Hp Wp *C"], model: ImagingModel = ImagingModel(),
-          grey: bool = True) -> Float[Array, "H W *C"]:
+def shade(
+    geometry: ProcamGeometry,
+    projector_image: Float[Array, "Hp Wp *C"],
+    model: ImagingModel = DEFAULT_MODEL,
+    grey: bool = True,
+) -> Float[Array, "H W *C"]:
     """The noiseless camera image (grey levels, float) of a traced view under one projector image.
 
     **Arguments:** ``geometry`` from :func:`trace_procam_geometry`; ``projector_image``: grey levels
@@ -275,8 +299,13 @@ def quantize(image: Float[Array, "*shape"]) -> UInt8[Array, "*shape"]:
 
 
 @eqx.filter_jit
-def capture(geometry: ProcamGeometry, projector_image: Float[Array, "Hp Wp *C"], key: Array,
-            model: ImagingModel = ImagingModel(), grey: bool = True) -> UInt8[Array, "H W *C"]:
+def capture(
+    geometry: ProcamGeometry,
+    projector_image: Float[Array, "Hp Wp *C"],
+    key: Array,
+    model: ImagingModel = DEFAULT_MODEL,
+    grey: bool = True,
+) -> UInt8[Array, "H W *C"]:
     """The 8-bit image a camera records of a traced view: :func:`shade`, sensor noise, quantisation."""
     return quantize(add_sensor_noise(shade(geometry, projector_image, model, grey), key, model.noise_sigma))
 
@@ -285,7 +314,7 @@ def render_procam(
     scene: tuple,
     rig: ProcamRig,
     projector_image: Float[Array, "Hp Wp *C"],
-    model: ImagingModel = ImagingModel(),
+    model: ImagingModel = DEFAULT_MODEL,
     rays: Float[Array, "H W S 3"] | None = None,
     key: Array | None = None,
 ) -> Float[Array, "H W"] | UInt8[Array, "H W"]:
@@ -297,4 +326,8 @@ def render_procam(
     if rays is None:
         rays = camera_rays(rig.camera, model.supersample)
     geometry = trace_procam_geometry(scene, rig, rays, model)
-    return shade(geometry, projector_image, model) if key is None else capture(geometry, projector_image, key, model)
+    return (
+        shade(geometry, projector_image, model)
+        if key is None
+        else capture(geometry, projector_image, key, model)
+    )

@@ -41,7 +41,12 @@ class ProjectionArea:
 
 
 def find_projection_area(
-    rig: ProcamRig, plane_point, plane_normal, aspect: float = 16 / 10, min_size=(0.10, 0.06), tolerance_m: float = 1e-4
+    rig: ProcamRig,
+    plane_point,
+    plane_normal,
+    aspect: float = 16 / 10,
+    min_size=(0.10, 0.06),
+    tolerance_m: float = 1e-4,
 ) -> ProjectionArea:
     """Largest rectangle of ``aspect`` (width / height) on the plane, centred on the central ray's hit.
 
@@ -75,7 +80,14 @@ def find_projection_area(
 
     def corners(height):
         hw, hh = 0.5 * aspect * height, 0.5 * height
-        return np.stack([centre - hw * e1 - hh * e2, centre + hw * e1 - hh * e2, centre + hw * e1 + hh * e2, centre - hw * e1 + hh * e2])
+        return np.stack(
+            [
+                centre - hw * e1 - hh * e2,
+                centre + hw * e1 - hh * e2,
+                centre + hw * e1 + hh * e2,
+                centre - hw * e1 + hh * e2,
+            ]
+        )
 
     def project(points):
         local = (points - origin) @ R  # camera frame → projector frame: Rᵀ (x − origin)
@@ -93,7 +105,9 @@ def find_projection_area(
     while fits(high):  # grow from the centre until the field is left …
         low, high = high, 2 * high
         if high > 1e3:
-            raise ValueError("plane: the projection area is unbounded (the plane is parallel to the projector's field)")
+            raise ValueError(
+                "plane: the projection area is unbounded (the plane is parallel to the projector's field)"
+            )
     while high - low > tolerance_m:  # … then bisect to the boundary
         mid = 0.5 * (low + high)
         low, high = (mid, high) if fits(mid) else (low, mid)

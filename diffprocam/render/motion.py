@@ -34,11 +34,18 @@ class MovingScene(eqx.Module):
         """Paths drawn deterministically from ``seed``, kept between floor, wall and camera."""
         rng = np.random.default_rng(seed)
         centre = np.array([[-0.5, 0.1, 1.8], [0.5, 0.7, 2.0], [0.0, _FLOOR_Y - 0.85, 2.4]])
-        amplitude = np.array([[0.4, 0.25, 0.3], [0.3, 0.0, 0.3], [0.8, 0.0, 0.2]]) * rng.uniform(0.6, 1.0, (3, 3))
+        amplitude = np.array([[0.4, 0.25, 0.3], [0.3, 0.0, 0.3], [0.8, 0.0, 0.2]]) * rng.uniform(
+            0.6, 1.0, (3, 3)
+        )
         frequency = rng.uniform(0.05, 0.25, (3, 3))
         phase = rng.uniform(0, 2 * np.pi, (3, 3))
-        return cls(jnp.asarray(amplitude), jnp.asarray(frequency), jnp.asarray(phase), jnp.asarray(centre),
-                   jnp.asarray(rng.uniform(0.3, 0.8)))
+        return cls(
+            jnp.asarray(amplitude),
+            jnp.asarray(frequency),
+            jnp.asarray(phase),
+            jnp.asarray(centre),
+            jnp.asarray(rng.uniform(0.3, 0.8)),
+        )
 
     def positions(self, t: Float[Array, ""]) -> Float[Array, "3 3"]:
         """Object centres at time ``t`` (ball, box, cylinder)."""
@@ -50,8 +57,11 @@ class MovingScene(eqx.Module):
         eye = jnp.eye(3, dtype=self.centre.dtype)
         wall = Plane(RigidTransform(eye, jnp.array([0.0, 0.0, _WALL_Z])), albedo=(0.75, 0.72, 0.65))
         floor_R = jnp.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])  # plane y → world z
-        floor = Plane(RigidTransform(floor_R, jnp.array([0.0, _FLOOR_Y, 0.0])), bounds=(-5.0, 5.0, -0.5, _WALL_Z),
-                      albedo=(0.45, 0.4, 0.35))
+        floor = Plane(
+            RigidTransform(floor_R, jnp.array([0.0, _FLOOR_Y, 0.0])),
+            bounds=(-5.0, 5.0, -0.5, _WALL_Z),
+            albedo=(0.45, 0.4, 0.35),
+        )
         ball = Sphere(p[0], 0.12, albedo=(0.8, 0.25, 0.2))
         box_R = so3_exp(jnp.stack([0.0 * t, self.spin * t, 0.0 * t]).astype(self.centre.dtype))
         box = Box(RigidTransform(box_R, p[1]), (0.2, 0.3, 0.2), albedo=(0.25, 0.5, 0.8))

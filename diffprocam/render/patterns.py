@@ -56,7 +56,9 @@ def gray_code_patterns(
             entries.append(PatternImage(f"{axis}{bit:02d}.png", "gray", axis=axis, bit=bit))
             if complementary:
                 images.append(255 - images[-1])
-                entries.append(PatternImage(f"{axis}{bit:02d}_inv.png", "gray", axis=axis, bit=bit, inverted=True))
+                entries.append(
+                    PatternImage(f"{axis}{bit:02d}_inv.png", "gray", axis=axis, bit=bit, inverted=True)
+                )
     return np.stack(images), PatternManifest("graycode", width, height, entries)
 
 
@@ -87,7 +89,9 @@ def _axis_plan(manifest, axis: str):
     size = manifest.projector_width if axis == "x" else manifest.projector_height
     if not positives:
         if negatives:
-            raise ValueError(f"patterns: axis {axis} has only inverted Gray images; the positive ones are needed")
+            raise ValueError(
+                f"patterns: axis {axis} has only inverted Gray images; the positive ones are needed"
+            )
         return None
     n_bits = gray_code_bits(size)
     present = sorted(positives, reverse=True)
@@ -122,7 +126,9 @@ def decode_gray(
     """
     images = jnp.asarray(images)
     if images.ndim != 3 or images.shape[0] != len(manifest.images):
-        raise ValueError(f"images: expected ({len(manifest.images)}, H, W) for this manifest, got {images.shape}")
+        raise ValueError(
+            f"images: expected ({len(manifest.images)}, H, W) for this manifest, got {images.shape}"
+        )
     plans = {axis: _axis_plan(manifest, axis) for axis in ("x", "y")}
     if plans["x"] is None and plans["y"] is None:
         raise ValueError("patterns: the manifest has no Gray-code images")

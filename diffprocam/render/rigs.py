@@ -11,7 +11,6 @@ camera (512×424) with its registered 1920×1080 colour camera and a projector a
 import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
-from jaxtyping import Array, Float
 
 from ..models import Camera, ProcamRig, Projector, RigidTransform, so3_exp
 from .scene import Chessboard, Plane
@@ -62,16 +61,26 @@ def _aim_projector(projector: Projector, centre, target) -> RigidTransform:
 def scale_camera(camera: Camera, scale: float) -> Camera:
     """The same lens on a sensor with ``scale`` × the pixels (pixel centres map as ``(u + ½)·s − ½``)."""
     cls = type(camera)
-    return cls(camera.fx * scale, camera.fy * scale, (camera.cx + 0.5) * scale - 0.5,
-               (camera.cy + 0.5) * scale - 0.5, round(camera.width * scale), round(camera.height * scale),
-               dist=camera.dist, skew=camera.skew * scale, dtype=camera.fx.dtype)
+    return cls(
+        camera.fx * scale,
+        camera.fy * scale,
+        (camera.cx + 0.5) * scale - 0.5,
+        (camera.cy + 0.5) * scale - 0.5,
+        round(camera.width * scale),
+        round(camera.height * scale),
+        dist=camera.dist,
+        skew=camera.skew * scale,
+        dtype=camera.fx.dtype,
+    )
 
 
 def default_procam_rig(scale: float = 1.0) -> ProcamRig:
     """The default camera + projector rig (see the module docstring); ``scale`` shrinks both images
     (0.5: 640×480 and 640×400) for quick tests without changing the geometry."""
     camera = Camera(1050.0, 1048.0, 642.3, 478.6, 1280, 960, dist=[-0.12, 0.09, 4e-4, -3e-4, 0.0])
-    projector = Projector.from_throw_ratio(1280, 800, 0.85, lens_shift=(0.01, 0.55), dist=[0.03, -0.02, 0.0, 0.0, 0.0])
+    projector = Projector.from_throw_ratio(
+        1280, 800, 0.85, lens_shift=(0.01, 0.55), dist=[0.03, -0.02, 0.0, 0.0, 0.0]
+    )
     T = _aim_projector(projector, centre=(0.20, 0.03, 0.01), target=(0.0, 0.0, 0.75))
     if scale != 1.0:
         camera, projector = scale_camera(camera, scale), scale_camera(projector, scale)
@@ -83,9 +92,12 @@ def default_rgbd_rig(scale: float = 1.0) -> RgbdRig:
     projector 25 cm above it aimed at a point 2 m away; ``scale`` shrinks every image."""
     depth = Camera(365.5, 365.5, 256.2, 206.1, 512, 424, dist=[0.09, -0.27, 0.0, 0.0, 0.09])
     colour = Camera(1060.0, 1060.0, 959.5, 539.5, 1920, 1080, dist=[0.02, -0.03, 0.0, 0.0, 0.0])
-    T_colour_depth = RigidTransform(jnp.asarray(np.asarray(so3_exp(jnp.array([0.0, 0.004, 0.0])))),
-                                    jnp.array([0.052, 0.0, 0.0]))
-    projector = Projector.from_throw_ratio(1280, 800, 0.9, lens_shift=(0.0, 0.55), dist=[0.02, 0.0, 0.0, 0.0, 0.0])
+    T_colour_depth = RigidTransform(
+        jnp.asarray(np.asarray(so3_exp(jnp.array([0.0, 0.004, 0.0])))), jnp.array([0.052, 0.0, 0.0])
+    )
+    projector = Projector.from_throw_ratio(
+        1280, 800, 0.9, lens_shift=(0.0, 0.55), dist=[0.02, 0.0, 0.0, 0.0, 0.0]
+    )
     T_projector_depth = _aim_projector(projector, centre=(0.05, -0.25, 0.0), target=(0.0, 0.0, 2.0))
     if scale != 1.0:
         depth, colour, projector = (scale_camera(c, scale) for c in (depth, colour, projector))
@@ -96,8 +108,12 @@ def _visible(camera: Camera, points_device: np.ndarray, margin_px: float) -> boo
     if np.any(points_device[:, 2] <= 0.05):
         return False
     uv = np.asarray(camera.project(jnp.asarray(points_device)))
-    return bool(np.all(np.isfinite(uv)) and np.all(uv >= margin_px)
-                and np.all(uv[:, 0] <= camera.width - 1 - margin_px) and np.all(uv[:, 1] <= camera.height - 1 - margin_px))
+    return bool(
+        np.all(np.isfinite(uv))
+        and np.all(uv >= margin_px)
+        and np.all(uv[:, 0] <= camera.width - 1 - margin_px)
+        and np.all(uv[:, 1] <= camera.height - 1 - margin_px)
+    )
 
 
 def sample_board_poses(
@@ -132,7 +148,9 @@ def sample_board_poses(
         tilt_axis_angle = rng.uniform(0, 2 * np.pi)
         tilt = np.deg2rad(max_tilt_deg) * np.sqrt(rng.uniform())
         roll = np.deg2rad(rng.uniform(-max_roll_deg, max_roll_deg))
-        R_tilt = np.asarray(so3_exp(jnp.array([np.cos(tilt_axis_angle), np.sin(tilt_axis_angle), 0.0]) * tilt))
+        R_tilt = np.asarray(
+            so3_exp(jnp.array([np.cos(tilt_axis_angle), np.sin(tilt_axis_angle), 0.0]) * tilt)
+        )
         R_roll = np.asarray(so3_exp(jnp.array([0.0, 0.0, roll])))
         R = _look_at(centre) @ R_tilt @ R_roll
         t = centre - R @ middle
@@ -140,11 +158,19 @@ def sample_board_poses(
         normal_towards_viewer = -R[:, 2]
         if np.dot(normal_towards_viewer, -centre) / np.linalg.norm(centre) < np.cos(np.deg2rad(60)):
             continue
-        if np.dot(normal_towards_viewer, projector_centre - centre) / np.linalg.norm(projector_centre - centre) < 0.3:
+        if (
+            np.dot(normal_towards_viewer, projector_centre - centre)
+            / np.linalg.norm(projector_centre - centre)
+            < 0.3
+        ):
             continue
-        if _visible(rig.camera, corners, margin_px) and _visible(rig.projector, corners @ R_pc.T + t_pc, margin_px):
+        if _visible(rig.camera, corners, margin_px) and _visible(
+            rig.projector, corners @ R_pc.T + t_pc, margin_px
+        ):
             poses.append(RigidTransform(jnp.asarray(R), jnp.asarray(t)))
-    raise ValueError(f"could not place {n} boards inside both fields of view at {distance} m; widen the range")
+    raise ValueError(
+        f"could not place {n} boards inside both fields of view at {distance} m; widen the range"
+    )
 
 
 def board_scene(board: Chessboard, wall_distance: float = 1.8) -> tuple:

@@ -15,7 +15,7 @@ points ``(k % nx, k // nx, 0) · square`` are the board's inner corners in the o
 
 import equinox as eqx
 import jax.numpy as jnp
-from jaxtyping import Array, Float, Int, Bool
+from jaxtyping import Array, Bool, Float, Int
 
 from ..models import RigidTransform
 
@@ -114,8 +114,16 @@ class Chessboard(eqx.Module):
     edge_width: Float[Array, ""]
     inner_corners: tuple[int, int] = eqx.field(static=True)
 
-    def __init__(self, T_world_board, inner_corners=(9, 6), square=0.03, margin=0.02, white=0.85, black=0.08,
-                 edge_width=0.0):
+    def __init__(
+        self,
+        T_world_board,
+        inner_corners=(9, 6),
+        square=0.03,
+        margin=0.02,
+        white=0.85,
+        black=0.08,
+        edge_width=0.0,
+    ):
         self.T_world_board = T_world_board
         self.inner_corners = (int(inner_corners[0]), int(inner_corners[1]))
         self.square = jnp.asarray(square, dtype=float)
@@ -135,8 +143,14 @@ class Chessboard(eqx.Module):
         """The four corners of the sheet in the board frame."""
         x0, x1, y0, y1 = self.sheet_bounds
         zero = jnp.zeros_like(x0)
-        return jnp.stack([jnp.stack([x0, y0, zero]), jnp.stack([x1, y0, zero]),
-                          jnp.stack([x1, y1, zero]), jnp.stack([x0, y1, zero])])
+        return jnp.stack(
+            [
+                jnp.stack([x0, y0, zero]),
+                jnp.stack([x1, y0, zero]),
+                jnp.stack([x1, y1, zero]),
+                jnp.stack([x0, y1, zero]),
+            ]
+        )
 
     def corners(self) -> Float[Array, "N 3"]:
         """Inner corners in the board frame, OpenCV order: ``(k % nx, k // nx, 0) · square``."""
@@ -228,10 +242,13 @@ class Box(eqx.Module):
         t_near, t_far = jnp.max(t_lo, axis=-1), jnp.min(t_hi, axis=-1)
         t = jnp.where(t_far >= t_near, _first_positive(t_near, t_far), jnp.inf)
         entering = t_near > _EPS_T
-        axis = jnp.where(entering[..., None], jnp.argmax(t_lo, axis=-1)[..., None],
-                         jnp.argmin(t_hi, axis=-1)[..., None])
+        axis = jnp.where(
+            entering[..., None], jnp.argmax(t_lo, axis=-1)[..., None], jnp.argmin(t_hi, axis=-1)[..., None]
+        )
         sign = jnp.where(entering[..., None], -jnp.sign(d), jnp.sign(d))
-        n_local = jnp.where(jnp.arange(3)[None] == axis.reshape(-1, 1), sign.reshape(-1, 3), 0.0).reshape(d.shape)
+        n_local = jnp.where(jnp.arange(3)[None] == axis.reshape(-1, 1), sign.reshape(-1, 3), 0.0).reshape(
+            d.shape
+        )
         return t, _to_world_direction(self.T_world_box, n_local)
 
     def albedo_at(self, points):
@@ -312,7 +329,9 @@ class SurfaceHit(eqx.Module):
         return self.object_id >= 0
 
 
-def cast_rays(scene: tuple, origins: Float[Array, "*#batch 3"], directions: Float[Array, "*batch 3"]) -> SurfaceHit:
+def cast_rays(
+    scene: tuple, origins: Float[Array, "*#batch 3"], directions: Float[Array, "*batch 3"]
+) -> SurfaceHit:
     """First hit of each ray ``origin + t · direction`` (``t > 0``) in a scene (a tuple of primitives).
 
     **Arguments:** ``scene``: primitives in the world frame; ``origins``: ray origins, broadcastable to
@@ -332,11 +351,18 @@ def cast_rays(scene: tuple, origins: Float[Array, "*#batch 3"], directions: Floa
     normal = jnp.sum(jnp.where(pick, jnp.stack(normals), 0.0), axis=0)
     albedo = jnp.sum(jnp.where(pick, jnp.stack([p.albedo_at(point) for p in scene]), 0.0), axis=0)
     albedo = jnp.where(hit[..., None], albedo, 0.0)
-    return SurfaceHit(distance, point, normal.astype(directions.dtype), albedo.astype(directions.dtype),
-                      jnp.where(hit, best, -1).astype(jnp.int32))
+    return SurfaceHit(
+        distance,
+        point,
+        normal.astype(directions.dtype),
+        albedo.astype(directions.dtype),
+        jnp.where(hit, best, -1).astype(jnp.int32),
+    )
 
 
-def occluded(scene: tuple, points: Float[Array, "*batch 3"], targets: Float[Array, "*#batch 3"]) -> Bool[Array, "*batch"]:
+def occluded(
+    scene: tuple, points: Float[Array, "*batch 3"], targets: Float[Array, "*#batch 3"]
+) -> Bool[Array, "*batch"]:
     """Whether anything in the scene blocks the segment from each point to its target (a shadow ray).
 
     Rays start a little off the surface (``1e-5`` m) so a surface never shadows itself.

@@ -56,7 +56,12 @@ def soft_forward_warp(
     v0 = jnp.floor(uv[:, 1])
     fu, fv = uv[:, 0] - u0, uv[:, 1] - v0
     taps = []
-    for du, dv, b in ((0, 0, (1 - fu) * (1 - fv)), (1, 0, fu * (1 - fv)), (0, 1, (1 - fu) * fv), (1, 1, fu * fv)):
+    for du, dv, b in (
+        (0, 0, (1 - fu) * (1 - fv)),
+        (1, 0, fu * (1 - fv)),
+        (0, 1, (1 - fu) * fv),
+        (1, 1, fu * fv),
+    ):
         iu, iv = u0.astype(jnp.int32) + du, v0.astype(jnp.int32) + dv
         inside = (iu >= 0) & (iu < W) & (iv >= 0) & (iv < H) & valid.reshape(-1)
         inside = inside & (b > 0)

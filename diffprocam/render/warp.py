@@ -33,7 +33,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jaxtyping import Array, Bool, Float
+from jaxtyping import Array, Float
 
 from ..models import Camera, DirectMatrix, Projector, RigidTransform
 
@@ -100,11 +100,17 @@ def camera_to_projector_mapping(calibration, camera_size=None, projector_size=No
     """
     if hasattr(calibration, "M"):
         if camera_size is None:
-            raise ValueError("camera_size=(w, h): required with a direct matrix, which does not know the depth image size")
+            raise ValueError(
+                "camera_size=(w, h): required with a direct matrix, which does not know the depth image size"
+            )
         native = (int(calibration.projector_width), int(calibration.projector_height))
         out = tuple(int(s) for s in (projector_size or native))
         matrix = DirectMatrix.from_distortion_dict(
-            np.asarray(calibration.M), native[0], native[1], getattr(calibration, "distortion", None), dtype=jnp.float32
+            np.asarray(calibration.M),
+            native[0],
+            native[1],
+            getattr(calibration, "distortion", None),
+            dtype=jnp.float32,
         )
         w, h = (int(s) for s in camera_size)
         u, v = np.meshgrid(np.arange(w, dtype=np.float32), np.arange(h, dtype=np.float32))
@@ -123,7 +129,9 @@ def camera_to_projector_mapping(calibration, camera_size=None, projector_size=No
     out = tuple(int(s) for s in (projector_size or rig.projector.size))
     projector = _rescaled(rig.projector, out, Projector)  # also casts to float32
     rays_xy = camera.normalized_from_pixel(camera.pixel_grid())
-    T = RigidTransform(jnp.asarray(rig.T_projector_camera.R, jnp.float32), jnp.asarray(rig.T_projector_camera.t, jnp.float32))
+    T = RigidTransform(
+        jnp.asarray(rig.T_projector_camera.R, jnp.float32), jnp.asarray(rig.T_projector_camera.t, jnp.float32)
+    )
     return RigMapping(jnp.asarray(rays_xy, jnp.float32), projector, T), out
 
 
@@ -158,7 +166,20 @@ def _quad_mesh(mapping, depth, max_depth_jump, orientation):
     # A flipped triangle is seen from behind by the projector: it cannot light the side the camera sees.
     ok_quad = ok_quad & (det1 > 0) & (det2 > 0)
     qa, qb, qc, qd = zp[:-1, :-1], zp[:-1, 1:], zp[1:, :-1], zp[1:, 1:]
-    columns = [*inv1, pa[..., 0], pa[..., 1], *inv2, pd[..., 0], pd[..., 1], qa, qb - qa, qc - qa, qd, qc - qd, qb - qd]
+    columns = [
+        *inv1,
+        pa[..., 0],
+        pa[..., 1],
+        *inv2,
+        pd[..., 0],
+        pd[..., 1],
+        qa,
+        qb - qa,
+        qc - qa,
+        qd,
+        qc - qd,
+        qb - qd,
+    ]
     record = jnp.stack([c.reshape(-1) for c in columns])
     quad_depth = jnp.where(ok_quad, 0.25 * (qa + qb + qc + qd), jnp.inf).reshape(-1)
     pixel_depth = jnp.where(ok, zp, jnp.inf).reshape(-1)
@@ -197,7 +218,9 @@ def _walk(record, quad_depth, q, x, y, camera_size, steps):
     found = jnp.zeros(q.shape, bool)
     out = [jnp.zeros(q.shape, jnp.float32) for _ in range(9)]
     for _ in range(steps):
-        i0, i1, i2, i3, ax, ay, j0, j1, j2, j3, dx_, dy_, za, dzb, dzc, zd, dzc2, dzb2 = (r[q] for r in record)
+        i0, i1, i2, i3, ax, ay, j0, j1, j2, j3, dx_, dy_, za, dzb, dzc, zd, dzc2, dzb2 = (
+            r[q] for r in record
+        )
         valid = jnp.isfinite(quad_depth[q])
         qu = (q % (w - 1)).astype(jnp.float32)
         qv = (q // (w - 1)).astype(jnp.float32)
@@ -213,8 +236,18 @@ def _walk(record, quad_depth, q, x, y, camera_size, steps):
         du = jnp.where(jnp.isfinite(du), du, 0.5)
         dv = jnp.where(jnp.isfinite(dv), dv, 0.5)
         model1 = (i0, i1, i2, i3, za + fu * dzb + fv * dzc, dzb * i0 + dzc * i2, dzb * i1 + dzc * i3)
-        model2 = (-j0, -j1, -j2, -j3, zd + gu * dzc2 + gv * dzb2, dzc2 * j0 + dzb2 * j2, dzc2 * j1 + dzb2 * j3)
-        values = (qu + du, qv + dv) + tuple(jnp.where(use1, a, b) for a, b in zip(model1, model2, strict=True))
+        model2 = (
+            -j0,
+            -j1,
+            -j2,
+            -j3,
+            zd + gu * dzc2 + gv * dzb2,
+            dzc2 * j0 + dzb2 * j2,
+            dzc2 * j1 + dzb2 * j3,
+        )
+        values = (qu + du, qv + dv) + tuple(
+            jnp.where(use1, a, b) for a, b in zip(model1, model2, strict=True)
+        )
         new = ~found & alive & valid & (in1 | in2)
         out = [jnp.where(new, v, o) for v, o in zip(values, out, strict=True)]
         found = found | new
@@ -304,7 +337,9 @@ def forward_warp_lookup(
     """
     h, w = depth.shape
     W, H = projector_size
-    record, quad_depth, centre, pixel_depth = _quad_mesh(mapping, depth.astype(jnp.float32), max_depth_jump, orientation)
+    record, quad_depth, centre, pixel_depth = _quad_mesh(
+        mapping, depth.astype(jnp.float32), max_depth_jump, orientation
+    )
     gh, gw = -(-H // cell), -(-W // cell)
     seed = _seed_grid(centre, quad_depth, (gh, gw), cell)
     centre_x = jnp.broadcast_to(jnp.arange(gw, dtype=jnp.float32)[None, :] * cell + (cell - 1) / 2, (gh, gw))
@@ -336,7 +371,9 @@ class Warper:
         self, calibration, camera_size=None, projector_size=None, max_depth_jump: float | None = None,
         max_grazing_deg: float = 87.0, cell: int | None = None, steps: int = 4,
     ):  # fmt: skip
-        self.mapping, self.projector_size = camera_to_projector_mapping(calibration, camera_size, projector_size)
+        self.mapping, self.projector_size = camera_to_projector_mapping(
+            calibration, camera_size, projector_size
+        )
         grid = self.mapping.rays_xy if isinstance(self.mapping, RigMapping) else self.mapping.pixels
         h, w = grid.shape[:2]
         if w < 2 or h < 2:
@@ -346,7 +383,11 @@ class Warper:
             # A surface seen at angle θ from the camera ray changes depth by tan θ / f per pixel: steeper
             # than the grazing limit is taken as an occlusion. A direct matrix hides f; assume a 70° field.
             rig = getattr(calibration, "rig", calibration)
-            f = float(rig.camera.fx) * w / rig.camera.width if isinstance(self.mapping, RigMapping) else 0.714 * w
+            f = (
+                float(rig.camera.fx) * w / rig.camera.width
+                if isinstance(self.mapping, RigMapping)
+                else 0.714 * w
+            )
             max_depth_jump = np.tan(np.radians(max_grazing_deg)) / f
         self.max_depth_jump = float(max_depth_jump)
         self.steps = int(steps)
@@ -371,7 +412,9 @@ class Warper:
         if depth.shape != (h, w):
             raise ValueError(f"depth: expected shape (h, w) = ({h}, {w}) in metres, got {depth.shape}")
         if depth.dtype not in (np.float32, np.float64):
-            raise ValueError(f"depth: expected float32 metres (0/NaN/inf = no measurement), got dtype {depth.dtype}")
+            raise ValueError(
+                f"depth: expected float32 metres (0/NaN/inf = no measurement), got dtype {depth.dtype}"
+            )
         return depth.astype(np.float32, copy=False)
 
     def lookup(self, depth_m) -> tuple[np.ndarray, np.ndarray]:

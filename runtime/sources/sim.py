@@ -20,7 +20,7 @@ from diffprocam.render import (
     RgbdRig,
     camera_rays,
     cast_rays,
-    default_rgbd_rig,  # fmt: skip
+    default_rgbd_rig,
     simulate_depth_measurement,
 )
 from diffprocam.render.imaging import cast_floats

@@ -1,0 +1,72 @@
+"""Structured-light decoding and board detection on real captures (kamino410/procam-calibration).
+
+``capture_0`` holds only the positive Gray images (OpenCV ``GrayCodePattern(1024, 768)`` order, every
+other index) with white and black; ``capture_1..4`` only white and black. The captures are described
+by a ``diffprocam.capture/1`` manifest written next to links to the data (DESIGN §2: other tools'
+captures are described, not renamed).
+"""
+
+import cv2
+import numpy as np
+import pytest
+
+from diffprocam.cli.calibrate_procam import decode_view, detect_chessboard, read_grey
+from diffprocam.io import CaptureManifest, PatternImage, PatternManifest, save
+
+PROJECTOR = (1024, 768)
+INNER = (9, 7)
+
+
+def _positives_manifest() -> PatternManifest:
+    images = []
+    for k, axis in enumerate(("x", "y")):
+        for j in range(10):  # 10 bits per axis, most significant first, (positive, negative) pairs
+            images.append(PatternImage(f"graycode_{20 * k + 2 * j:02d}.png", "gray", axis=axis, bit=9 - j))
+    images += [PatternImage("graycode_40.png", "white"), PatternImage("graycode_41.png", "black")]
+    return PatternManifest("graycode", *PROJECTOR, images)
+
+
+@pytest.fixture(scope="module")
+def real_capture(shared_data, tmp_path_factory):
+    root = shared_data / "procam-calibration" / "sample_data"
+    if not root.exists():
+        pytest.skip("procam-calibration data not present")
+    out = tmp_path_factory.mktemp("real_capture")
+    for view in sorted(p.name for p in root.iterdir() if p.is_dir()):
+        (out / view).symlink_to(root / view)
+    manifest = CaptureManifest(*PROJECTOR, {"kind": "chessboard", "inner_corners": list(INNER), "square_m": 0.075},
+                               _positives_manifest(), ["capture_0"])  # fmt: skip
+    save(manifest, out / "capture.json")
+    return out, manifest, root
+
+
+def test_positives_only_decoding_is_dense_and_smooth(real_capture):
+    capture_dir, manifest, _ = real_capture
+    white, proj_map, valid = decode_view(capture_dir, manifest, "capture_0", 3.0)
+    corners = detect_chessboard(white, INNER)
+    assert corners is not None
+    mask = np.zeros(valid.shape, np.uint8)
+    cv2.fillConvexPoly(mask, cv2.convexHull(corners.astype(np.float32)).astype(np.int32), 1)
+    board = mask > 0
+    coverage_image, coverage_board = valid.mean(), valid[board].mean()
+    # Smoothness: neighbouring camera pixels see neighbouring projector pixels (< 3 px apart).
+    both = valid[:, 1:] & valid[:, :-1]
+    jump = np.linalg.norm(proj_map[:, 1:] - proj_map[:, :-1], axis=-1)[both]
+    smooth = float(np.mean(jump <= 3.0))
+    print(f"\nreal capture_0 (positives only): decoded {100 * coverage_image:.1f}% of the image, "
+          f"{100 * coverage_board:.1f}% of the board; {100 * smooth:.2f}% of neighbour pairs within 3 px")
+    # Black print returns < 20 grey levels of projector light (white − black ≈ 9–13 there): those
+    # pixels are masked as unlit, so about half the board (its white squares) decodes.
+    assert coverage_image > 0.5 and coverage_board > 0.45
+    assert smooth > 0.97
+    # The projector's image on the board: columns and rows span a plausible part of 1024x768.
+    u, v = proj_map[board & valid, 0], proj_map[board & valid, 1]
+    assert 0 <= u.min() < u.max() < PROJECTOR[0] and 0 <= v.min() < v.max() < PROJECTOR[1]
+
+
+def test_chessboard_found_in_every_pose(real_capture):
+    _, _, root = real_capture
+    for view in sorted(p for p in root.iterdir() if p.is_dir()):
+        corners = detect_chessboard(read_grey(view / "graycode_40.png"), INNER)
+        assert corners is not None, view.name
+        assert corners.shape == (INNER[0] * INNER[1], 2)
