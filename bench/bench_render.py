@@ -57,13 +57,13 @@ def _numpy_capture(albedo, lit_albedo, uv, pattern, model, rng):
 
 def run() -> list[dict]:
     rig = default_procam_rig()
-    pose = sample_board_poses(rig, Chessboard(RigidTransform.identity()), 1, seed=0)[0]
+    pose = sample_board_poses(rig, Chessboard(RigidTransform.identity(jnp.float32)), 1, seed=0)[0]
     scene = board_scene(Chessboard(pose))
     model = ImagingModel(supersample=2)
     rays = camera_rays(rig.camera, 2)
     geometry = trace_procam_geometry(scene, rig, rays, model)
     patterns, _ = gray_code_patterns(rig.projector.width, rig.projector.height)
-    pattern = jnp.asarray(patterns[10], jnp.float32)
+    pattern = jnp.asarray(patterns[10])
     key = jax.random.key(0)
 
     per_image = median_ms(lambda: capture(geometry, pattern, key, model).block_until_ready(), repeats=15)

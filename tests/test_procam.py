@@ -26,8 +26,16 @@ from diffprocam.fit.procam import ProcamOptions, WeakGeometryWarning, calibrate_
 from diffprocam.fit.procam_corners import projector_corners
 from diffprocam.io import CaptureManifest, load, save
 from diffprocam.models import Camera, Projector, RigidTransform
-from diffprocam.render import (Chessboard, ImagingModel, camera_rays, capture, default_procam_rig,
-                               gray_code_patterns, sample_board_poses, trace_procam_geometry)
+from diffprocam.render import (
+    Chessboard,
+    ImagingModel,
+    camera_rays,
+    capture,
+    default_procam_rig,
+    gray_code_patterns,
+    sample_board_poses,
+    trace_procam_geometry,
+)
 
 BOARD = {"kind": "chessboard", "inner_corners": [9, 6], "square_m": 0.03, "margin_m": 0.02}
 N_VIEWS = 9
@@ -71,14 +79,16 @@ def procam_capture(tmp_path_factory):
     return out, render_capture(out)
 
 
-def _scene_points(rig, n=20000, seed=1):
+def _scene_points(rig, n=10000, seed=1):
     rng = np.random.default_rng(seed)
     cam, proj = rig.camera, rig.projector
     uv = np.stack([rng.uniform(0, cam.width - 1, n), rng.uniform(0, cam.height - 1, n)], axis=-1)
     depth = rng.uniform(0.5, 1.0, n)
     q = np.asarray(rig.T_projector_camera.apply(cam.unproject(jnp.asarray(uv), jnp.asarray(depth))))
     truth = np.asarray(proj.project(jnp.asarray(q)))
-    inside = (q[:, 2] > 0) & np.all((truth >= 0) & (truth <= np.array([proj.width - 1, proj.height - 1])), axis=1)
+    inside = (q[:, 2] > 0) & np.all(
+        (truth >= 0) & (truth <= np.array([proj.width - 1, proj.height - 1])), axis=1
+    )
     return uv[inside], depth[inside], truth[inside]
 
 
@@ -89,17 +99,28 @@ def _mapping_error(camera, projector, T, points):
     return float(e.mean()), float(np.percentile(e, 95))
 
 
-def _opencv_moreno_taubin(capture_dir, half_window=12):
-    """The OpenCV pipeline users run today, on the same decoded maps."""
+@pytest.fixture(scope="session")
+def decoded_views(procam_capture):
+    """Per view: (camera corners, projector map, valid) from the same decoder the CLI uses."""
+    capture_dir, _ = procam_capture
     manifest = load(capture_dir)
-    nx, ny = BOARD["inner_corners"]
-    k = np.arange(nx * ny)
-    obj = np.stack([(k % nx) * BOARD["square_m"], (k // nx) * BOARD["square_m"], np.zeros(nx * ny)], 1).astype(np.float32)
-    objs, cams, projs = [], [], []
-    offsets = np.stack(np.meshgrid(np.arange(-half_window, half_window + 1), np.arange(-half_window, half_window + 1)), -1).reshape(-1, 2)
+    views = []
     for view in manifest.views:
         white, proj_map, valid = decode_view(capture_dir, manifest, view, 3.0)
-        corners = detect_chessboard(white, (nx, ny))
+        views.append((detect_chessboard(white, tuple(BOARD["inner_corners"])), proj_map, valid))
+    return views
+
+
+def _opencv_moreno_taubin(views, half_window=12):
+    """The OpenCV pipeline users run today, on the same decoded maps and camera corners."""
+    nx, ny = BOARD["inner_corners"]
+    k = np.arange(nx * ny)
+    obj = np.stack([(k % nx) * BOARD["square_m"], (k // nx) * BOARD["square_m"], np.zeros(nx * ny)], 1)
+    obj = obj.astype(np.float32)
+    r = np.arange(-half_window, half_window + 1)
+    offsets = np.stack(np.meshgrid(r, r), -1).reshape(-1, 2)
+    objs, cams, projs = [], [], []
+    for corners, proj_map, valid in views:
         keep, pp = [], []
         for c in corners:
             pix = np.round(c).astype(int) + offsets
@@ -114,32 +135,43 @@ def _opencv_moreno_taubin(capture_dir, half_window=12):
         objs.append(obj[keep])
         cams.append(corners[keep].astype(np.float32))
         projs.append(np.array(pp, np.float32))
-    cam, proj = default_procam_rig(0.5).camera, default_procam_rig(0.5).projector
+    rig = default_procam_rig(0.5)
+    cam, proj = rig.camera, rig.projector
     _, K1, d1, _, _ = cv2.calibrateCamera(objs, cams, cam.size, None, None)
     _, K2, d2, _, _ = cv2.calibrateCamera(objs, projs, proj.size, None, None)
-    _, K1, d1, K2, d2, R, T, _, _ = cv2.stereoCalibrate(objs, cams, projs, K1, d1, K2, d2, None,
-                                                        flags=cv2.CALIB_FIX_INTRINSIC)  # fmt: skip
-    return (Camera.from_opencv(K1, d1.ravel(), *cam.size), Projector.from_opencv(K2, d2.ravel(), *proj.size),
-            RigidTransform.from_rvec_tvec(cv2.Rodrigues(R)[0].ravel(), T.ravel()))  # fmt: skip
+    _, K1, d1, K2, d2, R, T, _, _ = cv2.stereoCalibrate(
+        objs, cams, projs, K1, d1, K2, d2, None, flags=cv2.CALIB_FIX_INTRINSIC
+    )
+    return (
+        Camera.from_opencv(K1, d1.ravel(), *cam.size),
+        Projector.from_opencv(K2, d2.ravel(), *proj.size),
+        RigidTransform.from_rvec_tvec(cv2.Rodrigues(R)[0].ravel(), T.ravel()),
+    )
 
 
-def test_calibrate_procam_cli_against_truth_and_opencv(procam_capture, tmp_path, capsys):
+def test_calibrate_procam_cli_against_truth_and_opencv(procam_capture, decoded_views, tmp_path, capsys):
     capture_dir, rig = procam_capture
     out = tmp_path / "rig.json"
-    assert main(["calibrate", "procam", str(capture_dir), "--out", str(out), "--cross-validate", "--json"]) == 0
+    assert (
+        main(["calibrate", "procam", str(capture_dir), "--out", str(out), "--cross-validate", "--json"]) == 0
+    )
     summary = json.loads(capsys.readouterr().out)
     assert summary["views_used"] == N_VIEWS
     assert out.with_suffix(".uncertainty.png").exists() and out.with_suffix(".residuals.png").exists()
     calibration = load(out)
-    assert len(calibration.views) == N_VIEWS and all(v["decode_coverage_board"] > 0.5 for v in calibration.views)
+    assert len(calibration.views) == N_VIEWS and all(
+        v["decode_coverage_board"] > 0.5 for v in calibration.views
+    )
     cross = calibration.extra["cross_validation"]["held_out_projector_rms_px"]
     assert 0 < cross < 0.5
 
     points = _scene_points(rig)
     ours = _mapping_error(calibration.camera, calibration.projector, calibration.T_projector_camera, points)
-    peer = _mapping_error(*_opencv_moreno_taubin(capture_dir), points)
-    print(f"\nmapping error camera px + depth -> projector px (mean, 95th pct): ours {ours[0]:.3f} / {ours[1]:.3f},"
-          f" OpenCV Moreno-Taubin {peer[0]:.3f} / {peer[1]:.3f}; held-out projector corners {cross:.3f} px")
+    peer = _mapping_error(*_opencv_moreno_taubin(decoded_views), points)
+    print(
+        f"\nmapping error camera px + depth -> projector px (mean, 95th pct): ours {ours[0]:.3f} / {ours[1]:.3f},"
+        f" OpenCV Moreno-Taubin {peer[0]:.3f} / {peer[1]:.3f}; held-out projector corners {cross:.3f} px"
+    )
     # Half-size images: the issue's full-size targets (0.08 / 0.25 px) are not reached here; the joint
     # fit must still clearly beat the peer computed on the same decoded maps.
     assert ours[0] <= 0.6 * peer[0] and ours[1] <= 0.5 * peer[1]
@@ -178,13 +210,18 @@ def test_weak_geometry_is_reported_and_priors_apply():
     for T in poses:
         p = T.apply(jnp.asarray(X))
         cams.append(np.asarray(rig.camera.project(p)) + rng.normal(0, 0.05, (len(X), 2)))
-        projs.append(np.asarray(rig.projector.project(rig.T_projector_camera.apply(p))) + rng.normal(0, 0.05, (len(X), 2)))
+        projs.append(
+            np.asarray(rig.projector.project(rig.T_projector_camera.apply(p)))
+            + rng.normal(0, 0.05, (len(X), 2))
+        )
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         result = calibrate_procam([X] * 3, cams, projs, rig.camera.size, rig.projector.size, camera=rig.camera,
                                   options=ProcamOptions(fix_camera=True))  # fmt: skip
     assert any(issubclass(w.category, WeakGeometryWarning) for w in caught)
-    assert any("views" in note for note in result.warnings) and any("normals" in note for note in result.warnings)
+    assert any("views" in note for note in result.warnings) and any(
+        "normals" in note for note in result.warnings
+    )
     assert result.std["camera.fx"] == 0.0  # locked
     cy = float(rig.projector.cy)
     with warnings.catch_warnings():

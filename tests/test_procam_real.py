@@ -53,8 +53,10 @@ def test_positives_only_decoding_is_dense_and_smooth(real_capture):
     both = valid[:, 1:] & valid[:, :-1]
     jump = np.linalg.norm(proj_map[:, 1:] - proj_map[:, :-1], axis=-1)[both]
     smooth = float(np.mean(jump <= 3.0))
-    print(f"\nreal capture_0 (positives only): decoded {100 * coverage_image:.1f}% of the image, "
-          f"{100 * coverage_board:.1f}% of the board; {100 * smooth:.2f}% of neighbour pairs within 3 px")
+    print(
+        f"\nreal capture_0 (positives only): decoded {100 * coverage_image:.1f}% of the image, "
+        f"{100 * coverage_board:.1f}% of the board; {100 * smooth:.2f}% of neighbour pairs within 3 px"
+    )
     # Black print returns < 20 grey levels of projector light (white − black ≈ 9–13 there): those
     # pixels are masked as unlit, so about half the board (its white squares) decodes.
     assert coverage_image > 0.5 and coverage_board > 0.45

@@ -50,6 +50,10 @@ def test_gray_decode_recovers_true_projector_pixel(half_rig_view):
     dv = np.asarray(decoded.v)[valid] - truth[valid, 1]
     # A Gray code names the projector pixel whose square contains the point: uniform error in ±½ px,
     # RMS 1/√12 ≈ 0.29 px; a few pixels on stripe edges blurred by defocus are one column off.
+    print(
+        f"Gray decode vs true projector pixel: rms u {np.sqrt(np.mean(du**2)):.3f} v {np.sqrt(np.mean(dv**2)):.3f} px, "
+        f"{100 * np.mean((np.abs(du) > 1.5) | (np.abs(dv) > 1.5)):.2f}% beyond 1.5 px, {valid.sum()} pixels"
+    )
     assert np.sqrt(np.mean(du**2)) < 0.4 and np.sqrt(np.mean(dv**2)) < 0.4
     assert np.mean((np.abs(du) > 1.5) | (np.abs(dv) > 1.5)) < 0.01
 

@@ -49,6 +49,10 @@ def test_opencv_corners_match_projected_truth():
         errors.append(np.linalg.norm(corners - truth, axis=1))
     errors = np.concatenate(errors)
     # OpenCV returns the corners in our board order: (k % nx, k // nx) * square.
+    print(
+        f"cornerSubPix vs truth: rms {np.sqrt(np.mean(errors**2)):.3f} px, p95 {np.percentile(errors, 95):.3f}, "
+        f"max {errors.max():.3f} px over {errors.size} corners"
+    )
     assert np.sqrt(np.mean(errors**2)) < 0.06, errors
     assert np.percentile(errors, 95) < 0.1, errors
 

@@ -2,7 +2,8 @@
 
 Pipeline (composes ``render`` decoding with ``fit``, which must not import each other): per view,
 chessboard corners in the white image (OpenCV detector + ``cornerSubPix``), Gray-code decoding
-(:func:`diffprocam.render.decode_gray`), projector coordinates of the corners by local homographies
+(:func:`diffprocam.render.decode_gray`, refined to sub-pixel by phase-shift images where the manifest
+has them, :mod:`diffprocam.render.phase_shift`), projector coordinates of the corners by local homographies
 with RANSAC (:func:`diffprocam.fit.procam_corners.projector_corners`), then one joint bundle
 adjustment (:func:`diffprocam.fit.procam.calibrate_procam`). Writes ``diffprocam.calibration/1`` with
 standard deviations, per-view residuals and decode coverage, warnings, and next to it
@@ -46,13 +47,24 @@ def register(subparsers) -> None:
     )
     parser.add_argument("capture", type=pathlib.Path, help="capture folder (capture.json inside)")
     parser.add_argument("--out", type=pathlib.Path, required=True, help="output calibration JSON")
-    parser.add_argument("--camera", type=pathlib.Path, help="calibrated camera (any file diffprocam load reads)")
-    parser.add_argument("--cross-validate", action="store_true",
-                        help="leave-one-view-out prediction error of the projector corners")
+    parser.add_argument(
+        "--camera", type=pathlib.Path, help="calibrated camera (any file diffprocam load reads)"
+    )
+    parser.add_argument(
+        "--cross-validate",
+        action="store_true",
+        help="leave-one-view-out prediction error of the projector corners",
+    )
     parser.add_argument("--k3", action="store_true", help="estimate k3 on both devices (default: fixed at 0)")
-    parser.add_argument("--window", type=int, default=12, help="local homography half-window, camera px (default 12)")
-    parser.add_argument("--min-contrast", type=float, default=3.0,
-                        help="smallest bit contrast that decodes, 8-bit grey levels (default 3)")
+    parser.add_argument(
+        "--window", type=int, default=12, help="local homography half-window, camera px (default 12)"
+    )
+    parser.add_argument(
+        "--min-contrast",
+        type=float,
+        default=3.0,
+        help="smallest bit contrast that decodes, 8-bit grey levels (default 3)",
+    )
     parser.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
     parser.set_defaults(handler=run)
 
@@ -96,7 +108,9 @@ def detect_chessboard(image: np.ndarray, inner_corners: tuple[int, int]) -> np.n
     spacing = min(np.linalg.norm(flat[1] - flat[0]), np.linalg.norm(flat[nx] - flat[0]))
     win = int(np.clip(0.4 * spacing, 2, 11))
     criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 100, 1e-5)
-    corners = cv2.cornerSubPix(grey8, corners, (win, win), (-1, -1), criteria).reshape(-1, 2).astype(np.float64)
+    corners = (
+        cv2.cornerSubPix(grey8, corners, (win, win), (-1, -1), criteria).reshape(-1, 2).astype(np.float64)
+    )
     outside = corners[0] - 0.5 * (corners[1] - corners[0]) - 0.5 * (corners[nx] - corners[0])
     u, v = int(round(outside[0])), int(round(outside[1]))
     if 0 <= v < grey8.shape[0] and 0 <= u < grey8.shape[1]:
@@ -123,9 +137,16 @@ def decode_view(capture_dir: pathlib.Path, manifest, view: str, min_contrast: fl
     decoded = decode_gray(stack, patterns, min_contrast=min_contrast * scale, min_lit_contrast=20.0 * scale)
     white_index = next((i for i, e in enumerate(patterns.images) if e.role == "white"), None)
     if white_index is None:
-        raise CommandError("capture.json: the pattern set has no white image (role 'white') to find the board in")
-    proj_map = np.stack([np.asarray(decoded.u), np.asarray(decoded.v)], axis=-1).astype(np.float64)
-    return images[white_index], proj_map, np.asarray(decoded.valid)
+        raise CommandError(
+            "capture.json: the pattern set has no white image (role 'white') to find the board in"
+        )
+    u, v, valid = decoded.u, decoded.v, decoded.valid
+    if any(entry.role == "phase" for entry in patterns.images):
+        from ..render.phase_shift import refine_with_phase
+
+        u, v, valid, _ = refine_with_phase(stack, patterns, u, v, valid, min_amplitude=4.0 * scale)
+    proj_map = np.stack([np.asarray(u), np.asarray(v)], axis=-1).astype(np.float64)
+    return images[white_index], proj_map, np.asarray(valid)
 
 
 def _board(manifest) -> tuple[tuple[int, int], float]:
@@ -179,15 +200,22 @@ def run(args) -> int:
     import jax
 
     jax.config.update("jax_enable_x64", True)
-    from ..fit.procam import (PARAMETER_NAMES, ProcamOptions, calibrate_procam, cross_validate,
-                              projector_uncertainty_map)
+    from ..fit.procam import (
+        PARAMETER_NAMES,
+        ProcamOptions,
+        calibrate_procam,
+        cross_validate,
+        projector_uncertainty_map,
+    )
     from ..fit.procam_corners import projector_corners
     from ..io import Calibration, CaptureManifest, load, save
 
     _START[0] = t_start = time.perf_counter()
     manifest = load(args.capture)
     if not isinstance(manifest, CaptureManifest):
-        raise CommandError(f"{args.capture}: expected a diffprocam.capture/1 folder, got {type(manifest).__name__}")
+        raise CommandError(
+            f"{args.capture}: expected a diffprocam.capture/1 folder, got {type(manifest).__name__}"
+        )
     inner, square = _board(manifest)
     nx, ny = inner
     k = np.arange(nx * ny)
@@ -221,7 +249,9 @@ def run(args) -> int:
                       "decode_coverage_image": float(valid.mean()), "decode_coverage_board": board_coverage,
                       "local_fit_rms_px": float(np.nanmedian(found.rms_px)) if found.ok.any() else None})  # fmt: skip
     if len(boards) < 2:
-        raise CommandError(f"{args.capture}: the board was found in {len(boards)} views; at least 2 are needed")
+        raise CommandError(
+            f"{args.capture}: the board was found in {len(boards)} views; at least 2 are needed"
+        )
     if camera is not None and camera.size != camera_size:
         raise CommandError(f"--camera: calibrated for {camera.size[0]}x{camera.size[1]}, images are "
                            f"{camera_size[0]}x{camera_size[1]}")  # fmt: skip
@@ -245,7 +275,10 @@ def run(args) -> int:
     for entry in views:
         if entry["used"]:
             i = next(used)
-            entry["rms_px"] = {"camera": float(result.view_rms[i, 0]), "projector": float(result.view_rms[i, 1])}
+            entry["rms_px"] = {
+                "camera": float(result.view_rms[i, 0]),
+                "projector": float(result.view_rms[i, 1]),
+            }
             entry["T_camera_board"] = {"rvec": result.T_camera_board[i, :3].tolist(),
                                        "tvec": result.T_camera_board[i, 3:].tolist()}  # fmt: skip
             if cv_errors is not None:
@@ -268,7 +301,9 @@ def run(args) -> int:
     figures = _write_figures(args.out, result, umap)
     for note in result.warnings:
         print(f"diffprocam calibrate procam: warning: {note}", file=sys.stderr)
-    _progress(f"wrote {args.out}, {figures[0].name}, {figures[1].name} in {time.perf_counter() - t_start:.1f} s")
+    _progress(
+        f"wrote {args.out}, {figures[0].name}, {figures[1].name} in {time.perf_counter() - t_start:.1f} s"
+    )
     if args.json:
         summary = {"out": str(args.out), "views_used": len(names), "rms_px": result.rms_px,
                    "projector": {"fx": float(result.projector.fx), "fy": float(result.projector.fy),

@@ -166,7 +166,7 @@ def run_procam(args) -> int:
     poses = sample_board_poses(rig, board, args.views, args.seed)
     model = ImagingModel(noise_sigma=args.noise, supersample=args.supersample)
     rays = camera_rays(rig.camera, args.supersample)
-    patterns = jnp.asarray(patterns, jnp.float32)
+    patterns = jnp.asarray(patterns, jnp.uint8)
     key = jax.random.key(args.seed)
     args.out.mkdir(parents=True, exist_ok=True)
     names, views = [], []

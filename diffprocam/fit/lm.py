@@ -89,9 +89,6 @@ class BlockProblem(eqx.Module):
     prior_inv_std: Float[Array, " p"]
     loss: AbstractLoss = TrivialLoss()
 
-    def raw_block_residuals(self, shared, block, data):
-        return self.residual_fn(shared, block, data)
-
     def block_residuals(self, shared, block, data, point_mask, block_mask):
         """Robustly weighted, masked residuals of one block, flattened to ``(n·d,)``.
 
@@ -342,15 +339,16 @@ class LeastSquaresResult(eqx.Module):
         return optx.RESULTS[self.result] or "stopped"
 
 
-def covariance(problem: BlockProblem, y: Params, sigma2):
+def covariance(problem: BlockProblem, y: Params, sigma2, equations: NormalEquations | None = None):
     """Covariance of the estimate, ``σ² (JᵀJ)⁻¹``, from the Schur complement.
 
     The shared block is ``σ² S⁻¹`` with ``S = A − Σ Bᵢ Cᵢ⁻¹ Bᵢᵀ``; block i's own covariance is
-    ``σ² (Cᵢ⁻¹ + Cᵢ⁻¹ Bᵢᵀ S⁻¹ Bᵢ Cᵢ⁻¹)``. Fixed parameters get zero variance.
+    ``σ² (Cᵢ⁻¹ + Cᵢ⁻¹ Bᵢᵀ S⁻¹ Bᵢ Cᵢ⁻¹)``. Fixed parameters get zero variance. ``equations``: the normal
+    equations at ``y`` if already formed (the solver's final state holds them).
 
     **Returns:** ``(shared_cov (p, p), block_var (m, k))``.
     """
-    eq = normal_equations(problem, y)
+    eq = normal_equations(problem, y) if equations is None else equations
     _, _, S_chol, C_inv = _schur_solve(eq, eq.A, eq.C)
     p, k = eq.A.shape[0], eq.C.shape[-1]
     if p:
@@ -389,7 +387,8 @@ def _solve(problem: BlockProblem, y0: Params, rtol, atol, max_steps: int):
     n_free = jnp.sum(problem.shared_free) + jnp.sum(problem.block_free) * jnp.sum(problem.block_mask)
     dof = n_obs * raw.shape[-1] - n_free
     sigma2 = jnp.sum(weighted**2) / jnp.maximum(dof, 1.0)
-    shared_cov, block_var = covariance(problem, y, sigma2)
+    # The descent state holds the normal equations at the last accepted point, which is sol.value.
+    shared_cov, block_var = covariance(problem, y, sigma2, sol.state.descent_state.equations)
     return LeastSquaresResult(
         shared=y[0],
         blocks=y[1],
@@ -450,7 +449,9 @@ def make_block_problem(
     """Build a :class:`BlockProblem` with defaults: everything free, no padding, no prior, plain loss.
 
     ``point_mask`` defaults to the observation count of ``residual_fn`` on the first block (found by
-    ``jax.eval_shape``); ``prior_std`` uses ``inf`` for "no prior" on a parameter.
+    ``jax.eval_shape``); ``prior_std`` uses ``inf`` for "no prior" on a parameter. NumPy masks stay NumPy
+    (the jitted solver takes them as inputs without an eager device copy each); JAX arrays, tracers
+    included, stay JAX arrays, so problems can be built inside ``jit``/``vmap``.
     """
     m = jax.tree_util.tree_leaves(data)[0].shape[0]
     f64 = np.float64
@@ -458,17 +459,19 @@ def make_block_problem(
         first = jax.tree_util.tree_map(lambda a: a[0], data)
         out = jax.eval_shape(residual_fn, jnp.zeros(n_shared, f64), jnp.zeros(n_block, f64), first)
         point_mask = np.ones((m, out.shape[0]), f64)
-    # NumPy arrays: the jitted solver takes them as inputs directly, without an eager device copy each.
     ones = lambda n: np.ones(n, f64)  # noqa: E731
-    prior_inv_std = np.zeros(n_shared, f64) if prior_std is None else 1.0 / np.asarray(prior_std, f64)
+    if prior_std is None:
+        prior_inv_std = np.zeros(n_shared, f64)
+    else:
+        prior_inv_std = 1.0 / _as_float64(prior_std)
     return BlockProblem(
         residual_fn=residual_fn,
         data=data,
-        point_mask=np.asarray(point_mask, f64),
-        block_mask=ones(m) if block_mask is None else np.asarray(block_mask, f64),
-        shared_free=ones(n_shared) if shared_free is None else np.asarray(shared_free, f64),
-        block_free=ones(n_block) if block_free is None else np.asarray(block_free, f64),
-        prior_mean=np.zeros(n_shared, f64) if prior_mean is None else np.asarray(prior_mean, f64),
+        point_mask=_as_float64(point_mask),
+        block_mask=ones(m) if block_mask is None else _as_float64(block_mask),
+        shared_free=ones(n_shared) if shared_free is None else _as_float64(shared_free),
+        block_free=ones(n_block) if block_free is None else _as_float64(block_free),
+        prior_mean=np.zeros(n_shared, f64) if prior_mean is None else _as_float64(prior_mean),
         prior_inv_std=prior_inv_std,
         loss=TrivialLoss() if loss is None else loss,
     )

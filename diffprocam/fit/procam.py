@@ -129,8 +129,8 @@ def _procam_residuals(shared, pose, data):
     """Both devices' corner errors of one view, ``(2n, 2)``: camera rows, then projector rows, each
     scaled by its device weight."""
     board, cam_uv, proj_uv, weight = data
-    points = board @ so3_exp(pose[:3]).T + pose[3:]
-    in_projector = points @ so3_exp(shared[18:21]).T + shared[21:24]
+    points = board @ so3_exp(pose[:3]).T + pose[None, 3:]
+    in_projector = points @ so3_exp(shared[18:21]).T + shared[None, 21:24]
     r_cam = (_project(shared[0:9], points) - cam_uv) * weight[0]
     r_proj = (_project(shared[9:18], in_projector) - proj_uv) * weight[1]
     return jnp.concatenate([r_cam, r_proj], axis=0)
@@ -180,8 +180,19 @@ class _Observations:
         self.block_mask = (np.arange(m_pad) < self.m).astype(float)
 
 
-def _solve(obs: _Observations, shared0, poses0, free, weights, priors, *, block_mask=None, cam_mask=None,
-           proj_mask=None, max_steps=100) -> LeastSquaresResult:
+def _solve(
+    obs: _Observations,
+    shared0,
+    poses0,
+    free,
+    weights,
+    priors,
+    *,
+    block_mask=None,
+    cam_mask=None,
+    proj_mask=None,
+    max_steps=100,
+) -> LeastSquaresResult:
     cam_mask = obs.cam_mask if cam_mask is None else cam_mask
     proj_mask = obs.proj_mask if proj_mask is None else proj_mask
     prior_mean = np.array(shared0, dtype=float)
@@ -302,7 +313,9 @@ def calibrate_procam(
     cam_corners = [np.asarray(c, np.float64).reshape(-1, 2) for c in camera_corners]
     proj_corners = [np.asarray(p, np.float64).reshape(-1, 2) for p in projector_corners]
     proj_ok = [np.all(np.isfinite(p), axis=1) for p in proj_corners]
-    shared0, poses0 = _initial(boards, cam_corners, proj_corners, proj_ok, camera_size, projector_size, camera)
+    shared0, poses0 = _initial(
+        boards, cam_corners, proj_corners, proj_ok, camera_size, projector_size, camera
+    )
     obs = _Observations(boards, cam_corners, proj_corners, proj_ok)
     poses_pad = np.repeat(poses0[:1], obs.m_pad, axis=0)
     poses_pad[: obs.m] = poses0
@@ -322,7 +335,10 @@ def calibrate_procam(
 def _package(result, obs, r_cam, r_proj, sigma, camera_size, projector_size, options) -> ProcamCalibration:
     theta = np.asarray(result.shared)
     cov = np.asarray(result.shared_cov)
-    std = {name: float(s) for name, s in zip(PARAMETER_NAMES, np.sqrt(np.maximum(np.diag(cov), 0.0)), strict=True)}
+    std = {
+        name: float(s)
+        for name, s in zip(PARAMETER_NAMES, np.sqrt(np.maximum(np.diag(cov), 0.0)), strict=True)
+    }
     cam = Camera(*theta[0:4], *camera_size, dist=theta[4:9])
     proj = Projector(*theta[9:13], *projector_size, dist=theta[13:18])
     T = RigidTransform(so3_exp(jnp.asarray(theta[18:21])), jnp.asarray(theta[21:24]))
@@ -354,8 +370,13 @@ def _package(result, obs, r_cam, r_proj, sigma, camera_size, projector_size, opt
 
 
 def cross_validate(
-    boards, camera_corners, projector_corners, calibration: ProcamCalibration, options: ProcamOptions = ProcamOptions(),
-    *, max_steps: int = 100,
+    boards,
+    camera_corners,
+    projector_corners,
+    calibration: ProcamCalibration,
+    options: ProcamOptions = ProcamOptions(),
+    *,
+    max_steps: int = 100,
 ) -> np.ndarray:
     """Leave-one-view-out prediction error of the projector corners, ``(m,)`` RMS pixels.
 
@@ -392,9 +413,15 @@ def cross_validate(
         held = _solve(obs, np.asarray(fit.shared), poses, np.zeros_like(free), weights, {}, block_mask=only,
                       proj_mask=np.zeros_like(obs.proj_mask), max_steps=max_steps)  # fmt: skip
         shared = np.asarray(fit.shared)
-        board_in_cam = obs.board[i] @ np.asarray(so3_exp(jnp.asarray(held.blocks[i, :3]))).T + np.asarray(held.blocks[i, 3:])
-        pred = np.asarray(_project(jnp.asarray(shared[9:18]), jnp.asarray(
-            board_in_cam @ np.asarray(so3_exp(jnp.asarray(shared[18:21]))).T + shared[21:24])))
+        board_in_cam = obs.board[i] @ np.asarray(so3_exp(jnp.asarray(held.blocks[i, :3]))).T + np.asarray(
+            held.blocks[i, 3:]
+        )
+        pred = np.asarray(
+            _project(
+                jnp.asarray(shared[9:18]),
+                jnp.asarray(board_in_cam @ np.asarray(so3_exp(jnp.asarray(shared[18:21]))).T + shared[21:24]),
+            )
+        )
         e = (pred - obs.proj[i])[obs.proj_mask[i] > 0]
         errors[i] = float(np.sqrt(np.mean(np.sum(e**2, axis=1))))
     return errors
@@ -439,7 +466,9 @@ def projector_uncertainty_map(
     q = np.asarray(proj.unproject(jnp.asarray(grid), jnp.full(len(grid), depth_m)))
     p = (q - np.asarray(T.t)) @ np.asarray(T.R)
     uv_c = np.asarray(cam.project(jnp.asarray(p)))
-    inside = (uv_c[:, 0] >= 0) & (uv_c[:, 0] <= cam.width - 1) & (uv_c[:, 1] >= 0) & (uv_c[:, 1] <= cam.height - 1)
+    inside = (
+        (uv_c[:, 0] >= 0) & (uv_c[:, 0] <= cam.width - 1) & (uv_c[:, 1] >= 0) & (uv_c[:, 1] <= cam.height - 1)
+    )
     sigma = np.asarray(_mapping_std(jnp.asarray(theta), jnp.asarray(calibration.cov), jnp.asarray(uv_c),
                                     jnp.asarray(p[:, 2])))  # fmt: skip
     return np.where(inside, sigma, np.nan).reshape(len(vs), len(us))

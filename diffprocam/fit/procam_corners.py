@@ -13,7 +13,7 @@ pixels off: the homography is fitted with RANSAC (4-point hypotheses scored by t
 projector pixels), then refitted to its inliers by the normalised DLT. Every corner of every view is
 processed at once: fixed-size windows, hypotheses and refits vmapped over corners, one compiled program
 per window size (the RANSAC of :mod:`diffprocam.fit.ransac` serves one model at a time; this is the same
-algorithm batched, built on the same DLT core :func:`diffprocam.fit.linear.homography_core`).
+algorithm batched, with the DLT design of :func:`diffprocam.fit.linear.homography_design`).
 """
 
 from typing import NamedTuple
@@ -22,9 +22,9 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jaxtyping import Array, ArrayLike, Bool, Float
+from jaxtyping import ArrayLike, Bool, Float
 
-from .linear import homography_core, homography_design
+from .linear import homography_design
 
 _CORNER_BUCKET = 64
 
@@ -53,6 +53,18 @@ def _apply(H, p):
     return h[..., :2] / h[..., 2:3]
 
 
+def _four_point_homography(src, dst):
+    """The exact homography through 4 correspondences with ``H[2, 2] = 1``: an 8×8 linear solve (the
+    minimal DLT; batched LU is much cheaper on CPU than the SVD of :func:`homography_core`, and a
+    degenerate sample gives non-finite entries, which never score inliers)."""
+    x, y, u, v = src[:, 0], src[:, 1], dst[:, 0], dst[:, 1]
+    zero, one = jnp.zeros_like(x), jnp.ones_like(x)
+    rows_u = jnp.stack([x, y, one, zero, zero, zero, -u * x, -u * y], axis=1)
+    rows_v = jnp.stack([zero, zero, zero, x, y, one, -v * x, -v * y], axis=1)
+    h = jnp.linalg.solve(jnp.concatenate([rows_u, rows_v]), jnp.concatenate([u, v]))
+    return jnp.concatenate([h, jnp.ones(1, h.dtype)]).reshape(3, 3)
+
+
 def _weighted_dlt(src, dst, w):
     """Normalised-coordinate DLT with per-point weights (0 drops a point): the null vector of the
     weighted design matrix (as :func:`homography_core`), taken as the smallest eigenvector of the 9×9
@@ -67,20 +79,22 @@ def _local_homography(corner, pix, dst, valid, key, threshold, hypotheses, refit
     n = pix.shape[0]
     vf = valid.astype(dst.dtype)
     count = jnp.maximum(jnp.sum(vf), 1.0)
-    centre_d = jnp.sum(dst * vf[:, None], axis=0) / count
+    centre_d = (jnp.sum(dst * vf[:, None], axis=0) / count)[None, :]
     spread = jnp.sqrt(jnp.sum(jnp.sum((dst - centre_d) ** 2, axis=1) * vf) / count)
     scale_d = jnp.where(spread > 0, spread, 1.0)
-    spread_s = jnp.sqrt(jnp.mean(jnp.sum((pix - corner) ** 2, axis=1)))
+    rel = pix - corner[None, :]
+    spread_s = jnp.sqrt(jnp.mean(jnp.sum(rel**2, axis=1)))
     one = jnp.ones((n, 1), dst.dtype)
-    src_n = jnp.concatenate([(pix - corner) / spread_s, one], axis=1)
+    src_n = jnp.concatenate([rel / spread_s, one], axis=1)
     dst_n = jnp.concatenate([jnp.where(valid[:, None], (dst - centre_d) / scale_d, 0.0), one], axis=1)
     thr = threshold / scale_d
 
-    # 4 distinct decoded pixels per hypothesis: the 4 smallest random keys among valid pixels.
-    keys = jax.random.uniform(key, (hypotheses, n))
-    keys = jnp.where(valid[None, :], keys, 2.0)
-    _, idx = jax.lax.top_k(-keys, 4)
-    Hs = jax.vmap(lambda i: homography_core(src_n[i], dst_n[i]))(idx)
+    # 4 decoded pixels per hypothesis, drawn from the list of valid ones (one sort per corner; a
+    # repeated pixel makes a degenerate sample, which scores nothing).
+    order = jnp.argsort(~valid)
+    pick = jax.random.randint(key, (hypotheses, 4), 0, jnp.maximum(jnp.sum(valid), 1))
+    idx = order[pick]
+    Hs = jax.vmap(lambda i: _four_point_homography(src_n[i], dst_n[i]))(idx)
 
     def residuals(H):
         return jnp.linalg.norm(_apply(H, src_n[:, :2]) - dst_n[:, :2], axis=1)
@@ -98,7 +112,7 @@ def _local_homography(corner, pix, dst, valid, key, threshold, hypotheses, refit
     r = residuals(H)
     n_in = jnp.sum(inl)
     rms = jnp.sqrt(jnp.sum(jnp.where(inl, r * r, 0.0)) / jnp.maximum(n_in, 1)) * scale_d
-    uv = _apply(H, jnp.zeros(2, dst.dtype)) * scale_d + centre_d
+    uv = _apply(H, jnp.zeros(2, dst.dtype)) * scale_d + centre_d[0]
     return uv, n_in, jnp.sum(valid), rms
 
 
@@ -106,7 +120,7 @@ def _local_homography(corner, pix, dst, valid, key, threshold, hypotheses, refit
 def _all_corners(corners, proj_map, valid_map, offsets, key, threshold, hypotheses: int, refits: int):
     h, w = valid_map.shape
     centre = jnp.round(corners).astype(jnp.int32)
-    pix_i = centre[:, None, :] + offsets[None]  # (n, N, 2)
+    pix_i = centre[:, None, :] + offsets[None, :, :]  # (n, N, 2)
     inside = (pix_i[..., 0] >= 0) & (pix_i[..., 0] < w) & (pix_i[..., 1] >= 0) & (pix_i[..., 1] < h)
     u = jnp.clip(pix_i[..., 0], 0, w - 1)
     v = jnp.clip(pix_i[..., 1], 0, h - 1)
@@ -128,7 +142,7 @@ def projector_corners(
     threshold_px: float = 1.5,
     min_inlier_fraction: float = 0.7,
     min_inliers: int = 24,
-    hypotheses: int = 64,
+    hypotheses: int = 32,
     refits: int = 2,
     seed: int = 0,
 ) -> ProjectorCorners:
@@ -146,7 +160,8 @@ def projector_corners(
       decoded pixels in its window, and at least ``min_inliers`` pixels, are inliers (fewer means a
       shadow edge, the board's edge or a decoding failure splits the window). Dark print often fails
       to decode, so the fraction is of the decoded pixels, not of the window.
-    - ``hypotheses``: RANSAC 4-point samples per corner; ``refits``: inlier re-selection rounds;
+    - ``hypotheses``: RANSAC 4-point samples per corner (decoded pixels are mostly right, so 32 samples
+      hold an all-inlier one with near certainty); ``refits``: inlier re-selection rounds;
       ``seed``: the sampler's seed (results are deterministic in it).
 
     **Returns:** a :class:`ProjectorCorners`.
@@ -155,11 +170,15 @@ def projector_corners(
     projector_map = jnp.asarray(projector_map)
     valid = jnp.asarray(valid, bool)
     if projector_map.shape[:2] != valid.shape or projector_map.shape[-1] != 2:
-        raise ValueError(f"projector_map {projector_map.shape} and valid {valid.shape}: expected (H, W, 2) and (H, W)")
+        raise ValueError(
+            f"projector_map {projector_map.shape} and valid {valid.shape}: expected (H, W, 2) and (H, W)"
+        )
     n = corners.shape[0]
     if n == 0:
         empty = np.zeros(0)
-        return ProjectorCorners(np.zeros((0, 2)), empty.astype(bool), empty.astype(int), empty.astype(int), empty)
+        return ProjectorCorners(
+            np.zeros((0, 2)), empty.astype(bool), empty.astype(int), empty.astype(int), empty
+        )
     n_pad = -(-n // _CORNER_BUCKET) * _CORNER_BUCKET
     padded = np.concatenate([corners, np.repeat(corners[:1], n_pad - n, axis=0)])
     offsets = jnp.asarray(_window_offsets(half_window), jnp.int32)
@@ -168,6 +187,8 @@ def projector_corners(
         jnp.asarray(threshold_px, jnp.float64), hypotheses, refits,
     )  # fmt: skip
     uv, n_in, n_valid, rms = (np.asarray(a)[:n] for a in (uv, n_in, n_valid, rms))
-    ok = (n_in >= np.maximum(max(8, min_inliers), min_inlier_fraction * n_valid)) & np.all(np.isfinite(uv), axis=1)
+    ok = (n_in >= np.maximum(max(8, min_inliers), min_inlier_fraction * n_valid)) & np.all(
+        np.isfinite(uv), axis=1
+    )
     uv = np.where(ok[:, None], uv, np.nan)
     return ProjectorCorners(uv, ok, n_in.astype(int), n_valid.astype(int), np.where(ok, rms, np.nan))

@@ -34,7 +34,7 @@ from jaxtyping import Array, ArrayLike, Bool, Float
 
 from ..models.trifocal import LEVI_CIVITA, epipoles_from_trifocal, trifocal_from_canonical_cameras
 from ..models.trifocal import cameras_from_trifocal as _cameras_from_tensor
-from .lm import make_block_problem, solve_block_least_squares
+from .lm import BlockProblem, solve_block_least_squares
 from .ransac import ransac
 
 __all__ = [
@@ -263,13 +263,17 @@ def _solve_reprojection(P_hat, xn, scales, w, cameras_free):
     observed = jnp.stack(xn, axis=1)  # (n, 3, 2)
     n = observed.shape[0]
     inv_scale = jnp.broadcast_to(1.0 / scales, (n, 3))
-    problem = make_block_problem(
-        _reprojection_residual,
-        (observed, inv_scale),
-        24,
-        3,
-        block_mask=w,
-        shared_free=jnp.broadcast_to(cameras_free, (24,)),
+    # Built directly rather than by make_block_problem, whose masks are NumPy arrays: here the inlier
+    # weights and the cameras' freedom are traced (one compiled program for every method and inlier set).
+    problem = BlockProblem(
+        residual_fn=_reprojection_residual,
+        data=(observed, inv_scale),
+        point_mask=jnp.ones((n, 3)),
+        block_mask=jnp.asarray(w, jnp.float64),
+        shared_free=jnp.broadcast_to(jnp.asarray(cameras_free, jnp.float64), (24,)),
+        block_free=jnp.ones(3),
+        prior_mean=jnp.zeros(24),
+        prior_inv_std=jnp.zeros(24),
     )
     P_unit = P_hat / jnp.linalg.norm(P_hat, axis=(1, 2), keepdims=True)
     result = solve_block_least_squares(

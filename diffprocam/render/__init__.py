@@ -27,6 +27,10 @@ from .imaging import render_procam as render_procam
 from .imaging import shade as shade
 from .imaging import trace_geometry as trace_geometry
 from .imaging import trace_procam_geometry as trace_procam_geometry
+from .keystone import ProjectionArea as ProjectionArea
+from .keystone import find_projection_area as find_projection_area
+from .keystone import keystone_homography as keystone_homography
+from .keystone import keystone_warp as keystone_warp
 from .motion import MovingScene as MovingScene
 from .patterns import GrayDecoding as GrayDecoding
 from .patterns import decode_gray as decode_gray
@@ -47,11 +51,7 @@ from .scene import SurfaceHit as SurfaceHit
 from .scene import board_object_points as board_object_points
 from .scene import cast_rays as cast_rays
 from .scene import occluded as occluded
+from .soft_warp import soft_forward_warp as soft_forward_warp
 from .warp import Warper as Warper
 from .warp import camera_to_projector_mapping as camera_to_projector_mapping
 from .warp import forward_warp_lookup as forward_warp_lookup
-from .soft_warp import soft_forward_warp as soft_forward_warp
-from .keystone import ProjectionArea as ProjectionArea
-from .keystone import find_projection_area as find_projection_area
-from .keystone import keystone_homography as keystone_homography
-from .keystone import keystone_warp as keystone_warp

@@ -204,13 +204,21 @@ def trace_procam_geometry(
     model: ImagingModel = DEFAULT_MODEL,
     shadows: bool = True,
 ) -> ProcamGeometry:
-    """Geometry pass of a rig whose world frame is the camera frame; ``rays`` from :func:`camera_rays`."""
+    """Geometry pass of a rig whose world frame is the camera frame; ``rays`` from :func:`camera_rays`.
+
+    Runs over blocks of image rows so that the per-sample intermediates stay in cache (a 1280×960 view
+    at 2×2 supersampling has five million samples).
+    """
     scene, rig = cast_floats((scene, rig), rays.dtype)
     origin = jnp.zeros(3, dtype=rays.dtype)
-    surface = trace_geometry(
-        scene, origin, rays, rig.projector, rig.T_projector_camera, model.reference_distance, shadows
-    )
-    return ProcamGeometry.from_samples(surface)
+
+    def rows(block):
+        surface = trace_geometry(
+            scene, origin, block, rig.projector, rig.T_projector_camera, model.reference_distance, shadows
+        )
+        return ProcamGeometry.from_samples(surface)
+
+    return jax.lax.map(rows, rays, batch_size=16)
 
 
 def gaussian_blur(image: Float[Array, "H W *C"], sigma: float) -> Float[Array, "H W *C"]:
@@ -248,9 +256,18 @@ def bilinear_sample(image: Float[Array, "H W *C"], uv: Float[Array, "*batch 2"])
 
 
 def projector_radiance(projector_image: Float[Array, "Hp Wp *C"], model: ImagingModel, dtype=jnp.float32):
-    """Emitted radiance of each projector pixel: gamma response to grey levels, then defocus."""
-    p = jnp.clip(jnp.asarray(projector_image, dtype=dtype) / 255.0, 0.0, 1.0)
-    return gaussian_blur(p**model.projector_gamma, model.projector_blur_px)
+    """Emitted radiance of each projector pixel: gamma response to grey levels, then defocus.
+
+    8-bit images go through a 256-entry table (what a projector's LUT does, and cheaper than a power per
+    pixel); float images (differentiable content) through the power law.
+    """
+    projector_image = jnp.asarray(projector_image)
+    if projector_image.dtype == jnp.uint8:
+        table = (jnp.arange(256, dtype=dtype) / 255.0) ** model.projector_gamma
+        radiance = table[projector_image]
+    else:
+        radiance = jnp.clip(projector_image.astype(dtype) / 255.0, 0.0, 1.0) ** model.projector_gamma
+    return gaussian_blur(radiance, model.projector_blur_px)
 
 
 @eqx.filter_jit

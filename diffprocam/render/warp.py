@@ -13,13 +13,16 @@ is lit where the camera cannot see.
 *How it is rasterised, and why.* Scatters run serially on XLA's CPU backend, so scattering every
 projector pixel a triangle covers (≈ 3.5 M candidates for a 512×424 mesh in a 1280×800 projector) is
 several times too slow. Instead, visibility is resolved on a coarse grid of ``cell × cell`` projector
-pixels with one scatter-min of packed ``(depth bits << 32) | quad`` keys (one per quad, at the quad's
-centre) — a deterministic z-buffer. Each projector pixel then starts from the front-most quad of its
-cell and *walks the mesh in camera space*: it inverts the affine map of the current quad's triangles
-(exact for a triangle), and if the pixel is not inside, moves to the quad that the inverse points to.
-On a continuous surface this lands in the covering triangle in one or two steps; across an occlusion it
-steps over the dropped quads onto the surface behind, or ends in a dropped quad (the pixel stays
-dark). Everything after the scatter is gathers, which XLA runs vectorised.
+pixels (``cell`` ≈ the projected size of a depth pixel) with one scatter-min of packed
+``(depth bits << 32) | quad`` keys, one per quad at its centre — a deterministic z-buffer. From the
+front-most quad of each cell, the cell centre *walks the mesh in camera space*: it inverts the affine
+map of the current quad's triangles (exact for a triangle) and, if not inside, moves to the quad the
+inverse points to; on a continuous surface it lands in the covering triangle in a step or two, across
+an occlusion it steps over the dropped quads onto the surface behind or ends in one (dark). Each
+projector pixel then extrapolates the affine models of the four cell centres around it (a broadcast),
+keeps those whose camera point has a depth measurement at a consistent depth within half a pixel (each
+depth pixel stands for the surface within half a pixel of its centre) and takes the nearest to the
+projector: a per-pixel z-test. The colour lookup is ``cv2.remap``.
 
 Content with another resolution than the depth image (a 1920×1080 colour image registered to
 512×424 depth) is assumed to cover the same field of view as the depth camera: camera pixel ``u`` maps
@@ -43,18 +46,25 @@ _INSIDE_EPS = 1e-4  # barycentric slack: neighbouring triangles share edges, so 
 class RigMapping(eqx.Module):
     """Camera pixel + z-depth → projector pixel + projector depth through a calibrated rig.
 
-    **Fields:** ``rays_xy``: undistorted normalised camera coordinates of every depth pixel, ``(h, w, 2)``
-    (undistortion is iterative, so it is done once here, not per frame); ``projector``; ``T_projector_camera``.
+    **Fields:** ``rays_x``, ``rays_y``: undistorted normalised camera coordinates of every depth pixel,
+    ``(h, w)`` each (undistortion is iterative, so it is done once here, not per frame); ``projector``;
+    ``T_projector_camera``.
+
+    Calling it with a depth image gives the projector ``u``, ``v`` and depth, ``(h, w)`` each: planes, not
+    ``(..., 2)`` arrays, because XLA's CPU loops are slow on a short minor axis.
     """
 
-    rays_xy: Float[Array, "h w 2"]
+    rays_x: Float[Array, "h w"]
+    rays_y: Float[Array, "h w"]
     projector: Projector
     T_projector_camera: RigidTransform
 
-    def __call__(self, depth: Float[Array, "h w"]) -> tuple[Float[Array, "h w 2"], Float[Array, "h w"]]:
-        points = jnp.concatenate([self.rays_xy * depth[..., None], depth[..., None]], axis=-1)
-        points_p = self.T_projector_camera.apply(points)
-        return self.projector.project(points_p), points_p[..., 2]
+    def __call__(self, depth: Float[Array, "h w"]):
+        R, t = self.T_projector_camera.R, self.T_projector_camera.t
+        x, y = self.rays_x * depth, self.rays_y * depth
+        xp, yp, zp = (R[i, 0] * x + R[i, 1] * y + R[i, 2] * depth + t[i] for i in range(3))
+        uv = self.projector.pixel_from_normalized(jnp.stack([xp / zp, yp / zp], axis=-1))
+        return uv[..., 0], uv[..., 1], zp
 
 
 class DirectMapping(eqx.Module):
@@ -69,12 +79,13 @@ class DirectMapping(eqx.Module):
     matrix: DirectMatrix
     output_scale: Float[Array, " 2"]
 
-    def __call__(self, depth: Float[Array, "h w"]) -> tuple[Float[Array, "h w 2"], Float[Array, "h w"]]:
+    def __call__(self, depth: Float[Array, "h w"]):
         # DirectMatrix broadcasts its (2,) centre against (..., 2) pixels.
         with jax.numpy_rank_promotion("allow"):
             uv = self.matrix(self.pixels, depth)
             z = self.matrix.projector_depth(self.pixels, depth)
-        return (uv + 0.5) * self.output_scale[None, None, :] - 0.5, z
+        u = (uv[..., 0] + 0.5) * self.output_scale[0] - 0.5
+        return u, (uv[..., 1] + 0.5) * self.output_scale[1] - 0.5, z
 
 
 def _rescaled(device: Camera, size: tuple[int, int], cls):
@@ -96,7 +107,8 @@ def camera_to_projector_mapping(calibration, camera_size=None, projector_size=No
     ``(W, H)`` of the output (default: the calibrated projector's). Sizes other than the calibrated ones
     rescale the intrinsics.
 
-    **Returns:** ``(mapping, (W, H))`` with ``mapping(depth) -> (projector_uv (h, w, 2), projector_z (h, w))``.
+    **Returns:** ``(mapping, (W, H))`` with ``mapping(depth) -> (projector_u, projector_v, projector_z)``,
+    ``(h, w)`` each.
     """
     if hasattr(calibration, "M"):
         if camera_size is None:
@@ -132,47 +144,53 @@ def camera_to_projector_mapping(calibration, camera_size=None, projector_size=No
     T = RigidTransform(
         jnp.asarray(rig.T_projector_camera.R, jnp.float32), jnp.asarray(rig.T_projector_camera.t, jnp.float32)
     )
-    return RigMapping(jnp.asarray(rays_xy, jnp.float32), projector, T), out
+    rays_xy = jnp.asarray(rays_xy, jnp.float32)
+    return RigMapping(rays_xy[..., 0], rays_xy[..., 1], projector, T), out
 
 
 def _quad_mesh(mapping, depth, max_depth_jump, orientation):
     """The depth mesh in projector space, per quad ``q = v·(w−1) + u``.
 
-    **Returns:** ``record (18, N)``: for the lower triangle ``(a, b, c)`` the inverse of its affine map
+    **Returns:** ``record``: 18 arrays ``(N,)``: for the lower triangle ``(a, b, c)`` the inverse of its affine map
     (4), ``p_a`` (2), for the upper triangle ``(d, c, b)`` the same (4 + 2), then projector depths
     ``z_a, z_b − z_a, z_c − z_a, z_d, z_c − z_d, z_b − z_d``; ``quad_depth (N,)``: projector depth at
-    the quad centre, ``inf`` for a dropped quad; ``centre (N, 2)``: projector pixel of the quad centre;
+    the quad centre, ``inf`` for a dropped quad; ``centre``: ``(u, v)`` of the quad centres, ``(N,)`` each;
     ``pixel_depth (h·w,)``: projector depth of each depth pixel, ``inf`` where it has none.
     """
     h, w = depth.shape
     ok_depth = jnp.isfinite(depth) & (depth > 0)
     depth = jnp.where(ok_depth, depth, 1.0)
-    uvp, zp = mapping(depth)
-    ok = ok_depth & (zp > 0) & jnp.all(jnp.isfinite(uvp), axis=-1)
-    pa, pb, pc, pd = uvp[:-1, :-1], uvp[:-1, 1:], uvp[1:, :-1], uvp[1:, 1:]
+    # Materialised once: XLA would otherwise fuse (recompute) the mapping into each of the outputs.
+    pu, pv, zp = jax.lax.optimization_barrier(mapping(depth))
+    ok = ok_depth & (zp > 0) & jnp.isfinite(pu) & jnp.isfinite(pv)
+
+    def corners(a):
+        return a[:-1, :-1], a[:-1, 1:], a[1:, :-1], a[1:, 1:]
+
+    (ua, ub, uc, ud), (va, vb, vc, vd) = corners(pu), corners(pv)
     za, zb, zc, zd = depth[:-1, :-1], depth[:-1, 1:], depth[1:, :-1], depth[1:, 1:]
     z_lo = jnp.minimum(jnp.minimum(za, zb), jnp.minimum(zc, zd))
     z_hi = jnp.maximum(jnp.maximum(za, zb), jnp.maximum(zc, zd))
     ok_quad = ok[:-1, :-1] & ok[:-1, 1:] & ok[1:, :-1] & ok[1:, 1:] & (z_hi <= z_lo * (1 + max_depth_jump))
 
-    def inverse(e1, e2):
+    def inverse(e1u, e1v, e2u, e2v):
         # p = origin + f1·e1 + f2·e2  ⇒  f = A⁻¹ (p − origin), A = [e1 e2].
-        det = e1[..., 0] * e2[..., 1] - e2[..., 0] * e1[..., 1]
+        det = e1u * e2v - e2u * e1v
         r = 1.0 / jnp.where(det == 0, jnp.inf, det)
-        return [e2[..., 1] * r, -e2[..., 0] * r, -e1[..., 1] * r, e1[..., 0] * r], det * orientation
+        return [e2v * r, -e2u * r, -e1v * r, e1u * r], det * orientation
 
-    inv1, det1 = inverse(pb - pa, pc - pa)  # f = (Δu, Δv) from a
-    inv2, det2 = inverse(pc - pd, pb - pd)  # g = (−Δu, −Δv) from d
+    inv1, det1 = inverse(ub - ua, vb - va, uc - ua, vc - va)  # f = (Δu, Δv) from a
+    inv2, det2 = inverse(uc - ud, vc - vd, ub - ud, vb - vd)  # g = (−Δu, −Δv) from d
     # A flipped triangle is seen from behind by the projector: it cannot light the side the camera sees.
     ok_quad = ok_quad & (det1 > 0) & (det2 > 0)
     qa, qb, qc, qd = zp[:-1, :-1], zp[:-1, 1:], zp[1:, :-1], zp[1:, 1:]
     columns = [
         *inv1,
-        pa[..., 0],
-        pa[..., 1],
+        ua,
+        va,
         *inv2,
-        pd[..., 0],
-        pd[..., 1],
+        ud,
+        vd,
         qa,
         qb - qa,
         qc - qa,
@@ -180,17 +198,22 @@ def _quad_mesh(mapping, depth, max_depth_jump, orientation):
         qc - qd,
         qb - qd,
     ]
-    record = jnp.stack([c.reshape(-1) for c in columns])
+    record = tuple(c.reshape(-1) for c in columns)  # separate arrays: XLA's CPU concatenate is slow
     quad_depth = jnp.where(ok_quad, 0.25 * (qa + qb + qc + qd), jnp.inf).reshape(-1)
     pixel_depth = jnp.where(ok, zp, jnp.inf).reshape(-1)
-    return record, quad_depth, (0.25 * (pa + pb + pc + pd)).reshape(-1, 2), pixel_depth
+    centre_u, centre_v = 0.25 * (ua + ub + uc + ud), 0.25 * (va + vb + vc + vd)
+    return record, quad_depth, (centre_u.reshape(-1), centre_v.reshape(-1)), pixel_depth
 
 
 def _seed_grid(centre, quad_depth, grid_shape, cell):
     """Front-most quad per coarse cell: one scatter-min of ``(z bits << 32) | quad`` (x64 keys)."""
     gh, gw = grid_shape
-    cx = jnp.floor((centre[:, 0] + 0.5) / cell).astype(jnp.int32)
-    cy = jnp.floor((centre[:, 1] + 0.5) / cell).astype(jnp.int32)
+    if not jax.config.jax_enable_x64:
+        raise ValueError(
+            "forward_warp_lookup: needs 64-bit z-buffer keys; call it under jax.enable_x64(True)"
+        )
+    cx = jnp.floor((centre[0] + 0.5) / cell).astype(jnp.int32)
+    cy = jnp.floor((centre[1] + 0.5) / cell).astype(jnp.int32)
     inside = jnp.isfinite(quad_depth) & (cx >= 0) & (cx < gw) & (cy >= 0) & (cy < gh)
     flat = jnp.where(inside, cy * gw + cx, gh * gw)  # out of range: dropped by the scatter
     # Positive float32 values compare like their bit patterns read as integers.
@@ -255,6 +278,7 @@ def _walk(record, quad_depth, q, x, y, camera_size, steps):
         nu = jnp.clip(jnp.floor(qu + du), 0, w - 2).astype(jnp.int32)
         nv = jnp.clip(jnp.floor(qv + dv), 0, h - 2).astype(jnp.int32)
         q = jnp.where(found, q, nv * (w - 1) + nu)
+        q, found, out = jax.lax.optimization_barrier((q, found, out))  # one step at a time, not re-fused
     return found, out
 
 
@@ -299,6 +323,7 @@ def _per_pixel(found, model, pixel_depth, projector_size, camera_size, cell, max
                 best_z = jnp.where(nearer, z, best_z)
                 best_u = jnp.where(nearer, u, best_u)
                 best_v = jnp.where(nearer, v, best_v)
+            best_z, best_u, best_v = jax.lax.optimization_barrier((best_z, best_u, best_v))
     lit = jnp.isfinite(best_z)
     # Two planes, not one (…, 2) array: a short minor axis makes XLA's CPU loops slow.
     return jnp.where(lit, best_u, -1e4), jnp.where(lit, best_v, -1e4)
@@ -323,7 +348,7 @@ def forward_warp_lookup(
     mapping, depth: Float[Array, "h w"], projector_size: tuple[int, int], max_depth_jump: float = 0.05,
     cell: int = 4, steps: int = 4, orientation: float = 1.0,
 ) -> tuple[Float[Array, "S S gh1 gw1"], Float[Array, "S S gh1 gw1"]]:  # fmt: skip
-    """For every projector pixel, the camera pixel coordinate it lights and whether it lights any.
+    """For every projector pixel, the camera pixel coordinate it lights (far outside where it lights none).
 
     **Arguments:** ``mapping``: from :func:`camera_to_projector_mapping`; ``depth``: z-depth in metres
     (0, NaN, inf: no measurement); ``projector_size``: ``(W, H)``; ``max_depth_jump``: relative depth
@@ -341,10 +366,16 @@ def forward_warp_lookup(
         mapping, depth.astype(jnp.float32), max_depth_jump, orientation
     )
     gh, gw = -(-H // cell), -(-W // cell)
+    # Stage boundaries: each stage's outputs are materialised, not fused into the next stage's gathers.
+    record, quad_depth, centre, pixel_depth = jax.lax.optimization_barrier(
+        (record, quad_depth, centre, pixel_depth)
+    )
     seed = _seed_grid(centre, quad_depth, (gh, gw), cell)
     centre_x = jnp.broadcast_to(jnp.arange(gw, dtype=jnp.float32)[None, :] * cell + (cell - 1) / 2, (gh, gw))
     centre_y = jnp.broadcast_to(jnp.arange(gh, dtype=jnp.float32)[:, None] * cell + (cell - 1) / 2, (gh, gw))
-    found, model = _walk(record, quad_depth, seed, centre_x, centre_y, (w, h), steps)
+    found, model = jax.lax.optimization_barrier(
+        _walk(record, quad_depth, seed, centre_x, centre_y, (w, h), steps)
+    )
     return _per_pixel(found, model, pixel_depth, projector_size, (w, h), cell, max_depth_jump)
 
 
@@ -358,8 +389,9 @@ class Warper:
     ``max_depth_jump``: relative depth range above which a quad of the depth mesh is taken to span an
     occlusion and dropped; by default that of a surface seen at ``max_grazing_deg`` (87°) from the
     camera ray, ``tan 87° / f`` (5 % for a Kinect v2 at 512×424): steeper surfaces cannot be told from
-    depth steps, and a step nearer than that to its background lights a thin band of its shadow. ``cell``: coarse z-buffer cell, in projector pixels (default:
-    the projected size of a depth pixel at the image centre, 2 to 8).
+    depth steps, and a step nearer than that to its background lights a thin band of its shadow.
+    ``cell``: coarse z-buffer cell, in projector pixels (default: the projected size of a depth pixel
+    at the image centre, 2 to 8). ``steps``: mesh-walk steps per cell.
 
     Calling ``warper(depth_m, image)`` with ``depth_m`` float32 ``(h, w)`` (metres; 0, NaN and inf
     project nothing) and ``image`` uint8 ``(h, w, 3)`` or ``(H, W, 3)`` of the same field of view returns
@@ -374,7 +406,7 @@ class Warper:
         self.mapping, self.projector_size = camera_to_projector_mapping(
             calibration, camera_size, projector_size
         )
-        grid = self.mapping.rays_xy if isinstance(self.mapping, RigMapping) else self.mapping.pixels
+        grid = self.mapping.rays_x if isinstance(self.mapping, RigMapping) else self.mapping.pixels
         h, w = grid.shape[:2]
         if w < 2 or h < 2:
             raise ValueError(f"camera_size: expected at least 2x2 depth pixels, got {w}x{h}")
@@ -397,8 +429,8 @@ class Warper:
     def _probe(self) -> tuple[float, float]:
         """Projected size of a depth pixel and the mesh orientation, for a plane 2 m in front of the camera."""
         w, h = self.camera_size
-        uvp, _ = self.mapping(jnp.full((h, w), 2.0, jnp.float32))
-        uvp = np.asarray(uvp, dtype=np.float64)
+        pu, pv, _ = self.mapping(jnp.full((h, w), 2.0, jnp.float32))
+        uvp = np.stack([np.asarray(pu, np.float64), np.asarray(pv, np.float64)], axis=-1)
         i, j = h // 2, w // 2
         e1, e2 = uvp[i, j + 1] - uvp[i, j], uvp[i + 1, j] - uvp[i, j]
         det = e1[0] * e2[1] - e1[1] * e2[0]

@@ -1,0 +1,61 @@
+"""``diffprocam patterns phase``: Gray codes plus N-step phase shift, for sub-pixel decoding.
+
+Hooked into ``diffprocam patterns`` by ``register_phase(kinds)`` on its ``KIND`` subparsers.
+"""
+
+import argparse
+import json
+import pathlib
+
+import cv2
+import numpy as np
+
+from ..io import PatternManifest, save
+from .arguments import image_size
+
+EXAMPLE = """\
+example:
+  diffprocam patterns phase --projector 1280x800 --out patterns/ --steps 8 --period 16
+
+writes the Gray-code set (white, black, complementary bits) followed by --steps sinusoids of --period
+projector pixels per axis (px_00.png ..., py_00.png ...) and one patterns.json describing all of them.
+The Gray code says which period a camera pixel sees, the phase where inside it: sub-pixel maps.
+8 steps cancel the harmonics of a gamma-2.2 projector; 4 are enough with a linearised one.
+"""
+
+
+def register_phase(kinds) -> None:
+    """Add the ``phase`` kind to ``diffprocam patterns``' subparsers."""
+    parser = kinds.add_parser(
+        "phase",
+        help="Gray codes + N-step phase shift (sub-pixel decoding)",
+        description="Write Gray-code and phase-shift patterns with one patterns.json manifest.",
+        epilog=EXAMPLE,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("--projector", type=image_size, required=True, help="projector size WIDTHxHEIGHT")
+    parser.add_argument("--out", type=pathlib.Path, required=True, help="output folder")
+    parser.add_argument("--steps", type=int, default=8, help="phase steps per axis, >= 3 (default 8)")
+    parser.add_argument("--period", type=int, default=16, help="sinusoid period, projector px (default 16)")
+    parser.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
+    parser.set_defaults(handler=run_phase)
+
+
+def run_phase(args) -> int:
+    from ..render import gray_code_patterns
+    from ..render.phase_shift import phase_shift_patterns
+
+    width, height = args.projector
+    gray, gray_manifest = gray_code_patterns(width, height)
+    phase, phase_manifest = phase_shift_patterns(width, height, args.period, args.steps)
+    manifest = PatternManifest("graycode+phase", width, height, gray_manifest.images + phase_manifest.images)
+    args.out.mkdir(parents=True, exist_ok=True)
+    for image, entry in zip(np.concatenate([gray, phase]), manifest.images, strict=True):
+        if not cv2.imwrite(str(args.out / entry.file), image):
+            raise OSError(f"could not write {args.out / entry.file}")
+    save(manifest, args.out / "patterns.json")
+    if args.json:
+        print(
+            json.dumps({"out": str(args.out), "images": len(manifest.images), "projector": [width, height]})
+        )
+    return 0
