@@ -7,6 +7,8 @@ exit code. Errors that users can fix are raised as :class:`CommandError` (or any
 
 import argparse
 import importlib
+import os
+import pathlib
 import sys
 
 # Modules providing subcommands, in the order `--help` lists them.
@@ -34,8 +36,19 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _enable_compilation_cache() -> None:
+    """Reuse compiled XLA programs across runs (first calls compile for seconds); opt out with
+    ``JAX_COMPILATION_CACHE_DIR=""``."""
+    path = os.environ.get("JAX_COMPILATION_CACHE_DIR", str(pathlib.Path.home() / ".cache" / "diffprocam" / "jax"))
+    if path:
+        import jax
+
+        jax.config.update("jax_compilation_cache_dir", path)
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    _enable_compilation_cache()
     try:
         return int(args.handler(args) or 0)
     except (CommandError, ValueError, OSError) as error:

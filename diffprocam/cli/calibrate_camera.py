@@ -186,7 +186,12 @@ def run(args) -> int:
     print(f"calibrating from {len(images)} views ...", file=sys.stderr, flush=True)
     fit = calibrate_camera(images, objects, size, options)
     if not bool(fit.solver.converged):
-        print(f"diffprocam calibrate camera: warning: {fit.solver.reason}", file=sys.stderr)
+        print(
+            f"diffprocam calibrate camera: warning: not converged after {int(fit.solver.iterations)} steps "
+            f"({fit.solver.reason}); the model may have more parameters than these views determine "
+            "(e.g. --rational with few views): try --fix-k3, or more views with the board near the corners",
+            file=sys.stderr,
+        )
     for i in fit.outlier_views:
         print(
             f"diffprocam calibrate camera: warning: outlier view {names[i]}: rms {fit.view_rms[i]:.3f} px "
