@@ -16,6 +16,7 @@ from bench.bench_calibrate import IMAGE_SIZE, TRUE_DIST, TRUE_K, board_points, s
 from diffprocam.fit import (
     CameraModelOptions,
     DegenerateViewsError,
+    HuberLoss,
     calibrate_camera,
     intrinsics_from_homographies,
     pose_from_homography,
@@ -156,3 +157,22 @@ def test_opencv_corner_shape_and_bad_input():
     with pytest.raises(DegenerateViewsError, match="tilt"):
         flat = [board_points() * 1000 + [100, 100, 0]] * 2
         calibrate_camera([f[:, :2] for f in flat], [board_points()] * 2, IMAGE_SIZE)
+
+
+def test_robust_loss_and_outlier_view_on_corrupted_corners():
+    """Five gross corner errors in one view: flagged as the outlier view; Huber keeps fx near the truth."""
+    images, objects = synthetic_views(14, seed=11)
+    images[4] = images[4].copy()
+    images[4][[3, 10, 20, 33, 47]] += [
+        [25.0, -18.0],
+        [-30.0, 12.0],
+        [22.0, 25.0],
+        [-15.0, -28.0],
+        [27.0, 9.0],
+    ]
+    plain = calibrate_camera(images, objects, IMAGE_SIZE)
+    robust = calibrate_camera(images, objects, IMAGE_SIZE, loss=HuberLoss(1.0))
+    assert plain.outlier_views == [4]
+    assert robust.solver.converged
+    assert abs(float(robust.camera.fx) - TRUE_K[0, 0]) < 0.5 * abs(float(plain.camera.fx) - TRUE_K[0, 0])
+    assert abs(float(robust.camera.fx) - TRUE_K[0, 0]) < 3.0

@@ -16,7 +16,9 @@ def _camera_view(pattern, rng, hole=None):
     p = np.stack([u, v, np.ones_like(u)], -1) @ H_CP.T
     pu, pv = np.round(p[..., 0] / p[..., 2]).astype(int), np.round(p[..., 1] / p[..., 2]).astype(int)
     inside = (pu >= 0) & (pu < PROJECTOR[0]) & (pv >= 0) & (pv < PROJECTOR[1])
-    light = np.where(inside[..., None], pattern[np.clip(pv, 0, PROJECTOR[1] - 1), np.clip(pu, 0, PROJECTOR[0] - 1)], 0)
+    light = np.where(
+        inside[..., None], pattern[np.clip(pv, 0, PROJECTOR[1] - 1), np.clip(pu, 0, PROJECTOR[0] - 1)], 0
+    )
     albedo = 0.6 + 0.2 * np.sin(u / 7.0)[..., None] * np.array([1.0, 0.8, 0.6])
     if hole is not None:
         albedo = np.where(hole(u, v)[..., None], 0.0, albedo)

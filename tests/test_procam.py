@@ -149,6 +149,7 @@ def _opencv_moreno_taubin(views, half_window=12):
     )
 
 
+@pytest.mark.slow
 def test_calibrate_procam_cli_against_truth_and_opencv(procam_capture, decoded_views, tmp_path, capsys):
     capture_dir, rig = procam_capture
     out = tmp_path / "rig.json"

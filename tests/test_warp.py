@@ -11,7 +11,7 @@ from diffprocam.io import DirectCalibration
 from diffprocam.render import Warper
 
 ARTIFACTS = pathlib.Path(__file__).resolve().parent.parent / "out" / "test-artifacts" / "warp"
-CAMERA, PROJECTOR = (256, 212), (640, 400)  # Kinect v2 and a 1280×800 projector at half resolution
+CAMERA, PROJECTOR = (384, 318), (960, 600)  # Kinect v2 and a 1280×800 projector at 3/4 resolution
 
 
 @pytest.fixture(scope="module")
@@ -83,14 +83,23 @@ def test_invalid_depth_projects_nothing_and_never_crashes(setup):
         assert not np.any(warper(hopeless, content))
 
 
+_H, _W = CAMERA[1], CAMERA[0]
+
+
 @pytest.mark.parametrize(
     "depth_shape, depth_dtype, image_shape, image_dtype, match",
     [
-        ((212, 255), np.float32, (212, 256, 3), np.uint8, r"depth: expected shape \(h, w\) = \(212, 256\)"),
-        ((212, 256), np.uint16, (212, 256, 3), np.uint8, "depth: expected float32 metres"),
-        ((212, 256), np.float32, (212, 256), np.uint8, r"image: expected uint8 \(h, w, 3\)"),
-        ((212, 256), np.float32, (212, 256, 3), np.float32, "image: expected uint8"),
-        ((212, 256), np.float32, (212, 256, 4), np.uint8, "image: expected uint8"),
+        (
+            (_H, _W - 1),
+            np.float32,
+            (_H, _W, 3),
+            np.uint8,
+            rf"depth: expected shape \(h, w\) = \({_H}, {_W}\)",
+        ),
+        ((_H, _W), np.uint16, (_H, _W, 3), np.uint8, "depth: expected float32 metres"),
+        ((_H, _W), np.float32, (_H, _W), np.uint8, r"image: expected uint8 \(h, w, 3\)"),
+        ((_H, _W), np.float32, (_H, _W, 3), np.float32, "image: expected uint8"),
+        ((_H, _W), np.float32, (_H, _W, 4), np.uint8, "image: expected uint8"),
     ],
 )
 def test_wrong_shape_or_dtype_names_what_was_expected(

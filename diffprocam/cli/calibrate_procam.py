@@ -209,6 +209,7 @@ def run(args) -> int:
     )
     from ..fit.procam_corners import projector_corners
     from ..io import Calibration, CaptureManifest, load, save
+    from ..models import Camera
 
     _START[0] = t_start = time.perf_counter()
     manifest = load(args.capture)
@@ -224,6 +225,10 @@ def run(args) -> int:
     if args.camera is not None:
         given = load(args.camera)
         camera = getattr(given, "camera", given)
+        if not isinstance(camera, Camera):
+            raise CommandError(
+                f"--camera {args.camera}: expected a camera calibration, got {type(given).__name__}"
+            )
     boards, cam_corners, proj_corners, views, names = [], [], [], [], []
     camera_size = None
     for view in manifest.views:

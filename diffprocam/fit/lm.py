@@ -23,8 +23,10 @@ The optimistix pieces: :class:`BlockDampedNewtonDescent` forms the blocks at eac
 solves the damped system ``(JᵀJ + λ D) δ = −Jᵀr`` with Marquardt's scaling ``D = diag(JᵀJ)`` (which
 makes the step invariant to the units of each parameter: focal lengths in pixels, rotations in radians);
 :class:`BlockLevenbergMarquardt` pairs it with optimistix's classical trust region, which sets
-``λ = 1/step_size``. :func:`solve_block_least_squares` runs ``optx.least_squares`` and returns a
-:class:`LeastSquaresResult` with the covariance of the estimate.
+``λ = λ₀/step_size``, and adds MINPACK's gradient test to optimistix's Cauchy termination.
+:func:`solve_block_least_squares` runs ``optx.least_squares`` and returns a :class:`LeastSquaresResult`
+with the covariance of the estimate. With a robust loss (:mod:`diffprocam.fit.robust`) the step is
+iteratively reweighted least squares: ``JᵀWJ`` with ``W = ρ'(‖rᵢ‖²)`` and the exact gradient.
 
 Fixed parameters are masked, not removed, so that one compiled solver serves every model variant: their
 Jacobian columns are zeroed and their diagonal set to one, which makes their step exactly zero. Padding

@@ -37,8 +37,8 @@ from .patterns import decode_gray as decode_gray
 from .patterns import gray_code_bits as gray_code_bits
 from .patterns import gray_code_patterns as gray_code_patterns
 from .rigs import RgbdRig as RgbdRig
-from .rigs import default_procam_rig as default_procam_rig
 from .rigs import board_scene as board_scene
+from .rigs import default_procam_rig as default_procam_rig
 from .rigs import default_rgbd_rig as default_rgbd_rig
 from .rigs import sample_board_poses as sample_board_poses
 from .rigs import scale_camera as scale_camera
@@ -46,6 +46,7 @@ from .scene import Box as Box
 from .scene import Chessboard as Chessboard
 from .scene import Cylinder as Cylinder
 from .scene import Plane as Plane
+from .scene import Scene as Scene
 from .scene import Sphere as Sphere
 from .scene import SurfaceHit as SurfaceHit
 from .scene import board_object_points as board_object_points

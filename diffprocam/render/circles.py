@@ -111,7 +111,9 @@ def detect_circles(
         x, y = _subpixel_peak(contrast, peak_v, peak_u)
         d = np.nan
         if depth is not None:
-            window = np.asarray(depth, np.float64)[max(peak_v - 1, 0) : peak_v + 2, max(peak_u - 1, 0) : peak_u + 2]
+            window = np.asarray(depth, np.float64)[
+                max(peak_v - 1, 0) : peak_v + 2, max(peak_u - 1, 0) : peak_u + 2
+            ]
             good = window[np.isfinite(window) & (window > 0)]
             d = float(np.median(good)) if good.size else np.nan
         ok = peak > min_snr * noise and runner_up < max_runner_up * peak and (depth is None or np.isfinite(d))

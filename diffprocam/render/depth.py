@@ -24,7 +24,7 @@ from .imaging import (
     trace_geometry,
 )
 from .rigs import RgbdRig
-from .scene import cast_rays
+from .scene import Scene, cast_rays
 
 
 class KinectNoise(eqx.Module):
@@ -66,7 +66,7 @@ class DepthRender(eqx.Module):
 
 
 @eqx.filter_jit
-def render_depth(scene: tuple, camera: Camera, rays: Float[Array, "H W 3"] | None = None) -> DepthRender:
+def render_depth(scene: Scene, camera: Camera, rays: Float[Array, "H W 3"] | None = None) -> DepthRender:
     """Exact z-depth per pixel of a camera at the world origin (one ray through each pixel centre)."""
     if rays is None:
         rays = camera_rays(camera)[..., 0, :]
@@ -118,7 +118,7 @@ class RgbdFrame(eqx.Module):
 
 
 def render_rgbd_frame(
-    scene: tuple,
+    scene: Scene,
     rig: RgbdRig,
     key: Array,
     projector_image: Float[Array, "Hp Wp *C"] | None = None,

@@ -23,7 +23,7 @@ import jax.numpy as jnp
 from jaxtyping import Array, Float, UInt8
 
 from ..models import Camera, ProcamRig, Projector, RigidTransform
-from .scene import cast_rays, occluded
+from .scene import Scene, cast_rays, occluded
 
 
 def cast_floats(tree, dtype):
@@ -156,7 +156,7 @@ def _image_window(projector: Projector):
 
 
 def trace_geometry(
-    scene: tuple,
+    scene: Scene,
     origin: Float[Array, "3"],
     directions: Float[Array, "*batch 3"],
     projector: Projector,
@@ -198,7 +198,7 @@ def trace_geometry(
 
 @eqx.filter_jit
 def trace_procam_geometry(
-    scene: tuple,
+    scene: Scene,
     rig: ProcamRig,
     rays: Float[Array, "H W S 3"],
     model: ImagingModel = DEFAULT_MODEL,
@@ -328,7 +328,7 @@ def capture(
 
 
 def render_procam(
-    scene: tuple,
+    scene: Scene,
     rig: ProcamRig,
     projector_image: Float[Array, "Hp Wp *C"],
     model: ImagingModel = DEFAULT_MODEL,

@@ -2,7 +2,7 @@
 
 A scene is a tuple of primitives in one *world* frame (for a rig: the camera's frame, x right, y down,
 z forward, metres). Each primitive answers two questions: where does a ray first meet me
-(:meth:`intersect`, a distance along the ray and the outward normal, ``inf`` on a miss) and what is my
+(:meth:`intersect`, a distance along the ray and the unit normal on the ray's side, ``inf`` on a miss) and what is my
 reflectance there (:meth:`albedo_at`, linear RGB in [0, 1]). :func:`cast_rays` asks every primitive and
 keeps the nearest answer per ray, so casting is one vectorised pass per primitive: jittable,
 vmappable and differentiable in the primitive's parameters and the rays.
@@ -308,6 +308,8 @@ class Cylinder(eqx.Module):
 
 
 Primitive = Plane | Chessboard | Sphere | Box | Cylinder
+# A scene: primitives in one world frame; an object's id is its index.
+Scene = tuple[Primitive, ...]
 
 
 class SurfaceHit(eqx.Module):
@@ -330,7 +332,7 @@ class SurfaceHit(eqx.Module):
 
 
 def cast_rays(
-    scene: tuple, origins: Float[Array, "*#batch 3"], directions: Float[Array, "*batch 3"]
+    scene: Scene, origins: Float[Array, "*#batch 3"], directions: Float[Array, "*batch 3"]
 ) -> SurfaceHit:
     """First hit of each ray ``origin + t · direction`` (``t > 0``) in a scene (a tuple of primitives).
 
@@ -361,7 +363,7 @@ def cast_rays(
 
 
 def occluded(
-    scene: tuple, points: Float[Array, "*batch 3"], targets: Float[Array, "*#batch 3"]
+    scene: Scene, points: Float[Array, "*batch 3"], targets: Float[Array, "*#batch 3"]
 ) -> Bool[Array, "*batch"]:
     """Whether anything in the scene blocks the segment from each point to its target (a shadow ray).
 
