@@ -162,9 +162,10 @@ def test_front_surface_wins_where_two_overlap(setup):
     rig, warper = setup[0], setup[3]
     w, h = CAMERA
     depth = np.full((h, w), 2.0, np.float32)
-    depth[80:130, 100:160] = 1.0
+    card_pixels = np.s_[h // 2 - 25 : h // 2 + 25, w // 2 - 30 : w // 2 + 30]
+    depth[card_pixels] = 1.0
     content = np.zeros((h, w, 3), np.uint8)
-    content[80:130, 100:160] = 255
+    content[card_pixels] = 255
     image = warper(depth, content)
     card = image[..., 0] > 250
     # Inside the card's outline in the projector every pixel shows the card: no holes, no wall through it.

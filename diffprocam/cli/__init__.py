@@ -39,7 +39,8 @@ def build_parser() -> argparse.ArgumentParser:
 def _enable_compilation_cache() -> None:
     """Reuse compiled XLA programs across runs (first calls compile for seconds); opt out with
     ``JAX_COMPILATION_CACHE_DIR=""``."""
-    path = os.environ.get("JAX_COMPILATION_CACHE_DIR", str(pathlib.Path.home() / ".cache" / "diffprocam" / "jax"))
+    cache_home = pathlib.Path(os.environ.get("XDG_CACHE_HOME", pathlib.Path.home() / ".cache"))
+    path = os.environ.get("JAX_COMPILATION_CACHE_DIR", str(cache_home / "diffprocam" / "jax"))
     if path:
         import jax
 

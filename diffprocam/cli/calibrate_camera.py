@@ -4,7 +4,6 @@ import argparse
 import dataclasses
 import glob
 import json
-import os
 import pathlib
 import re
 import sys
@@ -130,14 +129,10 @@ class BoardDetector:
 
 
 def _enable_fitting_runtime() -> None:
-    """float64 for fitting, and a persistent compilation cache so that later runs skip XLA compilation."""
+    """float64 for fitting (the persistent compilation cache is enabled by ``diffprocam.cli.main``)."""
     import jax
 
     jax.config.update("jax_enable_x64", True)
-    cache = os.environ.get("JAX_COMPILATION_CACHE_DIR") or os.path.join(
-        os.environ.get("XDG_CACHE_HOME", os.path.expanduser("~/.cache")), "diffprocam", "jax"
-    )
-    jax.config.update("jax_compilation_cache_dir", cache)
 
 
 def run(args) -> int:
