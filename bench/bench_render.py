@@ -7,6 +7,9 @@ Cases: the per-pattern image (the issue's number), against the same computation 
 whole view from scratch (geometry + one image), against the same without supersampling.
 """
 
+import statistics
+import time
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -25,6 +28,17 @@ from diffprocam.render import (
 )
 
 from .timing import median_ms
+
+
+def _median_cpu_ms(fn, repeats: int = 15) -> float:
+    """Median process CPU time of ``fn()`` (all threads), a check on wall times taken on a shared machine."""
+    fn()
+    times = []
+    for _ in range(repeats):
+        start = time.process_time()
+        fn()
+        times.append((time.process_time() - start) * 1e3)
+    return statistics.median(times)
 
 
 def _numpy_capture(albedo, lit_albedo, uv, pattern, model, rng):
@@ -61,12 +75,16 @@ def run() -> list[dict]:
     scene = board_scene(Chessboard(pose))
     model = ImagingModel(supersample=2)
     rays = camera_rays(rig.camera, 2)
-    geometry = trace_procam_geometry(scene, rig, rays, model)
+    geometry = trace_procam_geometry(scene, rig, rays, model).grey()
     patterns, _ = gray_code_patterns(rig.projector.width, rig.projector.height)
     pattern = jnp.asarray(patterns[10])
     key = jax.random.key(0)
 
-    per_image = median_ms(lambda: capture(geometry, pattern, key, model).block_until_ready(), repeats=15)
+    def one_image():
+        return capture(geometry, pattern, key, model).block_until_ready()
+
+    per_image = median_ms(one_image, repeats=15)
+    per_image_cpu = _median_cpu_ms(one_image)
     albedo = np.asarray(jnp.mean(geometry.albedo, axis=-1))
     lit = np.asarray(jnp.mean(geometry.lit_albedo, axis=-1))
     uv = np.asarray(geometry.projector_uv)
@@ -74,7 +92,7 @@ def run() -> list[dict]:
     numpy_ms = median_ms(lambda: _numpy_capture(albedo, lit, uv, patterns[10], model, rng), repeats=5)
 
     def whole(m, r):
-        return capture(trace_procam_geometry(scene, rig, r, m), pattern, key, m).block_until_ready()
+        return capture(trace_procam_geometry(scene, rig, r, m).grey(), pattern, key, m).block_until_ready()
 
     model_1 = ImagingModel(supersample=1)
     rays_1 = camera_rays(rig.camera, 1)
@@ -86,7 +104,7 @@ def run() -> list[dict]:
             "median_ms": per_image,
             "baseline": "same in NumPy",
             "baseline_ms": numpy_ms,
-            "note": "float32; issue 3 target <= 100 ms",
+            "note": f"float32, CPU time {per_image_cpu:.0f} ms; issue 3 target <= 100 ms",
         },
         {
             "case": "render: 1280x960 view from scratch (trace 2x2 ss + shadows + 1 image)",

@@ -168,15 +168,17 @@ def test_calibrate_procam_cli_against_truth_and_opencv(procam_capture, decoded_v
 
     points = _scene_points(rig)
     ours = _mapping_error(calibration.camera, calibration.projector, calibration.T_projector_camera, points)
-    peer = _mapping_error(*_opencv_moreno_taubin(decoded_views), points)
+    window = calibration.extra["options"]["window_px"]  # the peer gets the same windows
+    peer = _mapping_error(*_opencv_moreno_taubin(decoded_views, window), points)
     print(
         f"\nmapping error camera px + depth -> projector px (mean, 95th pct): ours {ours[0]:.3f} / {ours[1]:.3f},"
         f" OpenCV Moreno-Taubin {peer[0]:.3f} / {peer[1]:.3f}; held-out projector corners {cross:.3f} px"
     )
-    # Half-size images: the issue's full-size targets (0.08 / 0.25 px) are not reached here; the joint
-    # fit must still clearly beat the peer computed on the same decoded maps.
+    # Measured (2026-12-14): ours 0.108 / 0.274, OpenCV 0.449 / 2.193. The issue's targets (0.08 / 0.25,
+    # full-size rig) are near the floor here: the same fit on the true corners with 0.05 px iid noise
+    # gives 0.079 / 0.21 at half size. The joint fit must clearly beat the peer on the same maps.
     assert ours[0] <= 0.6 * peer[0] and ours[1] <= 0.5 * peer[1]
-    assert ours[0] <= 0.5 and ours[1] <= 1.0
+    assert ours[0] <= 0.2 and ours[1] <= 0.5
     # The projector's principal point is far below the image centre (lens shift); it must be found.
     assert abs(float(calibration.projector.cy) - float(rig.projector.cy)) < 5.0
     std = calibration.std["parameters"]
@@ -231,3 +233,34 @@ def test_weak_geometry_is_reported_and_priors_apply():
                                  options=ProcamOptions(fix_camera=True, priors={"projector.cy": (cy, 1.0)}))  # fmt: skip
     assert prior.std["projector.cy"] < 1.0
     assert abs(float(prior.projector.cy) - cy) < 3.0
+
+
+def test_std_cross_validation_and_uncertainty_map_are_honest():
+    """Synthetic corners with known noise: the reported σ covers the true error, held-out projector
+    corners predict at the noise level, and the uncertainty map is small where the boards were."""
+    from diffprocam.fit.procam import cross_validate, projector_uncertainty_map
+
+    rig = default_procam_rig(0.5)
+    board = _board(RigidTransform.identity())
+    X = np.asarray(board.corners())
+    rng = np.random.default_rng(5)
+    cams, projs = [], []
+    for T in sample_board_poses(rig, board, 8, seed=5):
+        p = T.apply(jnp.asarray(X))
+        cams.append(np.asarray(rig.camera.project(p)) + rng.normal(0, 0.1, (len(X), 2)))
+        q = rig.projector.project(rig.T_projector_camera.apply(p))
+        projs.append(np.asarray(q) + rng.normal(0, 0.1, (len(X), 2)))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        result = calibrate_procam([X] * 8, cams, projs, rig.camera.size, rig.projector.size)
+    assert result.warnings == []
+    for name, truth in (("projector.fx", rig.projector.fx), ("projector.cy", rig.projector.cy),
+                        ("camera.cx", rig.camera.cx)):  # fmt: skip
+        device = result.projector if name.startswith("projector") else result.camera
+        error = abs(float(getattr(device, name.split(".")[1])) - float(truth))
+        assert error < 4 * result.std[name], (name, error, result.std[name])
+    held_out = cross_validate([X] * 8, cams, projs, result)
+    assert np.all(held_out > 0.08) and np.all(held_out < 0.3)  # ≈ the 0.1 px noise (×√2 for two devices)
+    umap = projector_uncertainty_map(result)
+    centre = umap[umap.shape[0] // 3 : 2 * umap.shape[0] // 3, umap.shape[1] // 3 : 2 * umap.shape[1] // 3]
+    assert np.nanmax(centre) < 0.2 and np.nanmax(umap) > np.nanmax(centre)

@@ -57,7 +57,7 @@ def register(subparsers) -> None:
     )
     parser.add_argument("--k3", action="store_true", help="estimate k3 on both devices (default: fixed at 0)")
     parser.add_argument(
-        "--window", type=int, default=12, help="local homography half-window, camera px (default 12)"
+        "--window", type=int, help="local homography half-window, camera px (default: 1.1 corner spacings)"
     )
     parser.add_argument(
         "--min-contrast",
@@ -119,6 +119,18 @@ def detect_chessboard(image: np.ndarray, inner_corners: tuple[int, int]) -> np.n
         if 0 <= vi < grey8.shape[0] and 0 <= ui < grey8.shape[1] and grey8[v, u] > grey8[vi, ui]:
             corners = corners[::-1].copy()  # the detector started at the other end (180° turn)
     return corners
+
+
+def auto_window(corner_sets, inner_corners: tuple[int, int]) -> int:
+    """Half-window of the local homographies: 1.1 × the median corner spacing (camera px), 6–48.
+
+    The board is a plane, so the camera→projector map is a homography over it up to the lenses'
+    distortion: a window of about two squares across averages many decoded pixels while distortion stays
+    negligible inside it (on the default rig at half size, 18 px beat 8, 12, 26 and 36). One size for
+    all views keeps one compiled program."""
+    nx = inner_corners[0]
+    spacing = [np.median(np.linalg.norm(np.diff(c.reshape(-1, nx, 2), axis=1), axis=-1)) for c in corner_sets]
+    return int(np.clip(round(1.1 * float(np.median(spacing))), 6, 48))
 
 
 def decode_view(capture_dir: pathlib.Path, manifest, view: str, min_contrast: float):
@@ -231,6 +243,7 @@ def run(args) -> int:
             )
     boards, cam_corners, proj_corners, views, names = [], [], [], [], []
     camera_size = None
+    decoded = []
     for view in manifest.views:
         white, proj_map, valid = decode_view(args.capture, manifest, view, args.min_contrast)
         camera_size = (white.shape[1], white.shape[0])
@@ -239,7 +252,12 @@ def run(args) -> int:
             _progress(f"{view}: chessboard {nx}x{ny} not found in the white image; view skipped")
             views.append({"name": view, "used": False, "reason": "chessboard not found"})
             continue
-        found = projector_corners(corners, proj_map, valid, half_window=args.window)
+        decoded.append((view, corners, proj_map, valid))
+    window = args.window
+    if window is None and decoded:
+        window = auto_window([corners for _, corners, _, _ in decoded], inner)
+    for view, corners, proj_map, valid in decoded:
+        found = projector_corners(corners, proj_map, valid, half_window=window)
         hull = cv2.convexHull(corners.astype(np.float32))
         mask = np.zeros(valid.shape, np.uint8)
         cv2.fillConvexPoly(mask, hull.astype(np.int32), 1)
@@ -253,6 +271,7 @@ def run(args) -> int:
         views.append({"name": view, "used": True, "corners": len(corners), "projector_corners": int(found.ok.sum()),
                       "decode_coverage_image": float(valid.mean()), "decode_coverage_board": board_coverage,
                       "local_fit_rms_px": float(np.nanmedian(found.rms_px)) if found.ok.any() else None})  # fmt: skip
+    del decoded
     if len(boards) < 2:
         raise CommandError(
             f"{args.capture}: the board was found in {len(boards)} views; at least 2 are needed"
@@ -294,7 +313,7 @@ def run(args) -> int:
     std = {"parameters": dict(result.std), "T_projector_camera_units": "rvec radians, t metres",
            "mapping_px": {"median": float(np.nanmedian(umap)), "max": float(np.nanmax(umap))}}  # fmt: skip
     extra = {"warnings": list(result.warnings), "noise_sigma_px": result.sigma_px,
-             "options": {"fix_k3": options.fix_k3, "fix_camera": options.fix_camera},
+             "options": {"fix_k3": options.fix_k3, "fix_camera": options.fix_camera, "window_px": window},
              "parameter_names": list(PARAMETER_NAMES), "covariance": result.cov.tolist()}  # fmt: skip
     if cv_errors is not None:
         extra["cross_validation"] = {"held_out_projector_rms_px": float(np.sqrt(np.nanmean(cv_errors**2))),

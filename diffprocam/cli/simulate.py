@@ -51,7 +51,7 @@ def register(subparsers) -> None:
     procam.add_argument(
         "--patterns", type=pathlib.Path, help="folder with patterns.json to render instead of Gray code"
     )
-    _common(procam, supersample=2)
+    _common(procam, supersample=3)
     procam.set_defaults(handler=run_procam)
     rgbd = kinds.add_parser(
         "rgbd",
@@ -178,7 +178,7 @@ def run_procam(args) -> int:
             rig,
             rays,
             model,
-        )
+        ).grey()
         for j, entry in enumerate(manifest.images):
             image = capture(geometry, patterns[j], jax.random.fold_in(jax.random.fold_in(key, i), j), model)
             _write(args.out / name / entry.file, image)

@@ -59,12 +59,11 @@ from .zhang import intrinsics_from_homographies as intrinsics_from_homographies
 from .zhang import pose_from_homography as pose_from_homography
 # --- end helper "lm"
 # --- helper "procam": projector-camera calibration
-from .procam import PARAMETER_NAMES as PROCAM_PARAMETER_NAMES
 from .procam import ProcamCalibration as ProcamCalibration
 from .procam import ProcamOptions as ProcamOptions
 from .procam import WeakGeometryWarning as WeakGeometryWarning
 from .procam import calibrate_procam as calibrate_procam
-from .procam import cross_validate as cross_validate_procam
+from .procam import cross_validate as cross_validate
 from .procam import projector_uncertainty_map as projector_uncertainty_map
 from .procam_corners import ProjectorCorners as ProjectorCorners
 from .procam_corners import projector_corners as projector_corners

@@ -61,9 +61,18 @@ DEFAULT_MODEL = ImagingModel()
 
 
 def sample_offsets(supersample: int, dtype=jnp.float32) -> Float[Array, "S 2"]:
-    """Sub-pixel offsets of a regular ``supersample × supersample`` grid inside a pixel ``[-0.5, 0.5]²``."""
-    k = (jnp.arange(supersample, dtype=dtype) + 0.5) / supersample - 0.5
-    du, dv = jnp.meshgrid(k, k)
+    """``n²`` sub-pixel offsets (``n = supersample``) inside a pixel ``[-0.5, 0.5]²``: a sheared grid.
+
+    Sample ``(i, j)`` sits at ``((i + (j + ½)/n)/n − ½, (j + (i + ½)/n)/n − ½)``: like a regular grid,
+    but every sample has its own column and row ("n rooks"), so a near-vertical or near-horizontal
+    edge — a chessboard's — is resolved in ``n²`` coverage steps instead of ``n``. That removes most of
+    the bias a regular grid leaves in sub-pixel corner positions; the set stays point-symmetric about
+    the pixel centre, so it adds no shift of its own.
+    """
+    n = supersample
+    i, j = jnp.meshgrid(jnp.arange(n, dtype=dtype), jnp.arange(n, dtype=dtype))
+    du = (i + (j + 0.5) / n) / n - 0.5
+    dv = (j + (i + 0.5) / n) / n - 0.5
     return jnp.stack([du.ravel(), dv.ravel()], axis=-1)
 
 
@@ -118,11 +127,12 @@ class ProcamGeometry(eqx.Module):
     anti-aliased, and the projector's own blur, wider than the spread of a pixel's samples on its image,
     hides the approximation.
 
-    **Fields:** ``albedo`` ``(H, W, 3)``; ``lit_albedo`` ``(H, W, 3)``; ``projector_uv`` ``(H, W, 2)``.
+    **Fields:** ``albedo`` ``(H, W, C)``; ``lit_albedo`` ``(H, W, C)`` (``C`` = 3, or 1 after
+    :meth:`grey`); ``projector_uv`` ``(H, W, 2)``.
     """
 
-    albedo: Float[Array, "H W 3"]
-    lit_albedo: Float[Array, "H W 3"]
+    albedo: Float[Array, "H W C"]
+    lit_albedo: Float[Array, "H W C"]
     projector_uv: Float[Array, "H W 2"]
 
     @classmethod
@@ -136,6 +146,15 @@ class ProcamGeometry(eqx.Module):
         uv = jnp.where(total > 0, uv_weighted, jnp.mean(surface.projector_uv, axis=-2))
         lit = jnp.mean(surface.albedo * surface.irradiance[..., None], axis=-2)
         return cls(jnp.mean(surface.albedo, axis=-2), lit, uv)
+
+    def grey(self) -> "ProcamGeometry":
+        """The same view for a monochrome camera: albedos reduced to their mean once per view, so that
+        shading each pattern reads one channel instead of three."""
+        return ProcamGeometry(
+            jnp.mean(self.albedo, axis=-1, keepdims=True),
+            jnp.mean(self.lit_albedo, axis=-1, keepdims=True),
+            self.projector_uv,
+        )
 
 
 def _image_window(projector: Projector):
@@ -297,7 +316,8 @@ def shade(
         radiance = jnp.mean(radiance, axis=-1, keepdims=True)
     light = bilinear_sample(radiance, geometry.projector_uv)
     exposure = model.ambient * albedo + model.gain * lit_albedo * light
-    exposure = gaussian_blur(exposure, model.camera_blur_px)
+    # Materialise the exposure once: otherwise XLA fuses its bilinear gathers into every blur tap.
+    exposure = gaussian_blur(jax.lax.optimization_barrier(exposure), model.camera_blur_px)
     response = jnp.clip(exposure, 0.0, 1.0)
     if model.camera_gamma != 1.0:
         response = response ** (1.0 / model.camera_gamma)
@@ -324,7 +344,10 @@ def capture(
     grey: bool = True,
 ) -> UInt8[Array, "H W *C"]:
     """The 8-bit image a camera records of a traced view: :func:`shade`, sensor noise, quantisation."""
-    return quantize(add_sensor_noise(shade(geometry, projector_image, model, grey), key, model.noise_sigma))
+    image = jax.lax.optimization_barrier(
+        shade(geometry, projector_image, model, grey)
+    )  # keep the blur unfused
+    return quantize(add_sensor_noise(image, key, model.noise_sigma))
 
 
 def render_procam(
