@@ -51,7 +51,8 @@ def demo_scene(t):
     t = jnp.asarray(t, dtype=jnp.float32)
     eye = jnp.eye(3)
     wall = Plane(RigidTransform(eye, jnp.array([0.0, 0.0, 1.6])), albedo=(0.8, 0.78, 0.72))
-    box = Box(RigidTransform(eye, jnp.array([-0.35, 0.1, 1.3])), (0.12, 0.18, 0.12), albedo=(0.55, 0.6, 0.7))
+    # A slim box: smaller in the image than the ball, so the spotlight's largest-blob start picks the ball.
+    box = Box(RigidTransform(eye, jnp.array([-0.35, 0.1, 1.3])), (0.05, 0.1, 0.05), albedo=(0.55, 0.6, 0.7))
     ball_centre = jnp.stack([0.25 * jnp.sin(1.3 * t), -0.05 + 0.08 * jnp.cos(0.9 * t), 1.0 + 0.1 * jnp.sin(0.7 * t)])
     ball = Sphere(ball_centre, 0.09, albedo=(0.85, 0.5, 0.4))
     return (wall, box, ball)
@@ -114,17 +115,15 @@ def _save_png(path: pathlib.Path, image: np.ndarray) -> None:
 
 
 def _decode_picture(capture: pathlib.Path, view: str) -> np.ndarray:
-    """False-colour camera→projector column/row maps of one view (the capture's own decoder)."""
+    """False-colour projector column (left) and row (right) decoded at every camera pixel of one view."""
     from diffprocam.cli.calibrate_procam import decode_view
 
     manifest = diffprocam.load(capture)
-    decoded = decode_view(capture, manifest, view, min_contrast=10.0)
+    _, projector_map, valid = decode_view(capture, manifest, view, min_contrast=10.0)
     maps = []
     for axis, size in ((0, manifest.projector_width), (1, manifest.projector_height)):
-        values = np.asarray(decoded.uv[..., axis] if hasattr(decoded, "uv") else decoded[axis])
-        valid = np.asarray(decoded.valid) if hasattr(decoded, "valid") else np.isfinite(values)
-        grey = np.clip(np.nan_to_num(values) / size * 255, 0, 255).astype(np.uint8)
-        colour = cv2.applyColorMap(grey, cv2.COLORMAP_TURBO)[..., ::-1]
+        grey = np.clip(np.nan_to_num(projector_map[..., axis]) / size * 255, 0, 255).astype(np.uint8)
+        colour = cv2.applyColorMap(grey, cv2.COLORMAP_TURBO)[..., ::-1].copy()
         colour[~valid] = 0
         maps.append(colour)
     return np.concatenate(maps, axis=1)
@@ -167,7 +166,7 @@ def run_demo(out: pathlib.Path, views: int = 9, frames: int = 300, seed: int = 0
         f"p95 {live['latency_ms']['p95']:.1f} ms")  # fmt: skip
 
     # What the true camera sees when the projector shows the warped frames.
-    model = ImagingModel(ambient=0.15, gain=0.9, noise_sigma=0.0, supersample=1)
+    model = ImagingModel(ambient=0.1, gain=2.5, noise_sigma=0.0, supersample=1)
     rays = camera_rays(truth.camera, 1)
     frame_errors, pictures = [], []
     for k in (0, 10, 20):
