@@ -212,3 +212,13 @@ def test_wrong_shapes_are_rejected():
         camera.unproject(jnp.ones((4, 3)), jnp.ones(4))
     with pytest.raises(ValueError, match="depth"):
         camera.unproject(jnp.ones((4, 2)), jnp.ones(5))
+
+
+@pytest.mark.parametrize("dist", [DIST5, DIST8], ids=["plumb_bob", "rational"])
+def test_closed_form_distortion_jacobian_equals_autodiff(dist):
+    from diffprocam.models.distortion import _distortion_jacobian, distort_normalized
+
+    xy = jnp.asarray(np.random.default_rng(6).uniform(-0.8, 0.8, (20, 2)))
+    auto = jax.vmap(jax.jacfwd(lambda p: distort_normalized(p, jnp.asarray(dist))))(xy)
+    a, b, c, d = _distortion_jacobian(xy, jnp.asarray(dist))
+    np.testing.assert_allclose(jnp.stack([jnp.stack([a, b], -1), jnp.stack([c, d], -1)], -2), auto, atol=1e-12)

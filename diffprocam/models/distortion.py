@@ -39,15 +39,34 @@ def distort_normalized(xy: Float[Array, "*batch 2"], dist: Float[Array, " n"]) -
     return jnp.stack([xd, yd], axis=-1)
 
 
+def _distortion_jacobian(xy, dist):
+    """Entries ``(∂x'/∂x, ∂x'/∂y, ∂y'/∂x, ∂y'/∂y)`` of the distortion's 2×2 Jacobian, in closed form.
+
+    With ``ρ(r²) = num/den`` the radial factor and ``ρ' = dρ/d(r²)``:
+    ``∂x'/∂x = ρ + 2x²ρ' + 2p1 y + 6p2 x``, ``∂x'/∂y = ∂y'/∂x = 2xyρ' + 2p1 x + 2p2 y``,
+    ``∂y'/∂y = ρ + 2y²ρ' + 6p1 y + 2p2 x``.
+    """
+    k1, k2, p1, p2, k3, k4, k5, k6 = _padded(dist)
+    x, y = xy[..., 0], xy[..., 1]
+    r2 = x * x + y * y
+    num = 1 + r2 * (k1 + r2 * (k2 + r2 * k3))
+    den = 1 + r2 * (k4 + r2 * (k5 + r2 * k6))
+    d_num = k1 + r2 * (2 * k2 + 3 * k3 * r2)
+    d_den = k4 + r2 * (2 * k5 + 3 * k6 * r2)
+    radial = num / den
+    d_radial = (d_num * den - num * d_den) / (den * den)
+    cross = 2 * x * y * d_radial + 2 * p1 * x + 2 * p2 * y
+    return (
+        radial + 2 * x * x * d_radial + 2 * p1 * y + 6 * p2 * x,
+        cross,
+        cross,
+        radial + 2 * y * y * d_radial + 6 * p1 * y + 2 * p2 * x,
+    )
+
+
 def _newton_step(xy, target, dist):
-    residual, pullback = jax.linearize(lambda p: distort_normalized(p, dist), xy)
-    # The 2×2 Jacobian from two tangent evaluations, solved in closed form (batch-friendly).
-    e_x = jnp.zeros_like(xy).at[..., 0].set(1.0)
-    e_y = jnp.zeros_like(xy).at[..., 1].set(1.0)
-    col_x, col_y = pullback(e_x), pullback(e_y)
-    a, c = col_x[..., 0], col_x[..., 1]
-    b, d = col_y[..., 0], col_y[..., 1]
-    r = target - residual
+    a, b, c, d = _distortion_jacobian(xy, dist)
+    r = target - distort_normalized(xy, dist)
     det = a * d - b * c
     dx = (d * r[..., 0] - b * r[..., 1]) / det
     dy = (a * r[..., 1] - c * r[..., 0]) / det
