@@ -53,7 +53,9 @@ def demo_scene(t):
     wall = Plane(RigidTransform(eye, jnp.array([0.0, 0.0, 1.6])), albedo=(0.8, 0.78, 0.72))
     # A slim box: smaller in the image than the ball, so the spotlight's largest-blob start picks the ball.
     box = Box(RigidTransform(eye, jnp.array([-0.35, 0.1, 1.3])), (0.05, 0.1, 0.05), albedo=(0.55, 0.6, 0.7))
-    ball_centre = jnp.stack([0.25 * jnp.sin(1.3 * t), -0.05 + 0.08 * jnp.cos(0.9 * t), 1.0 + 0.1 * jnp.sin(0.7 * t)])
+    ball_centre = jnp.stack(
+        [0.25 * jnp.sin(1.3 * t), -0.05 + 0.08 * jnp.cos(0.9 * t), 1.0 + 0.1 * jnp.sin(0.7 * t)]
+    )
     ball = Sphere(ball_centre, 0.09, albedo=(0.85, 0.5, 0.4))
     return (wall, box, ball)
 
@@ -99,9 +101,11 @@ def _intrinsics_table(truth, estimate) -> list[str]:
             rows.append(f"| {device} | {name} | {a:.3f} | {b:.3f} | {b - a:+.3f} | {sigma_text} |")
     T_t, T_e = truth.T_projector_camera, estimate.T_projector_camera
     dR = np.asarray((T_e @ T_t.inverse()).rvec())
-    rows.append(f"| rig | baseline (mm) | {1e3 * np.linalg.norm(np.asarray(T_t.t)):.3f} "
-                f"| {1e3 * np.linalg.norm(np.asarray(T_e.t)):.3f} "
-                f"| {1e3 * np.linalg.norm(np.asarray(T_e.t - T_t.t)):.3f} (vector) | |")
+    rows.append(
+        f"| rig | baseline (mm) | {1e3 * np.linalg.norm(np.asarray(T_t.t)):.3f} "
+        f"| {1e3 * np.linalg.norm(np.asarray(T_e.t)):.3f} "
+        f"| {1e3 * np.linalg.norm(np.asarray(T_e.t - T_t.t)):.3f} (vector) | |"
+    )
     rows.append(f"| rig | rotation error (deg) | | | {np.degrees(np.linalg.norm(dR)):.4f} | |")
     return rows
 
@@ -155,9 +159,11 @@ def run_demo(out: pathlib.Path, views: int = 9, frames: int = 300, seed: int = 0
 
     # Live projection mapping with the estimated calibration; the truth only renders the world.
     live_rig = _live_rig(truth, depth_scale=0.5)
-    source = SimSource(scene_at=demo_scene, rig=live_rig, fps=None, cycle=30, seed=seed)
+    source = SimSource(scene_at=demo_scene, rig=live_rig, fps=30.0, cycle=30, seed=seed)  # a Kinect's rate
     warper = Warper(estimate, camera_size=source.camera_size)
-    content = Layers(Grid(spacing=24, thickness=2, colour=(0, 200, 60)), Spotlight(label="ball", colour=(255, 230, 120)))
+    content = Layers(
+        Grid(spacing=24, thickness=2, colour=(0, 200, 60)), Spotlight(label="ball", colour=(255, 230, 120))
+    )
     sink = open_sink("null", warper.projector_size)
     log(f"demo: live loop, {frames} frames of {source.camera_size[0]}x{source.camera_size[1]} depth -> "
         f"{warper.projector_size[0]}x{warper.projector_size[1]} projector, null sink")  # fmt: skip
@@ -176,7 +182,9 @@ def run_demo(out: pathlib.Path, views: int = 9, frames: int = 300, seed: int = 0
         geometry = trace_procam_geometry(demo_scene(k / 30.0), truth.rig, rays, model)
         seen = np.asarray(shade(geometry, jnp.asarray(projector_image, jnp.float32), model, grey=False))
         seen = np.clip(seen, 0, 255).astype(np.uint8)
-        intended = cv2.resize(content(frame), (truth.camera.width, truth.camera.height), interpolation=cv2.INTER_NEAREST)
+        intended = cv2.resize(
+            content(frame), (truth.camera.width, truth.camera.height), interpolation=cv2.INTER_NEAREST
+        )
         _save_png(out / f"projector_{k:02d}.png", projector_image)
         _save_png(out / f"camera_view_{k:02d}.png", np.concatenate([seen, intended], axis=1))
         pictures.append(k)
@@ -185,17 +193,25 @@ def run_demo(out: pathlib.Path, views: int = 9, frames: int = 300, seed: int = 0
         uv_k = (np.stack([u, v], -1) + 0.5) / 0.5 - 0.5  # depth pixel centres → full-resolution camera pixels
         frame_errors.append(mapping_errors(truth, estimate, uv_k, depth_k[valid].astype(np.float64)))
     scene_errors = np.concatenate(frame_errors)
-    # Keep only surface points the projector lights.
-    _save_png(out / "capture_white.png", cv2.imread(str(capture / "view_00" / "white.png"), cv2.IMREAD_GRAYSCALE))
+    _save_png(
+        out / "capture_white.png", cv2.imread(str(capture / "view_00" / "white.png"), cv2.IMREAD_GRAYSCALE)
+    )
     _save_png(out / "decode_view_00.png", _decode_picture(capture, "view_00"))
 
     summary = {
         "calibration": {
             "rms_px": estimate.rms_px,
-            "mapping_error_px": {"mean": float(errors.mean()), "p95": float(np.percentile(errors, 95)), "n": int(len(errors))},
+            "mapping_error_px": {
+                "mean": float(errors.mean()),
+                "p95": float(np.percentile(errors, 95)),
+                "n": int(len(errors)),
+            },
         },
         "live": live,
-        "live_scene_mapping_error_px": {"mean": float(scene_errors.mean()), "p95": float(np.percentile(scene_errors, 95))},
+        "live_scene_mapping_error_px": {
+            "mean": float(scene_errors.mean()),
+            "p95": float(np.percentile(scene_errors, 95)),
+        },
         "seconds": time.perf_counter() - started,
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
@@ -256,5 +272,10 @@ def _write_report(out, truth, estimate, summary, pictures) -> None:
         "",
     ]
     for k in pictures:
-        lines += [f"![camera view, frame {k}](camera_view_{k:02d}.png)", "", f"![projector frame {k}](projector_{k:02d}.png)", ""]
+        lines += [
+            f"![camera view, frame {k}](camera_view_{k:02d}.png)",
+            "",
+            f"![projector frame {k}](projector_{k:02d}.png)",
+            "",
+        ]
     (out / "report.md").write_text("\n".join(lines))

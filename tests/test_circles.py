@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from diffprocam.render.circles import circle_correspondences, circle_patterns, detect_circles
+from diffprocam.render import circle_correspondences, circle_patterns, detect_circles
 
 PROJECTOR = (320, 240)
 CAMERA = (300, 220)

@@ -221,4 +221,6 @@ def test_closed_form_distortion_jacobian_equals_autodiff(dist):
     xy = jnp.asarray(np.random.default_rng(6).uniform(-0.8, 0.8, (20, 2)))
     auto = jax.vmap(jax.jacfwd(lambda p: distort_normalized(p, jnp.asarray(dist))))(xy)
     a, b, c, d = _distortion_jacobian(xy, jnp.asarray(dist))
-    np.testing.assert_allclose(jnp.stack([jnp.stack([a, b], -1), jnp.stack([c, d], -1)], -2), auto, atol=1e-12)
+    np.testing.assert_allclose(
+        jnp.stack([jnp.stack([a, b], -1), jnp.stack([c, d], -1)], -2), auto, atol=1e-12
+    )

@@ -4,8 +4,7 @@ import numpy as np
 import pytest
 
 from diffprocam.io import PatternManifest
-from diffprocam.render import decode_gray, gray_code_patterns
-from diffprocam.render.phase_shift import phase_shift_patterns, refine_with_phase
+from diffprocam.render import decode_gray, gray_code_patterns, phase_shift_patterns, refine_with_phase
 
 PROJECTOR = (200, 150)
 
@@ -63,15 +62,10 @@ def test_phase_patterns_manifest_and_errors():
 
 
 def test_patterns_phase_cli_round_trips(tmp_path):
-    import argparse
-
-    from diffprocam.cli.patterns_extra import register_phase
+    from diffprocam.cli import main
     from diffprocam.io import load
 
-    parser = argparse.ArgumentParser()
-    register_phase(parser.add_subparsers(dest="kind"))
-    args = parser.parse_args(["phase", "--projector", "64x32", "--out", str(tmp_path), "--steps", "4"])
-    assert args.handler(args) == 0
+    assert main(["patterns", "phase", "--projector", "64x32", "--out", str(tmp_path), "--steps", "4"]) == 0
     manifest = load(tmp_path / "patterns.json")
     phases = [e for e in manifest.images if e.role == "phase"]
     assert len(phases) == 8 and phases[3].extra == {"step": 3, "steps": 4, "period": 16}

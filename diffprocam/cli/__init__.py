@@ -26,13 +26,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for name in _COMMAND_MODULES:
-        try:
-            module = importlib.import_module(f"diffprocam.cli.{name}")
-        except ModuleNotFoundError as error:
-            if error.name != f"diffprocam.cli.{name}":
-                raise
-            continue  # a subcommand whose module has not landed yet is simply not offered
-        module.register(subparsers)
+        importlib.import_module(f"diffprocam.cli.{name}").register(subparsers)
     return parser
 
 

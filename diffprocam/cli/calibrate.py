@@ -9,10 +9,4 @@ def register(subparsers) -> None:
     parser = subparsers.add_parser("calibrate", help="calibrate a camera or a projector-camera rig")
     calibrate_subparsers = parser.add_subparsers(dest="calibrate_command", metavar="TARGET", required=True)
     for name in _CALIBRATE_MODULES:
-        try:
-            module = importlib.import_module(f"diffprocam.cli.{name}")
-        except ModuleNotFoundError as error:
-            if error.name != f"diffprocam.cli.{name}":
-                raise
-            continue
-        module.register(calibrate_subparsers)
+        importlib.import_module(f"diffprocam.cli.{name}").register(calibrate_subparsers)

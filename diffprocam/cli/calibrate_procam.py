@@ -154,7 +154,7 @@ def decode_view(capture_dir: pathlib.Path, manifest, view: str, min_contrast: fl
         )
     u, v, valid = decoded.u, decoded.v, decoded.valid
     if any(entry.role == "phase" for entry in patterns.images):
-        from ..render.phase_shift import refine_with_phase
+        from ..render import refine_with_phase
 
         u, v, valid, _ = refine_with_phase(stack, patterns, u, v, valid, min_amplitude=4.0 * scale)
     proj_map = np.stack([np.asarray(u), np.asarray(v)], axis=-1).astype(np.float64)

@@ -28,7 +28,9 @@ def register(subparsers) -> None:
     parser.add_argument("--views", type=int, default=9, help="board poses to capture (default 9)")
     parser.add_argument("--frames", type=int, default=300, help="live frames to run (default 300)")
     parser.add_argument("--seed", type=int, default=0, help="board poses, noise and scene (default 0)")
-    parser.add_argument("--scale", type=float, default=1.0, help="image size factor of the simulated rig (default 1)")
+    parser.add_argument(
+        "--scale", type=float, default=1.0, help="image size factor of the simulated rig (default 1)"
+    )
     parser.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
     parser.set_defaults(handler=run)
 

@@ -11,10 +11,4 @@ def register(subparsers) -> None:
     )
     fit_subparsers = parser.add_subparsers(dest="fit_command", metavar="MODEL", required=True)
     for name in _FIT_MODULES:
-        try:
-            module = importlib.import_module(f"diffprocam.cli.{name}")
-        except ModuleNotFoundError as error:
-            if error.name != f"diffprocam.cli.{name}":
-                raise
-            continue
-        module.register(fit_subparsers)
+        importlib.import_module(f"diffprocam.cli.{name}").register(fit_subparsers)

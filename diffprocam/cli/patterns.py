@@ -42,6 +42,9 @@ def register(subparsers) -> None:
     )
     gray.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
     gray.set_defaults(handler=run_graycode)
+    from .patterns_phase import register_phase
+
+    register_phase(kinds)
 
 
 def run_graycode(args) -> int:

@@ -1,5 +1,7 @@
-"""Geometric models: cameras, projectors, rigid transforms. Pure JAX; imports nothing else of ours."""
+"""Geometric models: cameras, projectors, rigid transforms, the direct depth→projector matrix, the trifocal
+tensor. Pure JAX; imports nothing else of ours."""
 
+from . import trifocal as trifocal
 from .camera import Camera as Camera
 from .camera import InvalidModelError as InvalidModelError
 from .camera import Projector as Projector
@@ -13,4 +15,3 @@ from .lie import so3_exp as so3_exp
 from .lie import so3_log as so3_log
 from .rig import ProcamRig as ProcamRig
 from .transform import RigidTransform as RigidTransform
-from . import trifocal as trifocal

@@ -3,6 +3,10 @@
 Pure JAX, float32 by default; nothing here touches files (``diffprocam.cli`` writes the images).
 """
 
+from .circles import CircleDetection as CircleDetection
+from .circles import circle_correspondences as circle_correspondences
+from .circles import circle_patterns as circle_patterns
+from .circles import detect_circles as detect_circles
 from .depth import ROOM_LIGHT_MODEL as ROOM_LIGHT_MODEL
 from .depth import DepthRender as DepthRender
 from .depth import KinectNoise as KinectNoise
@@ -36,6 +40,8 @@ from .patterns import GrayDecoding as GrayDecoding
 from .patterns import decode_gray as decode_gray
 from .patterns import gray_code_bits as gray_code_bits
 from .patterns import gray_code_patterns as gray_code_patterns
+from .phase_shift import phase_shift_patterns as phase_shift_patterns
+from .phase_shift import refine_with_phase as refine_with_phase
 from .rigs import RgbdRig as RgbdRig
 from .rigs import board_scene as board_scene
 from .rigs import default_procam_rig as default_procam_rig

@@ -1,6 +1,6 @@
 """``diffprocam patterns phase``: Gray codes plus N-step phase shift, for sub-pixel decoding.
 
-Hooked into ``diffprocam patterns`` by ``register_phase(kinds)`` on its ``KIND`` subparsers.
+Hooked into ``diffprocam patterns`` (``cli/patterns.py``) through :func:`register_phase`.
 """
 
 import argparse
@@ -42,8 +42,7 @@ def register_phase(kinds) -> None:
 
 
 def run_phase(args) -> int:
-    from ..render import gray_code_patterns
-    from ..render.phase_shift import phase_shift_patterns
+    from ..render import gray_code_patterns, phase_shift_patterns
 
     width, height = args.projector
     gray, gray_manifest = gray_code_patterns(width, height)
