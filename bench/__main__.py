@@ -10,8 +10,6 @@ import pathlib
 import platform
 import sys
 
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-
 
 def main() -> int:
     here = pathlib.Path(__file__).parent

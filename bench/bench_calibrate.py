@@ -8,21 +8,10 @@ criteria (30 iterations, ε = DBL_EPSILON) and flags. The first call of each vie
 compile time; with ``JAX_COMPILATION_CACHE_DIR`` set it is a cache load after the first run ever.
 """
 
-import os
 import time
 
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-os.environ.setdefault(
-    "JAX_COMPILATION_CACHE_DIR", os.path.join(os.path.dirname(__file__), "..", ".cache", "jax")
-)
-
 import cv2
-import jax
 import numpy as np
-
-jax.config.update("jax_enable_x64", True)
-jax.config.update("jax_compilation_cache_dir", os.environ["JAX_COMPILATION_CACHE_DIR"])
-jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
 
 from diffprocam.fit import calibrate_camera  # noqa: E402
 

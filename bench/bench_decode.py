@@ -10,15 +10,8 @@ RANSAC) on those maps. Baseline: the issue's budget of 1 s for decoding; the ups
 of the real data (kamino410/procam-calibration) spends 5.1 s on 5 poses, mostly in its per-corner loop.
 """
 
-import os
-
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-
-import jax
 import jax.numpy as jnp
 import numpy as np
-
-jax.config.update("jax_enable_x64", True)
 
 from diffprocam.fit.procam_corners import projector_corners  # noqa: E402
 from diffprocam.render import decode_gray, gray_code_patterns  # noqa: E402

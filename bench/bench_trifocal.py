@@ -7,20 +7,11 @@ jitted. No OpenCV equivalent (OpenCV has no trifocal tensor). Median of 7 after 
 warm-up (compile, or a cache load with ``JAX_COMPILATION_CACHE_DIR``) is reported in the note.
 """
 
-import os
 import pathlib
 import sys
 import time
 
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-os.environ.setdefault(
-    "JAX_COMPILATION_CACHE_DIR", os.path.join(os.path.dirname(__file__), "..", ".cache", "jax")
-)
-
 import jax
-
-jax.config.update("jax_enable_x64", True)
-jax.config.update("jax_compilation_cache_dir", os.environ["JAX_COMPILATION_CACHE_DIR"])
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent.parent))
 from diffprocam.fit import fit_trifocal  # noqa: E402

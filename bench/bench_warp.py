@@ -9,10 +9,6 @@ transform (same model, distortion included), a 1-pixel z-buffered splat by ``np.
 size of a projected depth pixel — a footprint splat, front-most wins — and the point colours gathered.
 """
 
-import os
-
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-
 import cv2
 import jax
 import jax.numpy as jnp
