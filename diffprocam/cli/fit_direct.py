@@ -1,8 +1,6 @@
 """``diffprocam fit direct``: the direct depth-camera → projector matrix from a CSV of correspondences."""
 
 import argparse
-import csv
-import io as _stringio
 import json
 import pathlib
 import sys
@@ -61,40 +59,17 @@ def read_correspondences(path: pathlib.Path) -> tuple[np.ndarray, np.ndarray, np
 
     Errors name the file and line.
     """
-    from ..io.textfile import read_text
+    from ..io.csv_columns import read_csv_columns
 
-    reader = csv.reader(_stringio.StringIO(read_text(path)))
-    header = next(reader, None)
-    if header is None:
-        raise CommandError(f"{path}: empty file, expected a header row {','.join(COLUMNS)}")
-    names = [name.strip().lower() for name in header]
-    missing = [c for c in COLUMNS if c not in names]
-    if missing:
-        raise CommandError(
-            f"{path}: line 1: header lacks column(s) {', '.join(missing)}; got {','.join(names)}"
-        )
-    index = [names.index(c) for c in COLUMNS]
-    rows, skipped = [], 0
-    for line_number, row in enumerate(reader, start=2):
-        if not row or all(not cell.strip() for cell in row):
-            continue
-        if len(row) < len(names):
-            raise CommandError(f"{path}: line {line_number}: expected {len(names)} values, got {len(row)}")
-        try:
-            x_c, y_c, d_c, x_p, y_p = (float(row[i]) for i in index)
-        except ValueError:
-            raise CommandError(
-                f"{path}: line {line_number}: expected numbers in {','.join(COLUMNS)}"
-            ) from None
-        if not np.all(np.isfinite([x_c, y_c, x_p, y_p])):
-            raise CommandError(f"{path}: line {line_number}: non-finite pixel coordinate")
-        if not (np.isfinite(d_c) and d_c > 0):
-            skipped += 1  # DESIGN §1: 0, NaN and inf depths mean "no measurement"
-            continue
-        rows.append((x_c, y_c, d_c, x_p, y_p))
-    if not rows:
+    data, lines = read_csv_columns(path, COLUMNS)
+    bad_pixel = ~np.all(np.isfinite(data[:, [0, 1, 3, 4]]), axis=1)
+    if bad_pixel.any():
+        raise CommandError(f"{path}: line {lines[bad_pixel][0]}: non-finite pixel coordinate")
+    has_depth = np.isfinite(data[:, 2]) & (data[:, 2] > 0)  # DESIGN §1: 0, NaN and inf mean "no measurement"
+    skipped = int(np.sum(~has_depth))
+    if not has_depth.any():
         raise CommandError(f"{path}: no correspondences with a valid depth ({skipped} rows without one)")
-    data = np.asarray(rows, dtype=np.float64)
+    data = data[has_depth]
     return data[:, 0:2], data[:, 2], data[:, 3:5], skipped
 
 

@@ -1,10 +1,7 @@
 """``diffprocam fit trifocal``: the trifocal tensor of two cameras and a projector from pixel triplets."""
 
 import argparse
-import csv
-import io as _stringio
 import json
-import math
 import pathlib
 
 import jax
@@ -61,38 +58,14 @@ def register(subparsers) -> None:
 
 def read_triplets(path: pathlib.Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The columns ``x1 … y3`` of a CSV file as three ``(n, 2)`` arrays; errors name the file and line."""
-    from ..io.textfile import read_text
+    from ..io.csv_columns import read_csv_columns
 
-    text = read_text(path)
-    reader = csv.reader(_stringio.StringIO(text))
-    header = next(reader, None)
-    if header is None:
-        raise CommandError(f"{path}: empty file, expected a header row {','.join(COLUMNS)}")
-    names = [name.strip().lower() for name in header]
-    missing = [c for c in COLUMNS if c not in names]
-    if missing:
-        raise CommandError(
-            f"{path}: line 1: header lacks column(s) {', '.join(missing)}; got {','.join(names)}"
-        )
-    index = [names.index(c) for c in COLUMNS]
-    rows = []
-    for line_number, row in enumerate(reader, start=2):
-        if not row or all(not cell.strip() for cell in row):
-            continue
-        if len(row) < len(names):
-            raise CommandError(f"{path}: line {line_number}: expected {len(names)} values, got {len(row)}")
-        try:
-            values = [float(row[i]) for i in index]
-        except ValueError:
-            raise CommandError(
-                f"{path}: line {line_number}: expected numbers in {','.join(COLUMNS)}"
-            ) from None
-        if not all(math.isfinite(v) for v in values):
-            raise CommandError(f"{path}: line {line_number}: non-finite value")
-        rows.append(values)
-    if len(rows) < 7:
-        raise CommandError(f"{path}: the trifocal tensor needs at least 7 correspondences, got {len(rows)}")
-    data = np.asarray(rows)
+    data, lines = read_csv_columns(path, COLUMNS)
+    non_finite = ~np.all(np.isfinite(data), axis=1)
+    if non_finite.any():
+        raise CommandError(f"{path}: line {lines[non_finite][0]}: non-finite value")
+    if len(data) < 7:
+        raise CommandError(f"{path}: the trifocal tensor needs at least 7 correspondences, got {len(data)}")
     return data[:, 0:2], data[:, 2:4], data[:, 4:6]
 
 
