@@ -15,13 +15,9 @@ from jaxtyping import ArrayLike, Float
 
 from .linear import (
     apply_homogeneous,
-    as_points,
-    check_not_collinear,
-    hartley_normalization,
     homography_core,
     normalize_homography,
-    require_count,
-    require_same_length,
+    normalized_homography_points,
     transfer_residual,
 )
 from .ransac import ransac
@@ -76,13 +72,7 @@ def fit_homography(
     """
     if method not in METHODS:
         raise ValueError(f"method: expected one of {', '.join(METHODS)}, got {method!r}")
-    src = as_points(src, 2, "src")
-    dst = as_points(dst, 2, "dst")
-    require_same_length(src, dst, "src, dst")
-    require_count(src.shape[0], 4, "a homography")
-    check_not_collinear(src, "src")
-    check_not_collinear(dst, "dst")
-    T1, T2 = hartley_normalization(src), hartley_normalization(dst)
+    src, dst, T1, T2 = normalized_homography_points(src, dst)
     data = (jnp.asarray(apply_homogeneous(T1, src)), jnp.asarray(apply_homogeneous(T2, dst)))
     if method == "ransac":
         found = ransac(

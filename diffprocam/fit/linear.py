@@ -309,6 +309,20 @@ def normalize_homography(H: np.ndarray) -> np.ndarray:
     return H / np.linalg.norm(H)
 
 
+def normalized_homography_points(src, dst):
+    """Validated ``src``, ``dst`` ``(n, 2)`` and their Hartley normalisations ``T1``, ``T2`` ``(3, 3)``.
+
+    **Raises:** as :func:`homography_dlt`.
+    """
+    src = as_points(src, 2, "src")
+    dst = as_points(dst, 2, "dst")
+    require_same_length(src, dst, "src, dst")
+    require_count(src.shape[0], 4, "a homography")
+    check_not_collinear(src, "src")
+    check_not_collinear(dst, "dst")
+    return src, dst, hartley_normalization(src), hartley_normalization(dst)
+
+
 def homography_dlt(src: Float[ArrayLike, "n 2"], dst: Float[ArrayLike, "n 2"]) -> np.ndarray:
     """The normalised DLT homography ``H`` with ``dst ~ H src`` (Hartley & Zisserman, alg. 4.2).
 
@@ -320,13 +334,7 @@ def homography_dlt(src: Float[ArrayLike, "n 2"], dst: Float[ArrayLike, "n 2"]) -
     **Raises:** :class:`ShapeMismatchError`, :class:`NonFiniteInputError`, :class:`TooFewPointsError`,
     :class:`CollinearPointsError`.
     """
-    src = as_points(src, 2, "src")
-    dst = as_points(dst, 2, "dst")
-    require_same_length(src, dst, "src, dst")
-    require_count(src.shape[0], 4, "a homography")
-    check_not_collinear(src, "src")
-    check_not_collinear(dst, "dst")
-    T1, T2 = hartley_normalization(src), hartley_normalization(dst)
+    src, dst, T1, T2 = normalized_homography_points(src, dst)
     Hn = np.asarray(
         homography_core(jnp.asarray(apply_homogeneous(T1, src)), jnp.asarray(apply_homogeneous(T2, dst)))
     )
