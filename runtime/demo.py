@@ -41,6 +41,7 @@ from diffprocam.render import (
 )
 
 from .content import Grid, Layers, Spotlight
+from .frames import Frame
 from .loop import LiveLoop
 from .sinks import open_sink
 from .sources.sim import SimSource
@@ -90,14 +91,13 @@ def _visible_random_points(truth, n: int, seed: int):
 
 def _intrinsics_table(truth, estimate) -> list[str]:
     rows = ["| device | parameter | truth | estimate | error | 1σ |", "|---|---|---:|---:|---:|---:|"]
-    std = estimate.std or {}
+    std = (estimate.std or {}).get("parameters", {})  # "device.name" -> 1σ, as calibrate procam writes it
     for device in ("camera", "projector"):
         t, e = getattr(truth, device), getattr(estimate, device)
-        device_std = std.get(device, {}) if isinstance(std.get(device), dict) else {}
         for name in ("fx", "fy", "cx", "cy"):
             a, b = float(getattr(t, name)), float(getattr(e, name))
-            sigma = device_std.get(name)
-            sigma_text = f"{float(sigma):.3f}" if isinstance(sigma, int | float) else ""
+            sigma = std.get(f"{device}.{name}")
+            sigma_text = f"{float(sigma):.3f}" if sigma is not None else ""
             rows.append(f"| {device} | {name} | {a:.3f} | {b:.3f} | {b - a:+.3f} | {sigma_text} |")
     T_t, T_e = truth.T_projector_camera, estimate.T_projector_camera
     dR = np.asarray((T_e @ T_t.inverse()).rvec())
@@ -139,7 +139,7 @@ def _live_rig(truth, depth_scale: float) -> RgbdRig:
     return RgbdRig(sensor, sensor, truth.projector, RigidTransform.identity(), truth.T_projector_camera)
 
 
-def run_demo(out: pathlib.Path, views: int = 9, frames: int = 300, seed: int = 0, scale: float = 1.0,
+def run_demo(out: pathlib.Path, views: int = 9, frames: int = 150, seed: int = 0, scale: float = 1.0,
              log=print) -> dict:  # fmt: skip
     """Run the main job into ``out`` and return the summary written to ``out/summary.json``."""
     jax.config.update("jax_enable_x64", True)
@@ -177,7 +177,7 @@ def run_demo(out: pathlib.Path, views: int = 9, frames: int = 300, seed: int = 0
     frame_errors, pictures = [], []
     for k in (0, 10, 20):
         depth_k, colour_k = source.frames[k]
-        frame = _frame(k, depth_k, colour_k)
+        frame = Frame(k, 0.0, depth_k, colour_k)
         projector_image = warper(depth_k, content(frame))
         geometry = trace_procam_geometry(demo_scene(k / 30.0), truth.rig, rays, model)
         seen = np.asarray(shade(geometry, jnp.asarray(projector_image, jnp.float32), model, grey=False))
@@ -218,12 +218,6 @@ def run_demo(out: pathlib.Path, views: int = 9, frames: int = 300, seed: int = 0
     _write_report(out, truth, estimate, summary, pictures)
     log(f"demo: report written to {out / 'report.md'} ({summary['seconds']:.0f} s)")
     return summary
-
-
-def _frame(index, depth, colour):
-    from .frames import Frame
-
-    return Frame(index, 0.0, depth, colour)
 
 
 def _write_report(out, truth, estimate, summary, pictures) -> None:

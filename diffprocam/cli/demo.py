@@ -26,7 +26,7 @@ def register(subparsers) -> None:
     )
     parser.add_argument("--out", type=pathlib.Path, default=pathlib.Path("out/demo"), help="output folder")
     parser.add_argument("--views", type=int, default=9, help="board poses to capture (default 9)")
-    parser.add_argument("--frames", type=int, default=300, help="live frames to run (default 300)")
+    parser.add_argument("--frames", type=int, default=150, help="live frames to run (default 150)")
     parser.add_argument("--seed", type=int, default=0, help="board poses, noise and scene (default 0)")
     parser.add_argument(
         "--scale", type=float, default=1.0, help="image size factor of the simulated rig (default 1)"
