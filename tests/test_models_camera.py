@@ -6,7 +6,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from diffprocam import Camera, Projector
@@ -91,16 +91,23 @@ def _unproject_project(camera, points):
     k2=st.floats(-0.05, 0.05),
     p=st.tuples(st.floats(-0.002, 0.002), st.floats(-0.002, 0.002)),
 )
+# Found by hypothesis: the corner pixel lies beyond the fold of k1 = −0.28 (no preimage → NaN).
+@example(uv=np.zeros((7, 2)), depth=1.0, fx=1029.0, aspect=1.0, k1=-0.28125, k2=0.0, p=(0.0, 0.0))
 def test_unproject_project_round_trip(uv, depth, fx, aspect, k1, k2, p):
     camera = Camera(fx, fx * aspect, 640.0, 400.0, 1280, 800, dist=[k1, k2, p[0], p[1], 0.0])
     pixels = uv * np.array([1279.0, 799.0])
     back = np.asarray(_reproject(camera, pixels, jnp.full(7, depth)))
     finite = np.all(np.isfinite(back), axis=-1)
-    # Strong pincushion with a small focal length can fold the model inside the image; those pixels
-    # must come back as NaN (reported), never as a wrong point.
+    # Pixels beyond the fold of the radial polynomial (strong barrel distortion, wide field) have no
+    # preimage: they must come back as NaN (reported), never as a wrong point ...
     np.testing.assert_allclose(back[finite], pixels[finite], atol=1e-8)
-    if k1 <= 0.0 and fx >= 600.0:
-        assert finite.all()
+    # ... and every pixel safely inside the invertible disc must come back.
+    r = np.linspace(0.0, 4.0, 40001)
+    r_distorted = r * (1 + k1 * r**2 + k2 * r**4)
+    rising = np.diff(r_distorted) > 0
+    fold = r_distorted[: np.argmin(rising) + 1].max() if not rising.all() else np.inf
+    xy = (pixels - [640.0, 400.0]) / [fx, fx * aspect]
+    assert finite[np.linalg.norm(xy, axis=-1) < 0.97 * fold].all()
 
 
 @settings(max_examples=40, deadline=None)
