@@ -31,6 +31,10 @@ def test_warp_command_end_to_end(tmp_path, capsys):
     assert "expected a single-channel depth image" in capsys.readouterr().err
     bad[bad.index("--depth") + 1] = str(tmp_path / "missing.png")
     assert main(bad) == 2
+    assert "--depth: no such file" in capsys.readouterr().err
+    (tmp_path / "not_an_image.png").write_bytes(b"not a PNG")
+    bad[bad.index("--depth") + 1] = str(tmp_path / "not_an_image.png")
+    assert main(bad) == 2
     assert "cannot read" in capsys.readouterr().err
     assert main([*args, "--projector", "12by8"]) == 2
     assert "--projector: expected WxH" in capsys.readouterr().err

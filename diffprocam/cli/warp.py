@@ -1,6 +1,7 @@
 """``diffprocam warp``: one depth image + camera-space content → the projector image (DESIGN §3)."""
 
 import json
+import os
 import time
 
 from . import CommandError
@@ -61,6 +62,9 @@ def run(args) -> int:
             f"--depth-scale: expected a positive number of metres per unit, got {args.depth_scale}"
         )
     calibration = load(args.calib)
+    for option, path in (("--depth", args.depth), ("--image", args.image)):
+        if not os.path.isfile(path):
+            raise CommandError(f"{option}: no such file {path}")
     raw = cv2.imread(args.depth, cv2.IMREAD_UNCHANGED)
     if raw is None:
         raise CommandError(f"--depth: cannot read an image from {args.depth}")
