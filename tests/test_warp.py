@@ -8,7 +8,7 @@ import pytest
 import warp_scenes as ws
 
 from diffprocam.io import DirectCalibration
-from diffprocam.render import Warper
+from diffprocam.render import Warper, rasterize_depth_mesh
 
 ARTIFACTS = pathlib.Path(__file__).resolve().parent.parent / "out" / "test-artifacts" / "warp"
 CAMERA, PROJECTOR = (384, 318), (960, 600)  # Kinect v2 and a 1280×800 projector at 3/4 resolution
@@ -22,10 +22,12 @@ def setup():
     return rig, scene, depth, Warper(rig)
 
 
-def test_matches_ray_cast_ideal_with_occlusions(setup):
+@pytest.mark.parametrize("backend", ["cpu", "jax"])
+def test_matches_ray_cast_ideal_with_occlusions(setup, backend):
     """Boxes and a ball before a wall, lens-shifted projector: lit where the camera sees, right colour,
-    dark where it cannot see (shadows of the boxes, outside its image)."""
+    dark where it cannot see (shadows of the boxes, outside its image) — with either rasteriser."""
     rig, scene, depth, warper = setup
+    warper = warper if backend == "cpu" else Warper(rig, backend="jax")
     content = ws.content_image(*CAMERA)
     ideal, seen = ws.ideal_projector_image(rig, scene, content)
     image = warper(depth, content)
@@ -47,8 +49,8 @@ def test_matches_ray_cast_ideal_with_occlusions(setup):
         ("ideal", ideal.round().astype(np.uint8)),
         ("error", error_map),
     ):
-        cv2.imwrite(str(ARTIFACTS / f"{name}.png"), picture[..., ::-1])
-    print(f"coverage {coverage:.4%}, colour error {colour_error:.3f}, leak {leak:.4%}")
+        cv2.imwrite(str(ARTIFACTS / f"{name}-{backend}.png"), picture[..., ::-1])
+    print(f"{backend}: coverage {coverage:.4%}, colour error {colour_error:.3f}, leak {leak:.4%}")
     assert coverage >= 0.995
     assert colour_error <= 3.0
     assert leak <= 0.005
@@ -175,3 +177,42 @@ def test_front_surface_wins_where_two_overlap(setup):
     assert np.all(card[inner])
     expected = 50 * 60 * float(rig.projector.fx / rig.camera.fx) ** 2
     assert 0.8 * expected < card.sum() < 1.2 * expected
+
+
+def test_cpu_and_jax_rasterisers_agree(setup):
+    """The numba scanline rasteriser and the JAX mesh walk light the same pixels from the same places
+    (they differ only in how far a surface reaches into a dropped quad at a corner: half a pixel each way)."""
+    rig, _, depth, cpu = setup
+    jax_warper = Warper(rig, backend="jax")
+    uv_cpu, lit_cpu = cpu.lookup(depth)
+    uv_jax, lit_jax = jax_warper.lookup(depth)
+    both = lit_cpu & lit_jax
+    disagree = (lit_cpu != lit_jax).mean()
+    print(
+        f"lit disagree {disagree:.4%}, median |Δuv| {np.median(np.abs(uv_cpu[both] - uv_jax[both])):.2e} px"
+    )
+    assert disagree < 5e-3
+    assert np.median(np.abs(uv_cpu[both] - uv_jax[both])) < 1e-3
+    with pytest.raises(ValueError, match="backend"):
+        Warper(rig, backend="gpu")
+
+
+def test_the_rasteriser_is_deterministic_whatever_the_bands(setup):
+    """Bands split the projector rows between threads; each owns its pixels, so the maps are bit-equal."""
+    rig, _, depth, warper = setup
+    planes = warper.mapping(np.where(np.isfinite(depth) & (depth > 0), depth, 1.0).astype(np.float32))
+    args = (
+        *(np.asarray(p) for p in planes),
+        depth,
+        warper.projector_size,
+        warper.max_depth_jump,
+        warper.orientation,
+    )
+    one = rasterize_depth_mesh(*args, bands=1)
+    for bands in (2, 7):
+        for a, b in zip(one, rasterize_depth_mesh(*args, bands=bands), strict=True):
+            assert np.array_equal(a, b)
+    with pytest.raises(ValueError, match="one shape"):
+        rasterize_depth_mesh(args[0], args[1][:-1], *args[2:])
+    with pytest.raises(ValueError, match="out"):
+        rasterize_depth_mesh(*args, out=tuple(np.empty((3, 3), np.float32) for _ in range(3)))

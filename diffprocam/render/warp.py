@@ -8,11 +8,15 @@ barycentric interpolation, and the colour is the content sampled bilinearly ther
 without depth, with a relative depth jump above ``max_depth_jump`` (they span an occlusion: the
 report's geometry shader drops them) or seen from behind by the projector (their projector-space
 orientation is flipped: the projector cannot light the side the camera sees) are dropped, so nothing
-is lit where the camera cannot see.
+is lit where the camera cannot see; each depth pixel still stands for the surface within half a pixel
+of its centre, so surfaces reach halfway across a dropped quad.
 
-*How it is rasterised, and why.* Scatters run serially on XLA's CPU backend, so scattering every
-projector pixel a triangle covers (≈ 3.5 M candidates for a 512×424 mesh in a 1280×800 projector) is
-several times too slow. Instead, visibility is resolved on a coarse grid of ``cell × cell`` projector
+Two rasterisers do this job. On the CPU, :func:`~diffprocam.render.rasterize_depth_mesh` (compiled
+with numba) scan-converts the triangles into a z-buffer: XLA's CPU backend runs scatters serially, far
+too slowly for a frame budget. On an accelerator, :func:`forward_warp_lookup` does it in JAX, as
+described next.
+
+*The JAX rasteriser.* Visibility is resolved on a coarse grid of ``cell × cell`` projector
 pixels (``cell`` ≈ the projected size of a depth pixel) with one scatter-min of packed
 ``(depth bits << 32) | quad`` keys, one per quad at its centre — a deterministic z-buffer. From the
 front-most quad of each cell, the cell centre *walks the mesh in camera space*: it inverts the affine
@@ -20,13 +24,13 @@ map of the current quad's triangles (exact for a triangle) and, if not inside, m
 inverse points to; on a continuous surface it lands in the covering triangle in a step or two, across
 an occlusion it steps over the dropped quads onto the surface behind or ends in one (dark). Each
 projector pixel then extrapolates the affine models of the four cell centres around it (a broadcast),
-keeps those whose camera point has a depth measurement at a consistent depth within half a pixel (each
-depth pixel stands for the surface within half a pixel of its centre) and takes the nearest to the
-projector: a per-pixel z-test. The colour lookup is ``cv2.remap``.
+keeps those whose camera point has a depth measurement at a consistent depth within half a pixel
+and takes the nearest to the projector: a per-pixel z-test.
 
-Content with another resolution than the depth image (a 1920×1080 colour image registered to
-512×424 depth) is assumed to cover the same field of view as the depth camera: camera pixel ``u`` maps
-to content pixel ``(u + 0.5)·W/w − 0.5`` (pixel centres, DESIGN §1).
+The colour lookup is ``cv2.remap`` on the CPU. Content with another resolution than the depth image
+(a 1920×1080 colour image registered to 512×424 depth) is assumed to cover the same field of view as
+the depth camera: camera pixel ``u`` maps to content pixel ``(u + 0.5)·W/w − 0.5`` (pixel centres,
+DESIGN §1).
 """
 
 import functools
@@ -39,6 +43,7 @@ import numpy as np
 from jaxtyping import Array, Float
 
 from ..models import Camera, DirectMatrix, Projector, RigidTransform
+from .mesh_raster import rasterize_depth_mesh
 
 _INSIDE_EPS = 1e-4  # barycentric slack: neighbouring triangles share edges, so no pixel falls between
 
@@ -379,6 +384,12 @@ def forward_warp_lookup(
     return _per_pixel(found, model, pixel_depth, projector_size, (w, h), cell, max_depth_jump)
 
 
+@jax.jit
+def _projector_planes(mapping, depth: Float[Array, "h w"]):
+    """``mapping`` on a depth image whose missing measurements are stood in for (the rasteriser drops them)."""
+    return mapping(jnp.where(jnp.isfinite(depth) & (depth > 0), depth, 1.0))
+
+
 class Warper:
     """Depth-driven forward warp of camera-space content into projector pixels.
 
@@ -390,18 +401,21 @@ class Warper:
     occlusion and dropped; by default that of a surface seen at ``max_grazing_deg`` (87°) from the
     camera ray, ``tan 87° / f`` (5 % for a Kinect v2 at 512×424): steeper surfaces cannot be told from
     depth steps, and a step nearer than that to its background lights a thin band of its shadow.
-    ``cell``: coarse z-buffer cell, in projector pixels (default: the projected size of a depth pixel
-    at the image centre, 2 to 8). ``steps``: mesh-walk steps per cell.
+    ``backend``: ``"cpu"`` (the numba rasteriser, :func:`~diffprocam.render.rasterize_depth_mesh`),
+    ``"jax"`` (:func:`forward_warp_lookup`, for an accelerator), or ``"auto"``: ``"jax"`` where JAX's default
+    device is not a CPU. ``cell``, ``steps``: the JAX rasteriser's coarse z-buffer cell, in projector
+    pixels (default: the projected size of a depth pixel at the image centre, 2 to 8), and mesh-walk steps.
 
     Calling ``warper(depth_m, image)`` with ``depth_m`` float32 ``(h, w)`` (metres; 0, NaN and inf
     project nothing) and ``image`` uint8 ``(h, w, 3)`` or ``(H, W, 3)`` of the same field of view returns
     the projector image, numpy uint8 ``(H_p, W_p, 3)``, black where nothing is lit. The colour lookup
-    is ``cv2.remap`` (bilinear), which on CPU is far faster than an XLA gather.
+    is ``cv2.remap`` (bilinear), which on CPU is far faster than an XLA gather. A warper reuses its
+    lookup buffers from frame to frame: use one per thread.
     """
 
     def __init__(
         self, calibration, camera_size=None, projector_size=None, max_depth_jump: float | None = None,
-        max_grazing_deg: float = 87.0, cell: int | None = None, steps: int = 4,
+        max_grazing_deg: float = 87.0, backend: str = "auto", cell: int | None = None, steps: int = 4,
     ):  # fmt: skip
         self.mapping, self.projector_size = camera_to_projector_mapping(
             calibration, camera_size, projector_size
@@ -425,6 +439,13 @@ class Warper:
         self.steps = int(steps)
         step, self.orientation = self._probe()
         self.cell = int(cell) if cell is not None else int(np.clip(np.round(step), 2, 8))
+        if backend == "auto":
+            backend = "cpu" if jax.default_backend() == "cpu" else "jax"
+        if backend not in ("cpu", "jax"):
+            raise ValueError(f"backend: expected 'cpu', 'jax' or 'auto', got {backend!r}")
+        self.backend = backend
+        W, H = self.projector_size
+        self._buffers = tuple(np.empty((H, W), np.float32) for _ in range(3))
 
     def _probe(self) -> tuple[float, float]:
         """Projected size of a depth pixel and the mesh orientation, for a plane 2 m in front of the camera."""
@@ -451,16 +472,29 @@ class Warper:
 
     def lookup(self, depth_m) -> tuple[np.ndarray, np.ndarray]:
         """``(camera_uv (H, W, 2) float32, lit (H, W) bool)``: where each projector pixel looks in the camera."""
-        uv = self._lookup(self._check_depth(depth_m))
-        return uv, uv[..., 0] > -1e3
+        u, v = self._lookup(self._check_depth(depth_m), self.camera_size)
+        return np.stack([u, v], axis=-1), u > -1e3
 
-    def _lookup(self, depth) -> np.ndarray:
+    def _lookup(self, depth, content_size) -> tuple[np.ndarray, np.ndarray]:
+        """Content ``(u, v)`` planes, ``(H, W)`` each, of every projector pixel, for content of ``(W_c, H_c)``
+        pixels over the depth camera's field of view; −10⁴ where unlit."""
+        if self.backend == "cpu":
+            pu, pv, pz = _projector_planes(self.mapping, jnp.asarray(depth))
+            u, v, _ = rasterize_depth_mesh(
+                np.asarray(pu), np.asarray(pv), np.asarray(pz), depth, self.projector_size, self.max_depth_jump,
+                self.orientation, content_size, out=self._buffers,
+            )  # fmt: skip
+            return u, v
         with jax.enable_x64(True):
             u, v = forward_warp_lookup(
                 self.mapping, jnp.asarray(depth), self.projector_size, self.max_depth_jump, self.cell, self.steps,
                 self.orientation,
             )  # fmt: skip
-        return _dual_to_image(np.asarray(u), np.asarray(v), self.projector_size)
+        uv = _dual_to_image(np.asarray(u), np.asarray(v), self.projector_size)
+        scale = np.asarray(content_size, np.float32) / np.asarray(self.camera_size, np.float32)
+        lit = uv[..., :1] > -1e3
+        uv = np.where(lit, np.clip((uv + 0.5) * scale - 0.5, 0, np.asarray(content_size, np.float32) - 1), uv)
+        return np.ascontiguousarray(uv[..., 0]), np.ascontiguousarray(uv[..., 1])
 
     def __call__(self, depth_m, image) -> np.ndarray:
         depth = self._check_depth(depth_m)
@@ -471,10 +505,7 @@ class Warper:
                 f"image: expected uint8 (h, w, 3) = ({h}, {w}, 3) or (H, W, 3) of the same field of view, "
                 f"got {image.dtype} {image.shape}"
             )
-        uv = self._lookup(depth)
-        if image.shape[:2] != (h, w):
-            # Same field of view, another resolution: scale about pixel edges (DESIGN §1 pixel centres).
-            scale = np.array([image.shape[1] / w, image.shape[0] / h], np.float32)
-            uv = np.clip((uv + 0.5) * scale - 0.5, -1e4, np.array(image.shape[1::-1], np.float32) - 1)
+        # Same field of view at another resolution: scale about pixel edges (DESIGN §1 pixel centres).
+        u, v = self._lookup(depth, (image.shape[1], image.shape[0]))
         # Unlit pixels carry −10⁴: far outside, so the constant (black) border fills them.
-        return cv2.remap(image, uv, None, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+        return cv2.remap(image, u, v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)

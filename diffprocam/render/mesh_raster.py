@@ -1,0 +1,322 @@
+"""Z-buffered rasterisation of a depth mesh in projector space, on the CPU (compiled with numba).
+
+The depth image is a triangle mesh: each 2×2 block of depth pixels ``a = (u, v)``, ``b = (u+1, v)``,
+``c = (u, v+1)``, ``d = (u+1, v+1)`` is a quad split into the triangles ``(a, b, c)`` and ``(d, c, b)``,
+whose vertices have been taken to the projector (``pu, pv``: projector pixel, ``pz``: projector depth).
+Every projector pixel centre (integer coordinates, DESIGN §1) inside a triangle is lit by the front-most
+one (smallest ``pz``, interpolated linearly), and records the camera coordinate that lights it
+(barycentric interpolation of the vertices' camera pixels): the result is a *lookup map* for
+``cv2.remap``.
+
+What is not rasterised, so that nothing is lit where the camera cannot see (Kinect report §4.4, the
+geometry shader): quads with a vertex without depth, quads whose depth range exceeds
+``max_depth_jump`` relative (they span an occlusion), and quads seen from behind by the projector
+(flipped orientation: the projector cannot light the side the camera sees).
+
+*Half-pixel rule.* Each depth pixel stands for the surface within half a pixel of its centre. Where a
+quad is dropped, the mesh would stop at the last pixel centre and leave a band of half a depth pixel
+unlit along every occlusion edge and the image border (≈ 1 % of a Kinect-sized frame with a few
+objects). So each valid corner of a dropped quad also rasterises its quarter of the quad, the
+``½ × ½`` camera square next to it, through the affine model of its own surface (the finite
+differences to its continuous neighbours): surfaces reach halfway across the gap, and at an occlusion
+the z-test keeps the front one.
+
+*Why numba, not XLA.* XLA's CPU backend runs scatters serially at ~40 ns an element, and a hole-free
+z-buffer needs about three fragments per projector pixel (3 M for 1280×800): far over a frame budget.
+A compiled loop does a fragment in a few nanoseconds. The rows of the projector are split into bands,
+one thread each; a band visits only the depth rows whose triangles can reach it, and owns its pixels,
+so there are no races and the result does not depend on the number of threads (ties in depth keep
+the first triangle in mesh order). On an accelerator, :func:`~diffprocam.render.forward_warp_lookup`
+does the same job in JAX.
+"""
+
+import math
+
+import numba
+import numpy as np
+
+_EPS = 1e-4  # slack in pixels: pixel centres on a shared edge are taken by both triangles, never neither
+_UNLIT = np.float32(-1e4)  # lookup coordinate of an unlit pixel: far outside, so cv2.remap fills it black
+# A triangle record: projector x, y of its three vertices (6), their camera u, v (6) and projector z (3).
+_X, _U, _Z = 0, 6, 12
+
+
+@numba.njit(inline="always", error_model="numpy")
+def _edge(ax, ay, bx, by):
+    """Edge ``a → b`` of a triangle as ``x = c + k·y`` and which side of it is inside.
+
+    The vertices go round so that the inside lies at ``(y − a_y)·e_x − (x − a_x)·e_y ≥ 0``, ``e = b − a``.
+    **Returns:** ``(c, k, side)``: ``side`` ``+1`` where the inside is ``x ≥ c + k·y`` (a lower bound of a
+    row's span), ``−1`` where it is ``x ≤`` (an upper bound), ``0`` for a horizontal edge, which bounds
+    only the rows (the bounding box does that).
+    """
+    ey = by - ay
+    if ey == 0.0:
+        return 0.0, 0.0, 0
+    k = (bx - ax) / ey
+    return ax - ay * k, k, -1 if ey > 0.0 else 1
+
+
+@numba.njit(inline="always", error_model="numpy")
+def _bound(c, k, side, y, lo, hi):
+    x = c + k * y
+    if side > 0:
+        return max(lo, x - _EPS), hi
+    if side < 0:
+        return lo, min(hi, x + _EPS)
+    return lo, hi
+
+
+@numba.njit(inline="always", error_model="numpy")
+def _put(tris, t, k, x, y, u, v, z):
+    """Vertex ``k`` of triangle record ``t``: projector ``(x, y)``, camera ``(u, v)``, projector depth ``z``."""
+    tris[t, _X + 2 * k] = x
+    tris[t, _X + 2 * k + 1] = y
+    tris[t, _U + 2 * k] = u
+    tris[t, _U + 2 * k + 1] = v
+    tris[t, _Z + k] = z
+
+
+@numba.njit(inline="always", error_model="numpy")
+def _continuous(ok, depth, r0, c0, r1, c1, jump):
+    """Whether the mesh edge between depth pixels ``(r0, c0)`` and ``(r1, c1)`` lies on one surface."""
+    h, w = depth.shape
+    if r1 < 0 or r1 >= h or c1 < 0 or c1 >= w or not ok[r1, c1]:
+        return False
+    a, b = depth[r0, c0], depth[r1, c1]
+    return max(a, b) <= min(a, b) * (1.0 + jump)
+
+
+@numba.njit(error_model="numpy")
+def _corner_triangles(r, c, sr, sc, pu, pv, pz, depth, ok, jump, tris, n):
+    """Append the two triangles of the ``½ × ½`` camera square of valid pixel ``(r, c)`` towards
+    ``(r + sr, c + sc)``, on the pixel's own surface; returns the new count (unchanged without one).
+
+    The surface's affine model comes from the differences to continuous neighbours, towards the square
+    where that edge is continuous, else away from it.
+    """
+    if _continuous(ok, depth, r, c, r, c + sc, jump):
+        n1 = c + sc
+    elif _continuous(ok, depth, r, c, r, c - sc, jump):
+        n1 = c - sc
+    else:
+        return n
+    if _continuous(ok, depth, r, c, r + sr, c, jump):
+        n2 = r + sr
+    elif _continuous(ok, depth, r, c, r - sr, c, jump):
+        n2 = r - sr
+    else:
+        return n
+    # Half a pixel along u (towards the square) and along v, as projector offsets.
+    hu, hv = 0.5 * sc / (n1 - c), 0.5 * sr / (n2 - r)
+    ax, ay, az = pu[r, n1] - pu[r, c], pv[r, n1] - pv[r, c], pz[r, n1] - pz[r, c]
+    bx, by, bz = pu[n2, c] - pu[r, c], pv[n2, c] - pv[r, c], pz[n2, c] - pz[r, c]
+    corners = (  # (projector x, y, z, camera du, dv) of the square's corners 0, a, b, a + b
+        (0.0, 0.0, 0.0, 0.0, 0.0),
+        (hu * ax, hu * ay, hu * az, 0.5 * sc, 0.0),
+        (hv * bx, hv * by, hv * bz, 0.0, 0.5 * sr),
+        (hu * ax + hv * bx, hu * ay + hv * by, hu * az + hv * bz, 0.5 * sc, 0.5 * sr),
+    )
+    # Same camera-space winding as the mesh's triangles (a, b, c) and (d, c, b).
+    order = ((0, 1, 2), (3, 2, 1)) if sc * sr > 0 else ((0, 2, 1), (3, 1, 2))
+    for tri in order:
+        for k in range(3):
+            dx, dy, dz, du, dv = corners[tri[k]]
+            _put(tris, n, k, pu[r, c] + dx, pv[r, c] + dy, c + du, r + dv, pz[r, c] + dz)
+        n += 1
+    return n
+
+
+@numba.njit(error_model="numpy")
+def _dropped_quad(r, c, pu, pv, pz, depth, ok, jump, tris):
+    """The corner squares of the valid vertices of dropped quad ``(r, c)`` (−1 and ``h − 1``/``w − 1``:
+    the half-pixel border), written to ``tris``; returns their triangle count."""
+    h, w = depth.shape
+    n = 0
+    for dr in range(2):
+        for dc in range(2):
+            rr, cc = r + dr, c + dc
+            if 0 <= rr < h and 0 <= cc < w and ok[rr, cc]:
+                n = _corner_triangles(rr, cc, 1 - 2 * dr, 1 - 2 * dc, pu, pv, pz, depth, ok, jump, tris, n)
+    return n
+
+
+@numba.njit(error_model="numpy")
+def _valid_pixels(pu, pv, pz, depth, max_extent):
+    """Which depth pixels are mapped, and the projector rows each depth row's pixels reach (± margin)."""
+    h, w = depth.shape
+    ok = np.empty((h, w), np.bool_)
+    row_lo = np.empty(h, np.float64)
+    row_hi = np.empty(h, np.float64)
+    for r in range(h):
+        lo, hi = np.inf, -np.inf
+        for c in range(w):
+            d, x, y, z = depth[r, c], pu[r, c], pv[r, c], pz[r, c]
+            good = d > 0 and d < np.inf and z > 0 and abs(x) < np.inf and abs(y) < np.inf
+            ok[r, c] = good
+            if good:
+                lo, hi = min(lo, y), max(hi, y)
+        row_lo[r], row_hi[r] = lo - max_extent, hi + max_extent
+    return ok, row_lo, row_hi
+
+
+@numba.njit(error_model="numpy")
+def _rasterize_band(
+    pu, pv, pz, depth, ok, row_lo, row_hi, jump, orientation, W, y_lo, y_hi, max_extent, sx, sy, u_max,
+    v_max, map_u, map_v, zbuf,
+):  # fmt: skip
+    """Every triangle of the mesh that reaches projector rows ``[y_lo, y_hi)``, z-buffered.
+
+    Scanline order: each row's span is cut from the three edges' half-planes, so only covered pixel
+    centres are visited (small triangles waste most of a bounding box); depth and camera coordinate
+    are affine in the pixel. Content coordinates are written as ``(u + ½)·s − ½``, clamped to
+    ``[0, u_max] × [0, v_max]`` (the half pixel beyond the border centres samples the border).
+    """
+    h, w = depth.shape
+    zbuf[y_lo:y_hi] = np.inf
+    map_u[y_lo:y_hi] = _UNLIT
+    map_v[y_lo:y_hi] = _UNLIT
+    tris = np.empty((8, 15))
+    for r in range(-1, h):  # quad row r: depth rows r and r + 1; −1 and h − 1: the border's half pixel
+        ra, rb = max(r, 0), min(r + 1, h - 1)
+        if min(row_lo[ra], row_lo[rb]) > y_hi or max(row_hi[ra], row_hi[rb]) < y_lo:
+            continue
+        for c in range(-1, w):
+            n = 0
+            if (
+                0 <= r < h - 1
+                and 0 <= c < w - 1
+                and ok[r, c]
+                and ok[r, c + 1]
+                and ok[r + 1, c]
+                and ok[r + 1, c + 1]
+            ):
+                za, zb, zc, zd = depth[r, c], depth[r, c + 1], depth[r + 1, c], depth[r + 1, c + 1]
+                if max(za, zb, zc, zd) <= min(za, zb, zc, zd) * (1.0 + jump):
+                    x0, y0, x1, y1 = pu[r, c], pv[r, c], pu[r, c + 1], pv[r, c + 1]
+                    x2, y2, x3, y3 = pu[r + 1, c], pv[r + 1, c], pu[r + 1, c + 1], pv[r + 1, c + 1]
+                    lower = (x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0)
+                    upper = (x2 - x3) * (y1 - y3) - (x1 - x3) * (y2 - y3)
+                    if lower * orientation > 0 and upper * orientation > 0:  # a kept quad: two triangles
+                        _put(tris, 0, 0, x0, y0, c, r, pz[r, c])
+                        _put(tris, 0, 1, x1, y1, c + 1, r, pz[r, c + 1])
+                        _put(tris, 0, 2, x2, y2, c, r + 1, pz[r + 1, c])
+                        _put(tris, 1, 0, x3, y3, c + 1, r + 1, pz[r + 1, c + 1])
+                        _put(tris, 1, 1, x2, y2, c, r + 1, pz[r + 1, c])
+                        _put(tris, 1, 2, x1, y1, c + 1, r, pz[r, c + 1])
+                        n = 2
+            if n == 0:  # a dropped quad (a vertex without depth, a depth jump, seen from behind)
+                n = _dropped_quad(r, c, pu, pv, pz, depth, ok, jump, tris)
+            for t in range(n):
+                x0, y0, x1, y1, x2, y2 = (
+                    tris[t, 0],
+                    tris[t, 1],
+                    tris[t, 2],
+                    tris[t, 3],
+                    tris[t, 4],
+                    tris[t, 5],
+                )
+                area = (x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0)
+                if not area * orientation > 0.0:  # flipped or degenerate
+                    continue
+                lo_y, hi_y = min(y0, y1, y2), max(y0, y1, y2)
+                lo_x, hi_x = min(x0, x1, x2), max(x0, x1, x2)
+                if hi_x - lo_x > max_extent or hi_y - lo_y > max_extent:
+                    continue  # stretched across the projector: no surface the camera resolves
+                iy0, iy1 = max(int(math.ceil(lo_y - _EPS)), y_lo), min(int(math.floor(hi_y + _EPS)), y_hi - 1)
+                if iy0 > iy1 or hi_x < -_EPS or lo_x > W - 1 + _EPS:
+                    continue
+                u0, v0, u1, v1, u2, v2 = (
+                    tris[t, 6],
+                    tris[t, 7],
+                    tris[t, 8],
+                    tris[t, 9],
+                    tris[t, 10],
+                    tris[t, 11],
+                )
+                z0, z1, z2 = tris[t, 12], tris[t, 13], tris[t, 14]
+                inv = 1.0 / area
+                # Gradients of an attribute f over the pixel: f = f0 + fx·(x − x0) + fy·(y − y0).
+                ex1, ey1, ex2, ey2 = x1 - x0, y1 - y0, x2 - x0, y2 - y0
+                ux, uy = ((u1 - u0) * ey2 - (u2 - u0) * ey1) * inv, ((u2 - u0) * ex1 - (u1 - u0) * ex2) * inv
+                vx, vy = ((v1 - v0) * ey2 - (v2 - v0) * ey1) * inv, ((v2 - v0) * ex1 - (v1 - v0) * ex2) * inv
+                zx, zy = ((z1 - z0) * ey2 - (z2 - z0) * ey1) * inv, ((z2 - z0) * ex1 - (z1 - z0) * ex2) * inv
+                if area > 0.0:
+                    c0, k0, s0 = _edge(x0, y0, x1, y1)
+                    c1, k1, s1 = _edge(x1, y1, x2, y2)
+                    c2, k2, s2 = _edge(x2, y2, x0, y0)
+                else:
+                    c0, k0, s0 = _edge(x1, y1, x0, y0)
+                    c1, k1, s1 = _edge(x2, y2, x1, y1)
+                    c2, k2, s2 = _edge(x0, y0, x2, y2)
+                for y in range(iy0, iy1 + 1):
+                    lo, hi = _bound(c0, k0, s0, y, lo_x - _EPS, hi_x + _EPS)
+                    lo, hi = _bound(c1, k1, s1, y, lo, hi)
+                    lo, hi = _bound(c2, k2, s2, y, lo, hi)
+                    ix0, ix1 = max(int(math.ceil(lo)), 0), min(int(math.floor(hi)), W - 1)
+                    dy = y - y0
+                    for x in range(ix0, ix1 + 1):
+                        dx = x - x0
+                        z = z0 + zx * dx + zy * dy
+                        if z < zbuf[y, x]:
+                            zbuf[y, x] = z
+                            map_u[y, x] = min(max((u0 + ux * dx + uy * dy + 0.5) * sx - 0.5, 0.0), u_max)
+                            map_v[y, x] = min(max((v0 + vx * dx + vy * dy + 0.5) * sy - 0.5, 0.0), v_max)
+
+
+@numba.njit(parallel=True, cache=True, error_model="numpy")
+def _rasterize(
+    pu, pv, pz, depth, jump, orientation, W, H, n_bands, max_extent, sx, sy, u_max, v_max, map_u, map_v, zbuf
+):
+    ok, row_lo, row_hi = _valid_pixels(pu, pv, pz, depth, max_extent)
+    for band in numba.prange(n_bands):
+        _rasterize_band(
+            pu, pv, pz, depth, ok, row_lo, row_hi, jump, orientation, W, band * H // n_bands,
+            (band + 1) * H // n_bands, max_extent, sx, sy, u_max, v_max, map_u, map_v, zbuf,
+        )  # fmt: skip
+
+
+def rasterize_depth_mesh(
+    projector_u: np.ndarray, projector_v: np.ndarray, projector_z: np.ndarray, depth: np.ndarray,
+    projector_size: tuple[int, int], max_depth_jump: float, orientation: float = 1.0,
+    content_size: tuple[int, int] | None = None, max_extent: float = 64.0, bands: int | None = None,
+    out: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
+    """Lookup maps of the projector pixels into the camera, from a depth mesh taken to the projector.
+
+    **Arguments:** ``projector_u``, ``projector_v``, ``projector_z``: projector pixel and depth of every
+    depth pixel, float32 ``(h, w)`` each (NaN/inf or ``z ≤ 0``: not mapped); ``depth``: the camera's
+    z-depth, float32 ``(h, w)``, metres (0, NaN, inf: no measurement) — it decides which quads span an
+    occlusion; ``projector_size``: ``(W, H)``; ``max_depth_jump``: relative depth range above which a
+    quad is dropped; ``orientation``: ``+1``, or ``−1`` where the rig mirrors the mesh (rear projection);
+    ``content_size``: ``(W_c, H_c)`` of content with another resolution than the depth but the same field
+    of view (default ``(w, h)``; coordinates scale about pixel edges: ``(u + ½)·W_c/w − ½``); ``max_extent``: triangles wider or
+    taller than this many projector pixels are dropped as stretched; ``bands``: projector row bands, one
+    per thread (default: numba's thread count); ``out``: three float32 ``(H, W)`` C-contiguous arrays to
+    write into (a real-time caller reuses them: fresh 4 MB buffers cost page faults every frame).
+
+    **Returns:** ``(map_u, map_v, z)``, ``(H, W)`` float32 each: the content coordinate each projector
+    pixel lights, inside ``[0, W_c − 1] × [0, H_c − 1]`` (−10⁴ where unlit: ``cv2.remap`` with a constant
+    border makes it black), and its
+    projector depth (``inf`` where unlit).
+    """
+    W, H = (int(s) for s in projector_size)
+    arrays = [np.ascontiguousarray(a, np.float32) for a in (projector_u, projector_v, projector_z, depth)]
+    if len({a.shape for a in arrays}) != 1 or arrays[0].ndim != 2:
+        raise ValueError(
+            f"projector_u, projector_v, projector_z, depth: expected four (h, w) arrays of one shape, "
+            f"got {[a.shape for a in arrays]}"
+        )
+    if out is None:
+        out = tuple(np.empty((H, W), np.float32) for _ in range(3))
+    elif any(a.shape != (H, W) or a.dtype != np.float32 or not a.flags.c_contiguous for a in out):
+        raise ValueError(f"out: expected three C-contiguous float32 arrays of shape (H, W) = ({H}, {W})")
+    map_u, map_v, zbuf = out
+    h, w = arrays[0].shape
+    Wc, Hc = (int(s) for s in (content_size or (w, h)))
+    n_bands = max(1, min(H, int(bands or numba.get_num_threads())))
+    _rasterize(
+        *arrays, float(max_depth_jump), float(orientation), W, H, n_bands, float(max_extent), Wc / w, Hc / h,
+        float(Wc - 1), float(Hc - 1), map_u, map_v, zbuf,
+    )  # fmt: skip
+    return map_u, map_v, zbuf
