@@ -4,7 +4,8 @@ Method: the OpenCV ``GrayCodePattern(1024, 768)`` set (10 + 10 complementary bit
 42 images, the layout of the bundled real data) seen by a 1280×1024 camera through a smooth
 projective map with 2 grey levels of noise, as uint8 images in host memory. ``decode_gray``
 (:mod:`diffprocam.render.patterns`) is timed from the host stack to the dense maps on the host,
-after one warm-up (compile) call, median of 7; CPU, float32. The corner step times
+after one warm-up (compile) call, median of 7; CPU, float32; also with ``robust=True`` and from
+16-bit images (twice the bytes to move). The corner step times
 :func:`diffprocam.fit.procam_corners.projector_corners` for a 9×7 board (63 local homographies with
 RANSAC) on those maps. Baseline: the issue's budget of 1 s for decoding; the upstream Python script
 of the real data (kamino410/procam-calibration) spends 5.1 s on 5 poses, mostly in its per-corner loop.
@@ -43,11 +44,14 @@ def synthetic_capture(seed: int = 0):
 def run() -> list[dict]:
     images, manifest, _ = synthetic_capture()
 
-    def decode():
-        d = decode_gray(jnp.asarray(images), manifest)
+    def decode(stack=images, **options):
+        d = decode_gray(jnp.asarray(stack), manifest, **options)
         return np.asarray(d.u), np.asarray(d.v), np.asarray(d.valid)
 
     decode_ms = median_ms(decode)
+    robust_ms = median_ms(lambda: decode(robust=True))
+    deep = images.astype(np.uint16) * 257
+    deep_ms = median_ms(lambda: decode(deep))
     u, v, valid = decode()
     proj_map = np.stack([u, v], axis=-1).astype(np.float64)
     gu, gv = np.meshgrid(np.linspace(200, 1000, 9), np.linspace(200, 800, 7))
@@ -56,6 +60,10 @@ def run() -> list[dict]:
     return [
         {"case": "decode_gray 1280x1024, 42 images (20 complementary bit pairs)", "median_ms": decode_ms,
          "baseline": "issue budget", "baseline_ms": 1000.0, "note": f"{100 * valid.mean():.0f}% pixels decoded"},
+        {"case": "decode_gray robust=True (direct/global separation, Moreno-Taubin rule), same capture",
+         "median_ms": robust_ms, "baseline": "issue budget", "baseline_ms": 1000.0, "note": ""},
+        {"case": "decode_gray, same capture as 16-bit images", "median_ms": deep_ms,
+         "baseline": "issue budget", "baseline_ms": 1000.0, "note": "uint16 in host memory"},
         {"case": "projector_corners 63 corners, 25x25 windows, RANSAC", "median_ms": corner_ms,
          "baseline": "upstream procam-calibration, 5 poses incl. decode", "baseline_ms": 5100.0,
          "note": "per pose"},

@@ -70,3 +70,20 @@ def test_patterns_phase_cli_round_trips(tmp_path):
     phases = [e for e in manifest.images if e.role == "phase"]
     assert len(phases) == 8 and phases[3].extra == {"step": 3, "steps": 4, "period": 16}
     assert all((tmp_path / e.file).exists() for e in manifest.images)
+
+
+def test_phase_refinement_is_bit_depth_independent():
+    rng = np.random.default_rng(1)
+    v, u = np.mgrid[0:40, 0:60].astype(np.float64)
+    pu, pv = 1.3 * u + 0.1 * v + 5.2, 0.05 * u + 1.2 * v + 4.7
+    gray, gray_manifest = gray_code_patterns(*PROJECTOR)
+    phase, phase_manifest = phase_shift_patterns(*PROJECTOR, period=16, steps=4)
+    manifest = PatternManifest("graycode+phase", *PROJECTOR, gray_manifest.images + phase_manifest.images)
+    images = _observe(np.concatenate([gray, phase]), pu, pv, 1.0, rng)
+    results = []
+    for stack in (images, images.astype(np.uint16) * 257):
+        coarse = decode_gray(stack, manifest)
+        results.append(refine_with_phase(stack, manifest, coarse.u, coarse.v, coarse.valid))
+    for a, b in zip(*results, strict=True):
+        assert np.allclose(np.asarray(a), np.asarray(b), atol=1e-4, equal_nan=True)
+    assert np.asarray(results[0][2]).mean() > 0.8  # 1.3 projector px per camera px blurs the finest bit

@@ -6,12 +6,15 @@ by a ``diffprocam.capture/1`` manifest written next to links to the data (DESIGN
 captures are described, not renamed).
 """
 
+import json
+
 import cv2
 import numpy as np
 import pytest
 
 from diffprocam.cli.calibrate_procam import decode_view, detect_chessboard, read_grey
 from diffprocam.io import CaptureManifest, PatternImage, PatternManifest, save
+from diffprocam.render import decode_quality
 
 PROJECTOR = (1024, 768)
 INNER = (9, 7)
@@ -53,17 +56,42 @@ def test_positives_only_decoding_is_dense_and_smooth(real_capture):
     both = valid[:, 1:] & valid[:, :-1]
     jump = np.linalg.norm(proj_map[:, 1:] - proj_map[:, :-1], axis=-1)[both]
     smooth = float(np.mean(jump <= 3.0))
+    quality = decode_quality(proj_map[..., 0], proj_map[..., 1], valid, region=board)
     print(
         f"\nreal capture_0 (positives only): decoded {100 * coverage_image:.1f}% of the image, "
-        f"{100 * coverage_board:.1f}% of the board; {100 * smooth:.2f}% of neighbour pairs within 3 px"
+        f"{100 * coverage_board:.1f}% of the board; {100 * smooth:.2f}% of neighbour pairs within 3 px; "
+        f"on the board median |2nd difference| u {float(quality.smoothness_px[0]):.2f} "
+        f"v {float(quality.smoothness_px[1]):.2f} px, mean u {float(quality.mean_second_difference_px[0]):.3f} "
+        f"v {float(quality.mean_second_difference_px[1]):.3f} px, > 2 px: u {100 * float(quality.outliers[0]):.2f}% "
+        f"v {100 * float(quality.outliers[1]):.2f}%"
     )
     # Black print returns < 20 grey levels of projector light (white − black ≈ 9–13 there): those
-    # pixels are masked as unlit, so about half the board (its white squares) decodes.
+    # pixels are masked as shadow, so about half the board (its white squares) decodes.
     assert coverage_image > 0.5 and coverage_board > 0.45
     assert smooth > 0.97
+    assert float(np.max(quality.smoothness_px)) <= 0.5 and float(np.max(quality.outliers)) < 0.01
     # The projector's image on the board: columns and rows span a plausible part of 1024x768.
     u, v = proj_map[board & valid, 0], proj_map[board & valid, 1]
     assert 0 <= u.min() < u.max() < PROJECTOR[0] and 0 <= v.min() < v.max() < PROJECTOR[1]
+
+
+@pytest.mark.parametrize("robust", [False, True])
+def test_decode_cli_on_the_positives_only_pose(real_capture, tmp_path, capsys, robust):
+    from diffprocam.cli import main
+
+    capture_dir, _, _ = real_capture
+    args = ["decode", str(capture_dir), "--out", str(tmp_path), "--min-contrast", "3", "--json"]
+    assert main(args + (["--robust"] if robust else [])) == 0
+    view = json.loads(capsys.readouterr().out)["views"][0]
+    print(f"\ndiffprocam decode{' --robust' if robust else ''} capture_0: coverage {100 * view['coverage']:.1f}% "
+          f"(of lit pixels {100 * view['coverage_lit']:.1f}%), shadow {100 * view['shadow']:.1f}%, undecodable "
+          f"{100 * view['undecodable']:.1f}%, median confidence {view['median_confidence']:.2f}, "
+          f"median |2nd difference| {view['smoothness_px']}, mean {view['mean_second_difference_px']}, "
+          f"> 2 px {view['jumps_over_2px']}")  # fmt: skip
+    assert view["coverage"] > 0.5 and view["coverage_lit"] > 0.75
+    assert max(view["jumps_over_2px"].values()) < 0.01
+    confidence = np.load(tmp_path / "capture_0" / "confidence.npy", allow_pickle=False)
+    assert confidence.shape == (1024, 1280) and 0 <= confidence.min() <= confidence.max() <= 1
 
 
 def test_chessboard_found_in_every_pose(real_capture):

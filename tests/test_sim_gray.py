@@ -56,6 +56,17 @@ def test_gray_decode_recovers_true_projector_pixel(half_rig_view):
     )
     assert np.sqrt(np.mean(du**2)) < 0.4 and np.sqrt(np.mean(dv**2)) < 0.4
     assert np.mean((np.abs(du) > 1.5) | (np.abs(dv) > 1.5)) < 0.01
+    # The shadow mask against the simulator's truth: pixels the projector cannot reach (lit albedo 0,
+    # two pixels from any lit one) are shadow, and the board's white squares are not.
+    shadow = np.asarray(decoded.shadow)
+    reached = np.asarray(jnp.mean(geometry.lit_albedo, axis=-1)) > 0.0
+    unreachable = cv2.erode((~reached).astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)
+    bright = lit & (np.asarray(jnp.mean(geometry.lit_albedo, axis=-1)) > 0.5)
+    confidence = np.asarray(decoded.confidence)
+    print(f"shadow on {100 * shadow[unreachable].mean():.1f}% of unreachable pixels, {100 * shadow[bright].mean():.2f}% "
+          f"of white squares; median confidence {np.median(confidence[valid]):.2f}")  # fmt: skip
+    assert shadow[unreachable].mean() > 0.99 and shadow[bright].mean() < 0.01
+    assert np.all(confidence[shadow] == 0) and np.median(confidence[valid]) > 0.2  # the finest bit, defocused
 
 
 def test_gray_decode_variants_of_the_manifest():
@@ -72,8 +83,16 @@ def test_gray_decode_variants_of_the_manifest():
     coarse = type(manifest)(manifest.kind, 100, 37, [manifest.images[i] for i in keep])
     result = decode_gray(images[keep], coarse)
     assert np.all(np.abs(np.asarray(result.u) - u) <= 1.5)
-    # A hole in the middle cannot be decoded.
+    # A hole in the middle (bit 3 missing): the bits above it decode, to the centre of 16-px stripes
+    # (the last one cut to columns 96-99).
     keep = [i for i, e in enumerate(manifest.images) if e.bit != 3]
     holey = type(manifest)(manifest.kind, 100, 37, [manifest.images[i] for i in keep])
-    with pytest.raises(ValueError, match="every bit"):
-        decode_gray(images[keep], holey)
+    result = decode_gray(images[keep], holey)
+    assert np.array_equal(np.asarray(result.u), np.minimum((u // 16) * 16 + 7.5, 97.5)) and np.all(
+        np.asarray(result.valid)
+    )
+    # Without the most significant bit the code repeats across the projector.
+    keep = [i for i, e in enumerate(manifest.images) if not (e.axis == "x" and e.bit == 6)]
+    periodic = type(manifest)(manifest.kind, 100, 37, [manifest.images[i] for i in keep])
+    with pytest.raises(ValueError, match="most significant"):
+        decode_gray(images[keep], periodic)

@@ -24,6 +24,7 @@ import numpy as np
 from jaxtyping import Array, Bool, Float, UInt8
 
 from ..io import PatternImage, PatternManifest
+from .patterns import image_full_scale
 
 
 def phase_shift_patterns(
@@ -79,18 +80,23 @@ def refine_with_phase(
     valid: Bool[Array, "H W"],
     min_amplitude: float = 4.0,
     max_jump: float = 1.0,
+    *,
+    full_scale: float | None = None,
 ) -> tuple[Float[Array, "H W"], Float[Array, "H W"], Bool[Array, "H W"], Float[Array, "H W"]]:
     """Refine Gray-decoded columns/rows ``u``, ``v`` to sub-pixel with the manifest's phase images.
 
     **Arguments:** ``images``: every manifest image in manifest order; ``u``, ``v``, ``valid``: the
     Gray decoding (:class:`~diffprocam.render.GrayDecoding` fields; an axis without phase images is
-    returned unchanged); ``min_amplitude``: smallest modulation ``B`` (grey levels) that refines;
-    ``max_jump``: largest accepted change from the Gray value, columns.
+    returned unchanged); ``min_amplitude``: smallest modulation ``B`` that refines, 8-bit grey levels
+    whatever the images' bit depth (as :func:`~diffprocam.render.decode_gray`); ``max_jump``: largest
+    accepted change from the Gray value, columns; ``full_scale``: the images' white level (default
+    from the dtype: :func:`~diffprocam.render.image_full_scale`).
 
     **Returns:** ``(u, v, valid, amplitude)``: refined maps, the pixels where every axis decoded,
-    and the smallest modulation of the two axes (a per-pixel confidence, grey levels).
+    and the smallest modulation of the two axes (a per-pixel confidence, 8-bit grey levels).
     """
     images = jnp.asarray(images)
+    scale = 255.0 / image_full_scale(images.dtype, full_scale)
     plans = {axis: _phase_plan(manifest, axis) for axis in ("x", "y")}
     if plans["x"] is None and plans["y"] is None:
         raise ValueError("patterns: the manifest has no phase images")
@@ -103,6 +109,7 @@ def refine_with_phase(
             continue
         indices, period = plans[axis]
         fine, b = _refine_axis(images, jnp.asarray(indices), coarse, float(period))
+        b = b * scale
         ok = (b >= min_amplitude) & (jnp.abs(fine - coarse) <= max_jump)
         valid = valid & ok
         out[axis] = jnp.where(ok, fine, jnp.nan)
