@@ -42,9 +42,11 @@ def register(subparsers) -> None:
     )
     gray.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
     gray.set_defaults(handler=run_graycode)
+    from .patterns_checker import register_checker
     from .patterns_phase import register_phase
 
     register_phase(kinds)
+    register_checker(kinds)
 
 
 def run_graycode(args) -> int:

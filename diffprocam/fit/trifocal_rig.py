@@ -18,14 +18,17 @@ intrinsics (the paper calibrates intrinsics first):
 
 **Spotlighting.** A point seen at ``x`` and ``x′`` in the cameras lands at the projector pixel
 ``transfer_point(T, x, x′)`` (point–line–point, the paper's eq. 6). :func:`spotlight_ellipse` does this
-for an object: it fits an ellipse to the object's contour in each camera, pairs the centres, vertices
-and co-vertices of the two ellipses (the pairing closest to the epipolar geometry), transfers the five
-pairs to the projector and draws the ellipse they span there (transferred vertex and co-vertex are
-conjugate semi-diameters of it), which lights most of the object. The paper pairs the vertices of the
-two ellipses as they are; they are not images of one 3-D point, and with a short stereo baseline the
-mismatch along the epipolar line is a disparity error that moved the projector ellipse's axes by 5 % in
-our test scene. We move each view-2 vertex along the view-2 outline onto the epipolar line of its view-1
-partner first (exact for a rim that is a curve in space, like a disc's edge), which brings that to 0.1 %.
+for an object: it fits an ellipse to the object's contour in each camera, pairs the view-1 centre,
+vertices and co-vertices with view-2 points, transfers the five pairs to the projector and draws the
+ellipse they span there (transferred vertex and co-vertex are conjugate semi-diameters of it), which
+lights most of the object. The paper pairs the vertices of the two ellipses as they are; they are not
+images of one 3-D point, and with a short stereo baseline the mismatch along the epipolar line is a
+disparity error that moved the projector ellipse's axes by 5 % in our test scene — and for a nearly
+round outline (a ball) the two ellipses' axes point in unrelated directions, which broke the pairing
+entirely in the simulated rig (``experiments/trifocal_rig_sim.py``). We pair each view-1 vertex with
+the point where its epipolar line crosses the view-2 outline on the same side of the object (exact for
+a rim that is a curve in space, like a disc's edge; for a ball, whose two silhouettes are different
+circles on it, the transferred points lie on the ball's visual hull, just outside its projector outline).
 """
 
 import cv2
@@ -254,29 +257,36 @@ def _ellipse_from_conjugate_diameters(centre, vertices):
     )
 
 
-def _on_epipolar_lines(ellipse: Ellipse, F21, points1, guesses):
-    """For rim points of view 1, the view-2 ellipse points on their epipolar lines nearest ``guesses``.
+def _on_epipolar_lines(ellipse: Ellipse, F21, centre1, points1):
+    """For rim points of view 1, their partners on the view-2 outline ``ellipse``: where the epipolar line
+    of each meets the outline, on the same side of the centre (``(x′ − c′)·(x − c) > 0``).
 
     The vertices of the two camera ellipses are not images of one 3-D point, and the transfer is
     sensitive to a mismatch along the epipolar line (it is a disparity error); the epipolar line of a
     view-1 rim point meets the view-2 outline at its true match (for a rim that is a curve in space,
-    such as a disc's edge). Where the line misses the ellipse (a tangent point, noise) the guess stays.
+    such as a disc's edge). Of the two crossings, the match lies on the same side of the object as in
+    view 1 (the cameras are not turned half a circle against each other). Choosing by side, not by the
+    view-2 ellipse's own vertices, keeps a nearly circular outline — whose axes point anywhere — right.
+    Where the line misses the outline (a tangent point and noise) the outline's point nearest it is used.
     """
     c = np.asarray(ellipse.centre)
     a, b = np.asarray(ellipse.semi_axes)
     u = np.array([np.cos(ellipse.angle), np.sin(ellipse.angle)])
     M = np.stack([a * u, b * np.array([-u[1], u[0]])], axis=1)  # x = c + M (cos t, sin t)
-    out = np.array(guesses, dtype=np.float64)
+    out = np.empty((len(points1), 2))
     for k, p in enumerate(points1):
         line = F21 @ np.array([p[0], p[1], 1.0])
         A, B = line[:2] @ M
         C = line[:2] @ c + line[2]
-        r = np.hypot(A, B)
+        r = np.hypot(A, B)  # along the outline the line's value is r cos(t − base) + C
+        base = np.arctan2(B, A)
         if r <= abs(C):
-            continue
-        base, spread = np.arctan2(B, A), np.arccos(-C / r)
-        hits = [c + M @ np.array([np.cos(t), np.sin(t)]) for t in (base + spread, base - spread)]
-        out[k] = min(hits, key=lambda h: np.linalg.norm(h - guesses[k]))
+            angles = (base + np.pi if C > 0 else base,)
+        else:
+            spread = np.arccos(-C / r)
+            angles = (base + spread, base - spread)
+        hits = [c + M @ np.array([np.cos(t), np.sin(t)]) for t in angles]
+        out[k] = max(hits, key=lambda h: float(np.dot(h - c, p - centre1)))
     return out
 
 
@@ -286,7 +296,7 @@ def spotlight_ellipse(
     """The projector ellipse that spotlights an object seen with these contours in views 1 and 2 (§IV-C).
 
     **Arguments:** ``T``: the rig's tensor (view 3 = projector); ``contour1``, ``contour2``: the object's
-    outline in the two cameras (any number of points ≥ 5 each; they need not correspond).
+    outline in the two cameras (pinhole pixels; any number of points ≥ 5 each; they need not correspond).
 
     **Returns:** the :class:`Ellipse` in projector pixels.
 
@@ -295,32 +305,11 @@ def spotlight_ellipse(
     """
     T = jnp.asarray(T, jnp.float64)
     f1 = np.asarray(fit_ellipse(contour1).features())
-    f2_base = fit_ellipse(contour2)
+    outline2 = fit_ellipse(contour2)
     F21, _ = fundamental_from_trifocal(T)
-    F21 = np.asarray(F21)
-
-    def epipolar_distance(p1, p2):
-        lines = np.concatenate([p1, np.ones((len(p1), 1))], axis=1) @ F21.T
-        return np.sum(
-            np.abs(np.sum(lines[:, :2] * p2, axis=1) + lines[:, 2]) / np.hypot(lines[:, 0], lines[:, 1])
-        )
-
-    # Pair the features: the second ellipse's axes may be numbered or oriented the other way round.
-    candidates = []
-    for swap in (False, True):
-        f2 = np.asarray(f2_base.features())
-        if swap:
-            f2 = f2[[0, 3, 4, 1, 2]]
-        for su in (False, True):
-            for sv in (False, True):
-                g = f2.copy()
-                if su:
-                    g[[1, 2]] = g[[2, 1]]
-                if sv:
-                    g[[3, 4]] = g[[4, 3]]
-                candidates.append((epipolar_distance(f1, g), g))
-    f2 = min(candidates, key=lambda c: c[0])[1]
-    f2[1:] = _on_epipolar_lines(f2_base, F21, f1[1:], f2[1:])
+    f2 = np.concatenate(
+        [np.asarray(outline2.centre)[None], _on_epipolar_lines(outline2, np.asarray(F21), f1[0], f1[1:])]
+    )
     x3, valid = transfer_point(T, jnp.asarray(f1), jnp.asarray(f2))
     if not bool(jnp.all(valid)):
         raise ValueError("an ellipse feature point lies at an epipole: the object is on the camera baseline")

@@ -3,10 +3,13 @@
 Pure JAX, float32 by default; nothing here touches files (``diffprocam.cli`` writes the images).
 """
 
+from .checker_patterns import checker_pattern as checker_pattern
 from .circles import CircleDetection as CircleDetection
 from .circles import circle_correspondences as circle_correspondences
 from .circles import circle_patterns as circle_patterns
 from .circles import detect_circles as detect_circles
+from .decode_quality import DecodeQuality as DecodeQuality
+from .decode_quality import decode_quality as decode_quality
 from .depth import ROOM_LIGHT_MODEL as ROOM_LIGHT_MODEL
 from .depth import DepthRender as DepthRender
 from .depth import KinectNoise as KinectNoise
@@ -17,6 +20,8 @@ from .depth import kinect_depth_sigma as kinect_depth_sigma
 from .depth import render_depth as render_depth
 from .depth import render_rgbd_frame as render_rgbd_frame
 from .depth import simulate_depth_measurement as simulate_depth_measurement
+from .direct_global import classify_bits_robust as classify_bits_robust
+from .direct_global import separate_direct_global as separate_direct_global
 from .imaging import DEFAULT_MODEL as DEFAULT_MODEL
 from .imaging import ImagingModel as ImagingModel
 from .imaging import LitSurface as LitSurface
@@ -35,11 +40,13 @@ from .keystone import ProjectionArea as ProjectionArea
 from .keystone import find_projection_area as find_projection_area
 from .keystone import keystone_homography as keystone_homography
 from .keystone import keystone_warp as keystone_warp
+from .mesh_raster import rasterize_depth_mesh as rasterize_depth_mesh
 from .motion import MovingScene as MovingScene
 from .patterns import GrayDecoding as GrayDecoding
 from .patterns import decode_gray as decode_gray
 from .patterns import gray_code_bits as gray_code_bits
 from .patterns import gray_code_patterns as gray_code_patterns
+from .patterns import image_full_scale as image_full_scale
 from .phase_shift import phase_shift_patterns as phase_shift_patterns
 from .phase_shift import refine_with_phase as refine_with_phase
 from .rigs import RgbdRig as RgbdRig
@@ -59,6 +66,14 @@ from .scene import board_object_points as board_object_points
 from .scene import cast_rays as cast_rays
 from .scene import occluded as occluded
 from .soft_warp import soft_forward_warp as soft_forward_warp
+from .stereo_rigs import STEREO_ROOM_MODEL as STEREO_ROOM_MODEL
+from .stereo_rigs import StereoProcamRig as StereoProcamRig
+from .stereo_rigs import capture_stereo as capture_stereo
+from .stereo_rigs import default_stereo_procam_rig as default_stereo_procam_rig
+from .stereo_rigs import projector_points_on_plane as projector_points_on_plane
+from .stereo_rigs import sample_plane_poses as sample_plane_poses
+from .stereo_rigs import stereo_camera_rays as stereo_camera_rays
+from .stereo_rigs import trace_stereo_geometry as trace_stereo_geometry
 from .warp import Warper as Warper
 from .warp import camera_to_projector_mapping as camera_to_projector_mapping
 from .warp import forward_warp_lookup as forward_warp_lookup
