@@ -179,11 +179,14 @@ def test_front_surface_wins_where_two_overlap(setup):
     assert 0.8 * expected < card.sum() < 1.2 * expected
 
 
-def test_cpu_and_jax_rasterisers_agree(setup):
+@pytest.mark.parametrize("projector_size", [None, (320, 200)])
+def test_cpu_and_jax_rasterisers_agree(setup, projector_size):
     """The numba scanline rasteriser and the JAX mesh walk light the same pixels from the same places
-    (they differ only in how far a surface reaches into a dropped quad at a corner: half a pixel each way)."""
-    rig, _, depth, cpu = setup
-    jax_warper = Warper(rig, backend="jax")
+    (they differ only in how far a surface reaches into a dropped quad at a corner: half a pixel each way).
+    At 320×200 a depth quad is smaller than a projector pixel: the one-pixel-centre path."""
+    rig, _, depth, _ = setup
+    cpu = Warper(rig, projector_size=projector_size)
+    jax_warper = Warper(rig, projector_size=projector_size, backend="jax")
     uv_cpu, lit_cpu = cpu.lookup(depth)
     uv_jax, lit_jax = jax_warper.lookup(depth)
     both = lit_cpu & lit_jax

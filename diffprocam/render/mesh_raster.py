@@ -37,8 +37,10 @@ import numpy as np
 
 _EPS = 1e-4  # slack in pixels: pixel centres on a shared edge are taken by both triangles, never neither
 _UNLIT = np.float32(-1e4)  # lookup coordinate of an unlit pixel: far outside, so cv2.remap fills it black
-# A triangle record: projector x, y of its three vertices (6), their camera u, v (6) and projector z (3).
-_X, _U, _Z = 0, 6, 12
+# A polygon record (a triangle, or a convex quad of two triangles): vertex count, the vertices' projector
+# x, y in order round the polygon, and two affine models (camera u, v and projector z over the projector
+# pixel: f = f0 + fx·x + fy·y) — model A where s0 + sx·x + sy·y ≥ 0 (the split line), else model B.
+_N, _XY, _A, _B, _S, _RECORD = 0, 1, 9, 18, 27, 30
 
 
 @numba.njit(inline="always", error_model="numpy")
@@ -68,13 +70,71 @@ def _bound(c, k, side, y, lo, hi):
 
 
 @numba.njit(inline="always", error_model="numpy")
-def _put(tris, t, k, x, y, u, v, z):
-    """Vertex ``k`` of triangle record ``t``: projector ``(x, y)``, camera ``(u, v)``, projector depth ``z``."""
-    tris[t, _X + 2 * k] = x
-    tris[t, _X + 2 * k + 1] = y
-    tris[t, _U + 2 * k] = u
-    tris[t, _U + 2 * k + 1] = v
-    tris[t, _Z + k] = z
+def _put_affine(polys, n, at, x0, y0, ex1, ey1, ex2, ey2, inv, f0, f1, f2):
+    """``f0 + fx·x + fy·y`` through three vertices' values (``e1, e2``: edges from vertex 0)."""
+    fx = ((f1 - f0) * ey2 - (f2 - f0) * ey1) * inv
+    fy = ((f2 - f0) * ex1 - (f1 - f0) * ex2) * inv
+    polys[n, at] = f0 - fx * x0 - fy * y0
+    polys[n, at + 1] = fx
+    polys[n, at + 2] = fy
+
+
+@numba.njit(inline="always", error_model="numpy")
+def _put_model(polys, n, at, x0, y0, u0, v0, z0, x1, y1, u1, v1, z1, x2, y2, u2, v2, z2):
+    """The affine model of a triangle's camera ``u, v`` and projector ``z`` (exact on a triangle)."""
+    ex1, ey1, ex2, ey2 = x1 - x0, y1 - y0, x2 - x0, y2 - y0
+    area = ex1 * ey2 - ex2 * ey1
+    inv = 1.0 / area if area != 0.0 else 0.0
+    _put_affine(polys, n, at, x0, y0, ex1, ey1, ex2, ey2, inv, u0, u1, u2)
+    _put_affine(polys, n, at + 3, x0, y0, ex1, ey1, ex2, ey2, inv, v0, v1, v2)
+    _put_affine(polys, n, at + 6, x0, y0, ex1, ey1, ex2, ey2, inv, z0, z1, z2)
+
+
+@numba.njit(inline="always", error_model="numpy")
+def _put_vertices(polys, n, count, x0, y0, x1, y1, x2, y2, x3, y3):
+    polys[n, _N] = count
+    polys[n, 1], polys[n, 2], polys[n, 3], polys[n, 4] = x0, y0, x1, y1
+    polys[n, 5], polys[n, 6], polys[n, 7], polys[n, 8] = x2, y2, x3, y3
+
+
+@numba.njit(inline="always", error_model="numpy")
+def _put_split(polys, n, s0, sx, sy):
+    polys[n, _S], polys[n, _S + 1], polys[n, _S + 2] = s0, sx, sy
+
+
+@numba.njit(inline="always", error_model="numpy")
+def _put_triangle(polys, n, x0, y0, u0, v0, z0, x1, y1, u1, v1, z1, x2, y2, u2, v2, z2):
+    _put_vertices(polys, n, 3, x0, y0, x1, y1, x2, y2, x2, y2)
+    _put_model(polys, n, _A, x0, y0, u0, v0, z0, x1, y1, u1, v1, z1, x2, y2, u2, v2, z2)
+    for k in range(9):
+        polys[n, _B + k] = polys[n, _A + k]
+    _put_split(polys, n, 1.0, 0.0, 0.0)  # model A everywhere
+
+
+@numba.njit(inline="always", error_model="numpy")
+def _put_quad(polys, n, xa, ya, za, xb, yb, zb, xc, yc, zc, xd, yd, zd, u, v):
+    """Quad ``a = (u, v)``, ``b = (u+1, v)``, ``c = (u, v+1)``, ``d = (u+1, v+1)`` as one polygon
+    ``a, b, d, c`` if convex (one record: fewer edge set-ups and rows than two triangles), else as its
+    triangles ``(a, b, c)`` and ``(d, c, b)``; returns the records written."""
+    e1 = (xb - xa) * (yd - yb) - (yb - ya) * (xd - xb)  # turn at b, d, c, a: one sign when convex
+    e2 = (xd - xb) * (yc - yd) - (yd - yb) * (xc - xd)
+    e3 = (xc - xd) * (ya - yc) - (yc - yd) * (xa - xc)
+    e4 = (xa - xc) * (yb - ya) - (ya - yc) * (xb - xa)
+    convex = (e1 > 0 and e2 > 0 and e3 > 0 and e4 > 0) or (e1 < 0 and e2 < 0 and e3 < 0 and e4 < 0)
+    if not convex:
+        _put_triangle(polys, n, xa, ya, u, v, za, xb, yb, u + 1, v, zb, xc, yc, u, v + 1, zc)
+        _put_triangle(polys, n + 1, xd, yd, u + 1, v + 1, zd, xc, yc, u, v + 1, zc, xb, yb, u + 1, v, zb)
+        return 2
+    _put_vertices(polys, n, 4, xa, ya, xb, yb, xd, yd, xc, yc)
+    _put_model(polys, n, _A, xa, ya, u, v, za, xb, yb, u + 1, v, zb, xc, yc, u, v + 1, zc)
+    _put_model(polys, n, _B, xd, yd, u + 1, v + 1, zd, xc, yc, u, v + 1, zc, xb, yb, u + 1, v, zb)
+    # The diagonal b–c, signed positive on a's side.
+    sx, sy = yc - yb, xb - xc
+    s0 = -(sx * xb + sy * yb)
+    if s0 + sx * xa + sy * ya < 0:
+        s0, sx, sy = -s0, -sx, -sy
+    _put_split(polys, n, s0, sx, sy)
+    return 1
 
 
 @numba.njit(inline="always", error_model="numpy")
@@ -119,12 +179,34 @@ def _corner_triangles(r, c, sr, sc, pu, pv, pz, depth, ok, jump, tris, n):
     )
     # Same camera-space winding as the mesh's triangles (a, b, c) and (d, c, b).
     order = ((0, 1, 2), (3, 2, 1)) if sc * sr > 0 else ((0, 2, 1), (3, 1, 2))
+    x, y, z = pu[r, c], pv[r, c], pz[r, c]
     for tri in order:
-        for k in range(3):
-            dx, dy, dz, du, dv = corners[tri[k]]
-            _put(tris, n, k, pu[r, c] + dx, pv[r, c] + dy, c + du, r + dv, pz[r, c] + dz)
+        p0, p1, p2 = corners[tri[0]], corners[tri[1]], corners[tri[2]]
+        _put_triangle(
+            tris, n, x + p0[0], y + p0[1], c + p0[3], r + p0[4], z + p0[2], x + p1[0], y + p1[1], c + p1[3],
+            r + p1[4], z + p1[2], x + p2[0], y + p2[1], c + p2[3], r + p2[4], z + p2[2],
+        )  # fmt: skip
         n += 1
     return n
+
+
+@numba.njit(inline="always", error_model="numpy")
+def _kept(r, c, pu, pv, depth, ok, jump, orientation):
+    """Whether quad ``(r, c)`` is rasterised: inside the image, every vertex measured, no depth jump,
+    both triangles facing the projector (``r``/``c`` of −1 or ``h − 1``/``w − 1``: the border, never)."""
+    h, w = depth.shape
+    if not (0 <= r < h - 1 and 0 <= c < w - 1):
+        return False
+    if not (ok[r, c] and ok[r, c + 1] and ok[r + 1, c] and ok[r + 1, c + 1]):
+        return False
+    za, zb, zc, zd = depth[r, c], depth[r, c + 1], depth[r + 1, c], depth[r + 1, c + 1]
+    if max(za, zb, zc, zd) > min(za, zb, zc, zd) * (1.0 + jump):
+        return False
+    x0, y0, x1, y1 = pu[r, c], pv[r, c], pu[r, c + 1], pv[r, c + 1]
+    x2, y2, x3, y3 = pu[r + 1, c], pv[r + 1, c], pu[r + 1, c + 1], pv[r + 1, c + 1]
+    lower = (x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0)
+    upper = (x2 - x3) * (y1 - y3) - (x1 - x3) * (y2 - y3)
+    return lower * orientation > 0 and upper * orientation > 0
 
 
 @numba.njit(error_model="numpy")
@@ -139,6 +221,110 @@ def _dropped_quad(r, c, pu, pv, pz, depth, ok, jump, tris):
             if 0 <= rr < h and 0 <= cc < w and ok[rr, cc]:
                 n = _corner_triangles(rr, cc, 1 - 2 * dr, 1 - 2 * dc, pu, pv, pz, depth, ok, jump, tris, n)
     return n
+
+
+@numba.njit(inline="always", error_model="numpy")
+def _fill_pixel(
+    x, y, xa, ya, za, xb, yb, zb, xc, yc, zc, xd, yd, zd, u, v, sx, sy, u_max, v_max, map_u, map_v, zbuf
+):  # fmt: skip
+    """Pixel centre ``(x, y)`` against kept quad ``a b c d`` (camera ``a = (u, v)``): the barycentric
+    coordinates in ``(a, b, c)``, else in ``(d, c, b)``; z-tested where inside either."""
+    for lower in (True, False):
+        if lower:
+            x0, y0, z0, x1, y1, z1, x2, y2, z2 = xa, ya, za, xb, yb, zb, xc, yc, zc
+        else:
+            x0, y0, z0, x1, y1, z1, x2, y2, z2 = xd, yd, zd, xc, yc, zc, xb, yb, zb
+        area = (x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0)
+        f1 = ((x - x0) * (y2 - y0) - (x2 - x0) * (y - y0)) / area  # weight of vertex 1
+        f2 = ((x1 - x0) * (y - y0) - (x - x0) * (y1 - y0)) / area  # weight of vertex 2
+        slack = _EPS / math.sqrt(abs(area))
+        if f1 >= -slack and f2 >= -slack and f1 + f2 <= 1.0 + slack:
+            z = z0 + f1 * (z1 - z0) + f2 * (z2 - z0)
+            if z < zbuf[y, x]:
+                # Camera offsets from a: (f1, f2) in the lower triangle, (1 − f2, 1 − f1) in the upper.
+                du, dv = (f1, f2) if lower else (1.0 - f2, 1.0 - f1)
+                zbuf[y, x] = z
+                map_u[y, x] = min(max((u + du + 0.5) * sx - 0.5, 0.0), u_max)
+                map_v[y, x] = min(max((v + dv + 0.5) * sy - 0.5, 0.0), v_max)
+            return
+
+
+@numba.njit(inline="always", error_model="numpy")
+def _fill_run(y, x0, x1, u0, ux, uy, v0, vx, vy, z0, zx, zy, u_max, v_max, map_u, map_v, zbuf):
+    """Pixels ``x0..x1`` of row ``y`` under one affine model, z-tested; the model is stepped along the row."""
+    z, u, v = z0 + zx * x0 + zy * y, u0 + ux * x0 + uy * y, v0 + vx * x0 + vy * y
+    for x in range(x0, x1 + 1):
+        if z < zbuf[y, x]:
+            zbuf[y, x] = z
+            map_u[y, x] = min(max(u, 0.0), u_max)
+            map_v[y, x] = min(max(v, 0.0), v_max)
+        z += zx
+        u += ux
+        v += vx
+
+
+@numba.njit(inline="always", error_model="numpy")
+def _fill_polygon(polys, t, orientation, y_lo, y_hi, W, max_extent, sx, sy, u_max, v_max, map_u, map_v, zbuf):
+    """Scan-convert convex polygon record ``t`` into rows ``[y_lo, y_hi)``, z-buffered.
+
+    Each row's span is cut from the edges' half-planes, so only covered pixel centres are visited
+    (small triangles waste most of a bounding box), and split where the quad's diagonal crosses it;
+    depth and camera coordinate are affine in the pixel. Content coordinates are written as
+    ``(u + ½)·s − ½``, clamped to ``[0, u_max] × [0, v_max]`` (the half pixel beyond the border centres
+    samples the border).
+    """
+    nv = int(polys[t, _N])
+    x0, y0, x1, y1, x2, y2 = polys[t, 1], polys[t, 2], polys[t, 3], polys[t, 4], polys[t, 5], polys[t, 6]
+    x3, y3 = (polys[t, 7], polys[t, 8]) if nv == 4 else (x2, y2)
+    area = (x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0)  # of the first three vertices: the winding
+    if not area * orientation > 0.0:  # flipped or degenerate
+        return
+    lo_y, hi_y = min(y0, y1, y2, y3), max(y0, y1, y2, y3)
+    lo_x, hi_x = min(x0, x1, x2, x3), max(x0, x1, x2, x3)
+    if hi_x - lo_x > max_extent or hi_y - lo_y > max_extent:
+        return  # stretched across the projector: no surface the camera resolves
+    iy0, iy1 = max(int(math.ceil(lo_y - _EPS)), y_lo), min(int(math.floor(hi_y + _EPS)), y_hi - 1)
+    if iy0 > iy1 or hi_x < -_EPS or lo_x > W - 1 + _EPS:
+        return
+    if area > 0.0:  # positive area (y down) goes round clockwise on screen: edges in vertex order
+        c0, k0, s0 = _edge(x0, y0, x1, y1)
+        c1, k1, s1 = _edge(x1, y1, x2, y2)
+        c2, k2, s2 = _edge(x2, y2, x3, y3)
+        c3, k3, s3 = _edge(x3, y3, x0, y0)
+    else:
+        c0, k0, s0 = _edge(x1, y1, x0, y0)
+        c1, k1, s1 = _edge(x2, y2, x1, y1)
+        c2, k2, s2 = _edge(x3, y3, x2, y2)
+        c3, k3, s3 = _edge(x0, y0, x3, y3)
+    # Element reads, not slices: a slice is an array view, reference-counted each time. The content
+    # scale (u + ½)·s − ½ is affine too: folded into the models once.
+    ua, uxa, uya = (polys[t, 9] + 0.5) * sx - 0.5, polys[t, 10] * sx, polys[t, 11] * sx
+    va, vxa, vya = (polys[t, 12] + 0.5) * sy - 0.5, polys[t, 13] * sy, polys[t, 14] * sy
+    za, zxa, zya = polys[t, 15], polys[t, 16], polys[t, 17]
+    ub, uxb, uyb = (polys[t, 18] + 0.5) * sx - 0.5, polys[t, 19] * sx, polys[t, 20] * sx
+    vb, vxb, vyb = (polys[t, 21] + 0.5) * sy - 0.5, polys[t, 22] * sy, polys[t, 23] * sy
+    zb, zxb, zyb = polys[t, 24], polys[t, 25], polys[t, 26]
+    q0, qx, qy = polys[t, _S], polys[t, _S + 1], polys[t, _S + 2]
+    inv_qx = 1.0 / qx if qx != 0.0 else 0.0
+    for y in range(iy0, iy1 + 1):
+        lo, hi = _bound(c0, k0, s0, y, lo_x - _EPS, hi_x + _EPS)
+        lo, hi = _bound(c1, k1, s1, y, lo, hi)
+        lo, hi = _bound(c2, k2, s2, y, lo, hi)
+        lo, hi = _bound(c3, k3, s3, y, lo, hi)
+        ix0, ix1 = max(int(math.ceil(lo)), 0), min(int(math.floor(hi)), W - 1)
+        if ix0 > ix1:
+            continue
+        # The split line cuts the row once: model A on one side (q ≥ 0), model B on the other.
+        if qx == 0.0:
+            a0, a1, b0, b1 = (ix0, ix1, 1, 0) if q0 + qy * y >= 0.0 else (1, 0, ix0, ix1)
+        elif qx > 0.0:
+            xs = int(math.ceil(-(q0 + qy * y) * inv_qx))
+            a0, a1, b0, b1 = max(ix0, xs), ix1, ix0, min(ix1, xs - 1)
+        else:
+            xs = int(math.floor(-(q0 + qy * y) * inv_qx))
+            a0, a1, b0, b1 = ix0, min(ix1, xs), max(ix0, xs + 1), ix1
+        _fill_run(y, a0, a1, ua, uxa, uya, va, vxa, vya, za, zxa, zya, u_max, v_max, map_u, map_v, zbuf)
+        _fill_run(y, b0, b1, ub, uxb, uyb, vb, vxb, vyb, zb, zxb, zyb, u_max, v_max, map_u, map_v, zbuf)
 
 
 @numba.njit(error_model="numpy")
@@ -165,103 +351,45 @@ def _rasterize_band(
     pu, pv, pz, depth, ok, row_lo, row_hi, jump, orientation, W, y_lo, y_hi, max_extent, sx, sy, u_max,
     v_max, map_u, map_v, zbuf,
 ):  # fmt: skip
-    """Every triangle of the mesh that reaches projector rows ``[y_lo, y_hi)``, z-buffered.
-
-    Scanline order: each row's span is cut from the three edges' half-planes, so only covered pixel
-    centres are visited (small triangles waste most of a bounding box); depth and camera coordinate
-    are affine in the pixel. Content coordinates are written as ``(u + ½)·s − ½``, clamped to
-    ``[0, u_max] × [0, v_max]`` (the half pixel beyond the border centres samples the border).
-    """
+    """Every quad (or half-pixel corner square) of the mesh that reaches projector rows ``[y_lo, y_hi)``,
+    z-buffered, in mesh order (ties in depth keep the first)."""
     h, w = depth.shape
     zbuf[y_lo:y_hi] = np.inf
     map_u[y_lo:y_hi] = _UNLIT
     map_v[y_lo:y_hi] = _UNLIT
-    tris = np.empty((8, 15))
+    polys = np.empty((8, _RECORD))
     for r in range(-1, h):  # quad row r: depth rows r and r + 1; −1 and h − 1: the border's half pixel
         ra, rb = max(r, 0), min(r + 1, h - 1)
         if min(row_lo[ra], row_lo[rb]) > y_hi or max(row_hi[ra], row_hi[rb]) < y_lo:
             continue
         for c in range(-1, w):
-            n = 0
-            if (
-                0 <= r < h - 1
-                and 0 <= c < w - 1
-                and ok[r, c]
-                and ok[r, c + 1]
-                and ok[r + 1, c]
-                and ok[r + 1, c + 1]
-            ):
-                za, zb, zc, zd = depth[r, c], depth[r, c + 1], depth[r + 1, c], depth[r + 1, c + 1]
-                if max(za, zb, zc, zd) <= min(za, zb, zc, zd) * (1.0 + jump):
-                    x0, y0, x1, y1 = pu[r, c], pv[r, c], pu[r, c + 1], pv[r, c + 1]
-                    x2, y2, x3, y3 = pu[r + 1, c], pv[r + 1, c], pu[r + 1, c + 1], pv[r + 1, c + 1]
-                    lower = (x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0)
-                    upper = (x2 - x3) * (y1 - y3) - (x1 - x3) * (y2 - y3)
-                    if lower * orientation > 0 and upper * orientation > 0:  # a kept quad: two triangles
-                        _put(tris, 0, 0, x0, y0, c, r, pz[r, c])
-                        _put(tris, 0, 1, x1, y1, c + 1, r, pz[r, c + 1])
-                        _put(tris, 0, 2, x2, y2, c, r + 1, pz[r + 1, c])
-                        _put(tris, 1, 0, x3, y3, c + 1, r + 1, pz[r + 1, c + 1])
-                        _put(tris, 1, 1, x2, y2, c, r + 1, pz[r + 1, c])
-                        _put(tris, 1, 2, x1, y1, c + 1, r, pz[r, c + 1])
-                        n = 2
-            if n == 0:  # a dropped quad (a vertex without depth, a depth jump, seen from behind)
-                n = _dropped_quad(r, c, pu, pv, pz, depth, ok, jump, tris)
+            if _kept(r, c, pu, pv, depth, ok, jump, orientation):
+                x0, y0, x1, y1 = pu[r, c], pv[r, c], pu[r, c + 1], pv[r, c + 1]
+                x2, y2, x3, y3 = pu[r + 1, c], pv[r + 1, c], pu[r + 1, c + 1], pv[r + 1, c + 1]
+                # A kept quad lies within its vertices: skipped when they hold no pixel centre of this band
+                # (another band's, outside the projector, or smaller than a pixel between centres).
+                top = max(int(math.ceil(min(y0, y1, y2, y3) - _EPS)), y_lo)
+                bottom = min(int(math.floor(max(y0, y1, y2, y3) + _EPS)), y_hi - 1)
+                left = max(int(math.ceil(min(x0, x1, x2, x3) - _EPS)), 0)
+                right = min(int(math.floor(max(x0, x1, x2, x3) + _EPS)), W - 1)
+                if top > bottom or left > right:
+                    continue
+                if top == bottom and left == right:  # one pixel centre: no set-up (small quads, dense depth)
+                    _fill_pixel(
+                        left, top, x0, y0, pz[r, c], x1, y1, pz[r, c + 1], x2, y2, pz[r + 1, c], x3, y3,
+                        pz[r + 1, c + 1], float(c), float(r), sx, sy, u_max, v_max, map_u, map_v, zbuf,
+                    )  # fmt: skip
+                    continue
+                n = _put_quad(
+                    polys, 0, x0, y0, pz[r, c], x1, y1, pz[r, c + 1], x2, y2, pz[r + 1, c], x3, y3,
+                    pz[r + 1, c + 1], float(c), float(r),
+                )  # fmt: skip
+            else:  # a dropped quad (a vertex without depth, a depth jump, seen from behind)
+                n = _dropped_quad(r, c, pu, pv, pz, depth, ok, jump, polys)
             for t in range(n):
-                x0, y0, x1, y1, x2, y2 = (
-                    tris[t, 0],
-                    tris[t, 1],
-                    tris[t, 2],
-                    tris[t, 3],
-                    tris[t, 4],
-                    tris[t, 5],
+                _fill_polygon(
+                    polys, t, orientation, y_lo, y_hi, W, max_extent, sx, sy, u_max, v_max, map_u, map_v, zbuf
                 )
-                area = (x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0)
-                if not area * orientation > 0.0:  # flipped or degenerate
-                    continue
-                lo_y, hi_y = min(y0, y1, y2), max(y0, y1, y2)
-                lo_x, hi_x = min(x0, x1, x2), max(x0, x1, x2)
-                if hi_x - lo_x > max_extent or hi_y - lo_y > max_extent:
-                    continue  # stretched across the projector: no surface the camera resolves
-                iy0, iy1 = max(int(math.ceil(lo_y - _EPS)), y_lo), min(int(math.floor(hi_y + _EPS)), y_hi - 1)
-                if iy0 > iy1 or hi_x < -_EPS or lo_x > W - 1 + _EPS:
-                    continue
-                u0, v0, u1, v1, u2, v2 = (
-                    tris[t, 6],
-                    tris[t, 7],
-                    tris[t, 8],
-                    tris[t, 9],
-                    tris[t, 10],
-                    tris[t, 11],
-                )
-                z0, z1, z2 = tris[t, 12], tris[t, 13], tris[t, 14]
-                inv = 1.0 / area
-                # Gradients of an attribute f over the pixel: f = f0 + fx·(x − x0) + fy·(y − y0).
-                ex1, ey1, ex2, ey2 = x1 - x0, y1 - y0, x2 - x0, y2 - y0
-                ux, uy = ((u1 - u0) * ey2 - (u2 - u0) * ey1) * inv, ((u2 - u0) * ex1 - (u1 - u0) * ex2) * inv
-                vx, vy = ((v1 - v0) * ey2 - (v2 - v0) * ey1) * inv, ((v2 - v0) * ex1 - (v1 - v0) * ex2) * inv
-                zx, zy = ((z1 - z0) * ey2 - (z2 - z0) * ey1) * inv, ((z2 - z0) * ex1 - (z1 - z0) * ex2) * inv
-                if area > 0.0:
-                    c0, k0, s0 = _edge(x0, y0, x1, y1)
-                    c1, k1, s1 = _edge(x1, y1, x2, y2)
-                    c2, k2, s2 = _edge(x2, y2, x0, y0)
-                else:
-                    c0, k0, s0 = _edge(x1, y1, x0, y0)
-                    c1, k1, s1 = _edge(x2, y2, x1, y1)
-                    c2, k2, s2 = _edge(x0, y0, x2, y2)
-                for y in range(iy0, iy1 + 1):
-                    lo, hi = _bound(c0, k0, s0, y, lo_x - _EPS, hi_x + _EPS)
-                    lo, hi = _bound(c1, k1, s1, y, lo, hi)
-                    lo, hi = _bound(c2, k2, s2, y, lo, hi)
-                    ix0, ix1 = max(int(math.ceil(lo)), 0), min(int(math.floor(hi)), W - 1)
-                    dy = y - y0
-                    for x in range(ix0, ix1 + 1):
-                        dx = x - x0
-                        z = z0 + zx * dx + zy * dy
-                        if z < zbuf[y, x]:
-                            zbuf[y, x] = z
-                            map_u[y, x] = min(max((u0 + ux * dx + uy * dy + 0.5) * sx - 0.5, 0.0), u_max)
-                            map_v[y, x] = min(max((v0 + vx * dx + vy * dy + 0.5) * sy - 0.5, 0.0), v_max)
 
 
 @numba.njit(parallel=True, cache=True, error_model="numpy")
