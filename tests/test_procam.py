@@ -12,6 +12,7 @@ error of the mapping camera pixel + depth → projector pixel.
 """
 
 import json
+import shutil
 import warnings
 
 import cv2
@@ -24,7 +25,7 @@ from diffprocam.cli import main
 from diffprocam.cli.calibrate_procam import decode_view, detect_chessboard
 from diffprocam.fit.procam import ProcamOptions, WeakGeometryWarning, calibrate_procam
 from diffprocam.fit.procam_corners import projector_corners
-from diffprocam.io import CaptureManifest, load, save
+from diffprocam.io import CaptureManifest, PatternManifest, load, save
 from diffprocam.models import Camera, Projector, RigidTransform
 from diffprocam.render import (
     Chessboard,
@@ -33,6 +34,7 @@ from diffprocam.render import (
     capture,
     default_procam_rig,
     gray_code_patterns,
+    phase_shift_patterns,
     sample_board_poses,
     trace_procam_geometry,
 )
@@ -77,6 +79,32 @@ def render_capture(out):
 def procam_capture(tmp_path_factory):
     out = tmp_path_factory.mktemp("procam_capture")
     return out, render_capture(out)
+
+
+@pytest.fixture(scope="session")
+def procam_phase_capture(procam_capture, tmp_path_factory):
+    """The same views with 8-step phase-shift images of period 16 on both axes added (sub-pixel codes)."""
+    source, rig = procam_capture
+    out = tmp_path_factory.mktemp("procam_phase_capture")
+    manifest = load(source)
+    images, phase = phase_shift_patterns(rig.projector.width, rig.projector.height)
+    model = ImagingModel(supersample=1)
+    rays = camera_rays(rig.camera, 1)
+    poses = sample_board_poses(rig, _board(RigidTransform.identity()), N_VIEWS, seed=0)
+    key = jax.random.key(1)
+    for i, (name, pose) in enumerate(zip(manifest.views, poses, strict=True)):
+        shutil.copytree(source / name, out / name)
+        geometry = trace_procam_geometry((_board(pose),), rig, rays, model)
+        for j, entry in enumerate(phase.images):
+            k = jax.random.fold_in(jax.random.fold_in(key, i), j)
+            image = capture(geometry, jnp.asarray(images[j], jnp.float32), k, model)
+            cv2.imwrite(str(out / name / entry.file), np.asarray(image))
+    patterns = manifest.patterns
+    combined = PatternManifest(patterns.kind, patterns.projector_width, patterns.projector_height,
+                               list(patterns.images) + list(phase.images))  # fmt: skip
+    save(CaptureManifest(manifest.projector_width, manifest.projector_height, manifest.board, combined,
+                         manifest.views), out / "capture.json")  # fmt: skip
+    return out, rig
 
 
 def _scene_points(rig, n=10000, seed=1):
@@ -160,8 +188,9 @@ def test_calibrate_procam_cli_against_truth_and_opencv(procam_capture, decoded_v
     assert summary["views_used"] == N_VIEWS
     assert out.with_suffix(".uncertainty.png").exists() and out.with_suffix(".residuals.png").exists()
     calibration = load(out)
+    # The black squares fall below the decoder's lit-contrast threshold: about half the board decodes.
     assert len(calibration.views) == N_VIEWS and all(
-        v["decode_coverage_board"] > 0.5 for v in calibration.views
+        v["decode_coverage_board"] > 0.45 for v in calibration.views
     )
     cross = calibration.extra["cross_validation"]["held_out_projector_rms_px"]
     assert 0 < cross < 0.5
@@ -174,15 +203,33 @@ def test_calibrate_procam_cli_against_truth_and_opencv(procam_capture, decoded_v
         f"\nmapping error camera px + depth -> projector px (mean, 95th pct): ours {ours[0]:.3f} / {ours[1]:.3f},"
         f" OpenCV Moreno-Taubin {peer[0]:.3f} / {peer[1]:.3f}; held-out projector corners {cross:.3f} px"
     )
-    # Measured (2026-12-14): ours 0.108 / 0.274, OpenCV 0.449 / 2.193. The issue's targets (0.08 / 0.25,
-    # full-size rig) are near the floor here: the same fit on the true corners with 0.05 px iid noise
-    # gives 0.079 / 0.21 at half size. The joint fit must clearly beat the peer on the same maps.
-    assert ours[0] <= 0.6 * peer[0] and ours[1] <= 0.5 * peer[1]
-    assert ours[0] <= 0.2 and ours[1] <= 0.5
+    # Measured (2026-12-15): ours 0.066 / 0.192, OpenCV 0.449 / 2.193 (session 1, cornerSubPix corners
+    # only: ours 0.108 / 0.274). The camera corners dominate the error: cornerSubPix is off by 0.063 px
+    # RMS on these images, the X-junction fit by 0.025 px; with the true camera corners the same fit
+    # gives 0.023 / 0.072. The issue's targets: 0.08 / 0.25.
+    assert ours[0] <= 0.08 and ours[1] <= 0.25
+    assert ours[0] <= 0.3 * peer[0] and ours[1] <= 0.2 * peer[1]
     # The projector's principal point is far below the image centre (lens shift); it must be found.
     assert abs(float(calibration.projector.cy) - float(rig.projector.cy)) < 5.0
     std = calibration.std["parameters"]
     assert 0 < std["projector.cy"] < 5.0 and std["camera.k3"] == 0.0
+
+
+@pytest.mark.slow
+def test_calibrate_procam_cli_phase_capture_fits_dense_points(procam_phase_capture, tmp_path, capsys):
+    """With phase-shift images the codes are sub-pixel, and the CLI adds the dense board points by
+    default (and says so)."""
+    capture_dir, rig = procam_phase_capture
+    out = tmp_path / "rig.json"
+    assert main(["calibrate", "procam", str(capture_dir), "--out", str(out)]) == 0
+    assert "with dense board points" in capsys.readouterr().err
+    calibration = load(out)
+    assert calibration.extra["options"]["dense_points"] is True
+    ours = _mapping_error(calibration.camera, calibration.projector, calibration.T_projector_camera,
+                          _scene_points(rig))  # fmt: skip
+    print(f"\nphase capture, dense board points: mapping error {ours[0]:.3f} / {ours[1]:.3f} px")
+    # Measured (2026-12-15): 0.041 / 0.109 (0.075 / 0.171 with --no-dense-points).
+    assert ours[0] <= 0.08 and ours[1] <= 0.25
 
 
 def test_projector_corners_exact_on_homography_with_outliers():

@@ -1,11 +1,13 @@
 """``diffprocam calibrate procam``: calibrate a camera + projector rig from a structured-light capture set.
 
 Pipeline (composes ``render`` decoding with ``fit``, which must not import each other): per view,
-chessboard corners in the white image (OpenCV detector + ``cornerSubPix``), Gray-code decoding
+chessboard corners in the white image (OpenCV detector + ``cornerSubPix``, then the blurred X-junction
+fit of :mod:`diffprocam.fit.procam_xjunction`, which removes cornerSubPix's 0.06 px bias), Gray-code decoding
 (:func:`diffprocam.render.decode_gray`, refined to sub-pixel by phase-shift images where the manifest
 has them, :mod:`diffprocam.render.phase_shift`), projector coordinates of the corners by local homographies
-with RANSAC (:func:`diffprocam.fit.procam_corners.projector_corners`), then one joint bundle
-adjustment (:func:`diffprocam.fit.procam.calibrate_procam`). Writes ``diffprocam.calibration/1`` with
+with RANSAC (:func:`diffprocam.fit.procam_corners.projector_corners`), optionally dense board points
+(``--dense-points``, :mod:`diffprocam.fit.procam_dense`), then one joint bundle adjustment
+(:func:`diffprocam.fit.procam.calibrate_procam`). Writes ``diffprocam.calibration/1`` with
 standard deviations, per-view residuals and decode coverage, warnings, and next to it
 ``<out>.uncertainty.png`` (projector-space 1σ of the camera-pixel + depth → projector-pixel mapping)
 and ``<out>.residuals.png``.
@@ -28,6 +30,7 @@ examples:
   diffprocam simulate procam --out capture/ --views 9
   diffprocam calibrate procam capture/ --out rig.json --cross-validate
   diffprocam calibrate procam capture/ --out rig.json --camera camera.json --json
+  diffprocam calibrate procam capture/ --out rig.json --dense-points --corners subpix
 
 The capture folder is any diffprocam.capture/1 set (capture.json + one folder per board pose holding the
 camera image of every pattern in the manifest): complementary Gray codes or positives with white and
@@ -60,6 +63,20 @@ def register(subparsers) -> None:
         "--window", type=int, help="local homography half-window, camera px (default: 1.1 corner spacings)"
     )
     parser.add_argument(
+        "--corners",
+        choices=("xjunction", "subpix"),
+        default="xjunction",
+        help="camera corner refinement: fit of a blurred X-junction model (default; unbiased) or "
+        "OpenCV's cornerSubPix alone",
+    )
+    parser.add_argument(
+        "--dense-points",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="also fit decoded camera pixels on the board (subsampled) as projector observations "
+        "(default: on when the capture has phase-shift images, whose codes are sub-pixel)",
+    )
+    parser.add_argument(
         "--min-contrast",
         type=float,
         default=3.0,
@@ -70,6 +87,11 @@ def register(subparsers) -> None:
 
 
 _START = [time.perf_counter()]
+# Dense board points help where the codes are sub-pixel (phase shift): on four simulated half-size
+# default-rig captures with Gray + 8-step phase images the mapping error went from 0.061 / 0.145 px
+# (mean / p95, averaged) to 0.044 / 0.110. From integer Gray codes alone they do not (four captures: 0.048 /
+# 0.117 without, 0.048 / 0.142 with): the quantisation error of neighbouring pixels is one moiré
+# pattern, not independent noise. Hence the default: on exactly when the capture has phase images.
 
 
 def _progress(text: str) -> None:
@@ -134,31 +156,19 @@ def auto_window(corner_sets, inner_corners: tuple[int, int]) -> int:
 
 
 def decode_view(capture_dir: pathlib.Path, manifest, view: str, min_contrast: float):
-    """Read one view's images and decode them: ``(white, projector_map (H, W, 2), valid (H, W))``."""
-    import jax.numpy as jnp
-
-    from ..render import decode_gray
+    """Read one view's images and decode them: ``(white, projector_map (H, W, 2), valid (H, W))``.
+    ``min_contrast`` is in 8-bit grey levels for 8- and 16-bit images alike."""
+    from .decode import decode_images, read_view_images
 
     patterns = manifest.patterns
-    images = [read_grey(manifest.image_path(capture_dir, view, entry)) for entry in patterns.images]
-    shapes = {im.shape for im in images}
-    if len(shapes) != 1:
-        raise CommandError(f"{capture_dir / view}: images of different sizes {sorted(shapes)}")
-    scale = 257.0 if images[0].dtype == np.uint16 else 1.0  # thresholds are in 8-bit grey levels
-    stack = jnp.asarray(np.stack(images).astype(np.float32))
-    decoded = decode_gray(stack, patterns, min_contrast=min_contrast * scale, min_lit_contrast=20.0 * scale)
     white_index = next((i for i, e in enumerate(patterns.images) if e.role == "white"), None)
     if white_index is None:
         raise CommandError(
             "capture.json: the pattern set has no white image (role 'white') to find the board in"
         )
-    u, v, valid = decoded.u, decoded.v, decoded.valid
-    if any(entry.role == "phase" for entry in patterns.images):
-        from ..render import refine_with_phase
-
-        u, v, valid, _ = refine_with_phase(stack, patterns, u, v, valid, min_amplitude=4.0 * scale)
-    proj_map = np.stack([np.asarray(u), np.asarray(v)], axis=-1).astype(np.float64)
-    return images[white_index], proj_map, np.asarray(valid)
+    stack = read_view_images(pathlib.Path(capture_dir) / view, patterns)
+    _, u, v, valid = decode_images(stack, patterns, min_contrast)
+    return stack[white_index], np.stack([u, v], axis=-1).astype(np.float64), valid
 
 
 def _board(manifest) -> tuple[tuple[int, int], float]:
@@ -220,6 +230,8 @@ def run(args) -> int:
         projector_uncertainty_map,
     )
     from ..fit.procam_corners import projector_corners
+    from ..fit.procam_dense import dense_board_points
+    from ..fit.procam_xjunction import default_half_window, refine_chessboard_corners
     from ..io import Calibration, CaptureManifest, load, save
     from ..models import Camera
 
@@ -252,17 +264,30 @@ def run(args) -> int:
             _progress(f"{view}: chessboard {nx}x{ny} not found in the white image; view skipped")
             views.append({"name": view, "used": False, "reason": "chessboard not found"})
             continue
-        decoded.append((view, corners, proj_map, valid))
+        decoded.append((view, corners, proj_map, valid, white))
     window = args.window
     if window is None and decoded:
-        window = auto_window([corners for _, corners, _, _ in decoded], inner)
-    for view, corners, proj_map, valid in decoded:
+        window = auto_window([corners for _, corners, _, _, _ in decoded], inner)
+    if args.corners == "xjunction" and decoded:
+        xj_window = default_half_window([corners for _, corners, _, _, _ in decoded], inner)
+        _progress(f"camera corners: blurred X-junction fit over {2 * xj_window + 1}x{2 * xj_window + 1} px "
+                  "windows (after cornerSubPix)")  # fmt: skip
+        decoded = [(view, refine_chessboard_corners(white, corners, inner, half_window=xj_window), proj_map,
+                    valid, white) for view, corners, proj_map, valid, white in decoded]  # fmt: skip
+    use_dense = args.dense_points
+    if use_dense is None:
+        use_dense = any(entry.role == "phase" for entry in manifest.patterns.images)
+    dense = [] if use_dense else None
+    for view, corners, proj_map, valid, white in decoded:
         found = projector_corners(corners, proj_map, valid, half_window=window)
+        if dense is not None:
+            dense.append(dense_board_points(corners, proj_map, valid, white))
         hull = cv2.convexHull(corners.astype(np.float32))
         mask = np.zeros(valid.shape, np.uint8)
         cv2.fillConvexPoly(mask, hull.astype(np.int32), 1)
         board_coverage = float(valid[mask > 0].mean()) if mask.any() else 0.0
-        _progress(f"{view}: {len(corners)} corners, {int(found.ok.sum())} located in the projector, "
+        dense_note = f", {len(dense[-1].camera_uv)} dense board points" if dense is not None else ""
+        _progress(f"{view}: {len(corners)} corners, {int(found.ok.sum())} located in the projector{dense_note}, "
                   f"decoded {100 * valid.mean():.1f}% of the image / {100 * board_coverage:.1f}% of the board")  # fmt: skip
         boards.append(board_points)
         cam_corners.append(corners)
@@ -281,19 +306,22 @@ def run(args) -> int:
                            f"{camera_size[0]}x{camera_size[1]}")  # fmt: skip
     options = ProcamOptions(fix_k3=not args.k3, fix_camera=camera is not None)
     projector_size = (manifest.projector_width, manifest.projector_height)
-    _progress(f"bundle adjustment of {len(boards)} views ...")
+    with_dense = " with dense board points" if dense is not None else " (corners only, no dense board points)"
+    _progress(f"bundle adjustment of {len(boards)} views{with_dense} ...")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         result = calibrate_procam(boards, cam_corners, proj_corners, camera_size, projector_size, options,
-                                  camera=camera)  # fmt: skip
-    _progress(f"RMS camera {result.rms_px['camera']:.3f} px, projector {result.rms_px['projector']:.3f} px "
-              f"({result.iterations} iterations)")  # fmt: skip
+                                  camera=camera, dense=dense)  # fmt: skip
+    dense_rms = (f", dense points {result.rms_dense_px:.3f} px ({int(result.dense_used.sum())} kept)"
+                 if dense is not None else "")  # fmt: skip
+    _progress(f"RMS camera {result.rms_px['camera']:.3f} px, projector {result.rms_px['projector']:.3f} px"
+              f"{dense_rms} ({result.iterations} iterations)")  # fmt: skip
     cv_errors = None
     if args.cross_validate:
         if len(boards) < 3:
             raise CommandError("--cross-validate needs at least 3 views with the board found")
         _progress("leave-one-view-out cross-validation ...")
-        cv_errors = cross_validate(boards, cam_corners, proj_corners, result, options)
+        cv_errors = cross_validate(boards, cam_corners, proj_corners, result, options, dense=dense)
         _progress(f"held-out projector corners: RMS {np.sqrt(np.nanmean(cv_errors**2)):.3f} px")
     used = iter(range(len(names)))
     for entry in views:
@@ -313,7 +341,8 @@ def run(args) -> int:
     std = {"parameters": dict(result.std), "T_projector_camera_units": "rvec radians, t metres",
            "mapping_px": {"median": float(np.nanmedian(umap)), "max": float(np.nanmax(umap))}}  # fmt: skip
     extra = {"warnings": list(result.warnings), "noise_sigma_px": result.sigma_px,
-             "options": {"fix_k3": options.fix_k3, "fix_camera": options.fix_camera, "window_px": window},
+             "options": {"fix_k3": options.fix_k3, "fix_camera": options.fix_camera, "window_px": window,
+                         "corners": args.corners, "dense_points": dense is not None},
              "parameter_names": list(PARAMETER_NAMES), "covariance": result.cov.tolist()}  # fmt: skip
     if cv_errors is not None:
         extra["cross_validation"] = {"held_out_projector_rms_px": float(np.sqrt(np.nanmean(cv_errors**2))),

@@ -42,6 +42,10 @@ from .procam import cross_validate as cross_validate
 from .procam import projector_uncertainty_map as projector_uncertainty_map
 from .procam_corners import ProjectorCorners as ProjectorCorners
 from .procam_corners import projector_corners as projector_corners
+from .procam_dense import DensePoints as DensePoints
+from .procam_dense import dense_board_points as dense_board_points
+from .procam_xjunction import default_half_window as default_half_window
+from .procam_xjunction import refine_chessboard_corners as refine_chessboard_corners
 from .ransac import RansacFailedError as RansacFailedError
 from .ransac import RansacResult as RansacResult
 from .ransac import ransac as ransac

@@ -23,6 +23,16 @@ Initialisation: each device alone by Zhang's method with the principal point *fr
 principal point lies at or beyond its bottom edge; the image centre is a bad guess), planar-PnP board
 poses (:func:`diffprocam.fit.camera_calibration.initial_estimate`), then ``T_projector_camera`` as the
 rotation average of ``T_projector_board,i · T_camera_board,i⁻¹``.
+
+Dense board points (``dense=``, :mod:`diffprocam.fit.procam_dense`): decoded camera pixels ``u`` on the
+board with their projector pixels ``p``. Each adds the residual
+
+    p ≈ π_p(T_projector_camera · X_i(u)),      X_i(u) = the board plane of view i ∩ the camera ray of u,
+
+to view ``i``'s block (the ray through the undistorted pixel, so the exact pixel centre carries no
+error and the decoded ``p`` all of it). They enter after the corners-only pass: points whose residual
+there exceeds a gate (gross decoding errors) are dropped, the rest are weighted by their own noise
+estimate and fitted with a Huber loss, together with both devices' corners.
 """
 
 import dataclasses
@@ -33,9 +43,18 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Float
 
-from ..models import Camera, Projector, RigidTransform, distort_normalized, so3_exp, so3_log
+from ..models import (
+    Camera,
+    Projector,
+    RigidTransform,
+    distort_normalized,
+    so3_exp,
+    so3_log,
+    undistort_normalized,
+)
 from .camera_calibration import CameraModelOptions, initial_estimate
 from .lm import LeastSquaresResult, make_block_problem, solve_block_least_squares
+from .robust import HuberLoss
 
 DEVICE_NAMES = ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3")
 PARAMETER_NAMES = (
@@ -44,6 +63,7 @@ PARAMETER_NAMES = (
     + ("T.rx", "T.ry", "T.rz", "T.tx", "T.ty", "T.tz")
 )
 _VIEW_BUCKETS = (4, 8, 12, 16, 24, 32, 48, 64, 128, 256)
+_DENSE_BUCKET = 256
 
 
 class WeakGeometryWarning(UserWarning):
@@ -64,6 +84,9 @@ class ProcamOptions:
       :data:`PARAMETER_NAMES` (``"projector.cy": (1240.0, 20.0)``), for weak geometry.
     - ``min_tilt_spread_deg``, ``min_views``: below these the geometry is called weak (warning).
     - ``reweight``: the second, noise-weighted pass (see the module docstring).
+    - ``dense_gate_px``: dense points whose error after the corners-only pass exceeds
+      ``max(dense_gate_px, 4 σ)`` are dropped as decoding errors (σ: their RMS error there).
+    - ``dense_huber``: Huber threshold of the dense points' residuals, in units of their σ.
     """
 
     fix_k3: bool = True
@@ -74,6 +97,8 @@ class ProcamOptions:
     min_tilt_spread_deg: float = 15.0
     min_views: int = 4
     reweight: bool = True
+    dense_gate_px: float = 2.0
+    dense_huber: float = 3.0
 
     def free_mask(self) -> np.ndarray:
         device = np.ones(len(DEVICE_NAMES))
@@ -98,9 +123,12 @@ class ProcamCalibration:
     - ``rms_px``: ``{"camera": …, "projector": …}`` reprojection RMS over all corners (unweighted).
     - ``view_rms``: ``(m, 2)`` per view, camera and projector.
     - ``residuals_camera``, ``residuals_projector``: ``(m, n, 2)`` errors (NaN where not observed).
-    - ``sigma_px``: per-device noise estimates used for the weights.
+    - ``sigma_px``: noise estimates used for the weights (RMS of the 2-D error): ``"camera"``,
+      ``"projector"`` (corners) and, with dense points, ``"dense"``.
     - ``warnings``: plain-language warnings (weak geometry, outlier views, non-convergence).
     - ``converged``, ``iterations``.
+    - ``dense_used``: ``(m,)`` dense points per view that entered the fit (after the gate; zeros
+      without dense points); ``rms_dense_px``: their RMS error (NaN without).
     """
 
     camera: Camera
@@ -118,6 +146,8 @@ class ProcamCalibration:
     warnings: list
     converged: bool
     iterations: int
+    dense_used: np.ndarray | None = None
+    rms_dense_px: float = float("nan")
 
 
 def _project(theta, points):
@@ -134,6 +164,28 @@ def _procam_residuals(shared, pose, data):
     r_cam = (_project(shared[0:9], points) - cam_uv) * weight[0]
     r_proj = (_project(shared[9:18], in_projector) - proj_uv) * weight[1]
     return jnp.concatenate([r_cam, r_proj], axis=0)
+
+
+def _dense_errors(shared, pose, cam_uv, proj_uv):
+    """Projector errors ``(k, 2)`` of dense points: camera pixel ray ∩ board plane, into the projector."""
+    theta = shared[0:9]
+    xy = jnp.stack([(cam_uv[:, 0] - theta[2]) / theta[0], (cam_uv[:, 1] - theta[3]) / theta[1]], axis=-1)
+    xy = undistort_normalized(xy, theta[4:9])
+    rays = jnp.concatenate([jnp.where(jnp.isfinite(xy), xy, 0.0), jnp.ones_like(xy[:, :1])], axis=1)
+    R = so3_exp(pose[:3])
+    points = rays * (jnp.dot(R[:, 2], pose[3:]) / (rays @ R[:, 2]))[:, None]
+    in_projector = points @ so3_exp(shared[18:21]).T + shared[None, 21:24]
+    return _project(shared[9:18], in_projector) - proj_uv
+
+
+def _procam_dense_residuals(shared, pose, data):
+    """:func:`_procam_residuals` followed by the view's dense points' rows, ``(2n + k, 2)``."""
+    board, cam_uv, proj_uv, weight, dense_cam, dense_proj = data
+    corners = _procam_residuals(shared, pose, (board, cam_uv, proj_uv, weight))
+    return jnp.concatenate([corners, _dense_errors(shared, pose, dense_cam, dense_proj) * weight[2]], axis=0)
+
+
+_all_dense_errors = jax.jit(jax.vmap(_dense_errors, in_axes=(None, 0, 0, 0)))
 
 
 def _bucket(m: int) -> int:
@@ -157,7 +209,7 @@ def _device_theta(camera: Camera) -> np.ndarray:
 class _Observations:
     """Views packed for the solver: ``(m_pad, n, ...)`` arrays with masks."""
 
-    def __init__(self, boards, cam_corners, proj_corners, proj_ok):
+    def __init__(self, boards, cam_corners, proj_corners, proj_ok, dense=None):
         self.m = len(boards)
         self.n = max(len(b) for b in boards)
         self.m_pad = _bucket(self.m)
@@ -178,6 +230,22 @@ class _Observations:
                 self.cam_mask[i, : len(boards[j])] = 1.0
                 self.proj_mask[i, : len(boards[j])] = proj_ok[j].astype(float)
         self.block_mask = (np.arange(m_pad) < self.m).astype(float)
+        self.dense_cam = self.dense_proj = self.dense_mask = None
+        if dense is not None:
+            counts = [len(np.asarray(d[0]).reshape(-1, 2)) for d in dense]
+            k = max(-(-max(counts) // _DENSE_BUCKET) * _DENSE_BUCKET, _DENSE_BUCKET)
+            self.dense_cam = np.zeros((m_pad, k, 2))
+            self.dense_proj = np.zeros((m_pad, k, 2))
+            self.dense_mask = np.zeros((m_pad, k))
+            for i in range(self.m):
+                cam_uv = np.asarray(dense[i][0], np.float64).reshape(-1, 2)
+                proj_uv = np.asarray(dense[i][1], np.float64).reshape(-1, 2)
+                if len(cam_uv) == 0:  # padding repeats a corner: finite, and masked out
+                    cam_uv, proj_uv = self.cam[i, :1], self.cam[i, :1]
+                fill = np.arange(k) % len(cam_uv)
+                self.dense_cam[i], self.dense_proj[i] = cam_uv[fill], proj_uv[fill]
+                self.dense_mask[i, : counts[i]] = 1.0
+            self.dense_cam[self.m :], self.dense_proj[self.m :] = self.dense_cam[0], self.dense_proj[0]
 
 
 def _solve(
@@ -191,8 +259,13 @@ def _solve(
     block_mask=None,
     cam_mask=None,
     proj_mask=None,
+    dense_mask=None,
+    huber=3.0,
     max_steps=100,
 ) -> LeastSquaresResult:
+    """One bundle adjustment. ``weights``: ``(2,)`` or ``(3,)`` per-axis inverse noise of camera
+    corners, projector corners and dense points; the dense points enter when ``obs`` has them and
+    ``dense_mask`` (default: all of them) is given or defaults, with a Huber loss at ``huber`` σ."""
     cam_mask = obs.cam_mask if cam_mask is None else cam_mask
     proj_mask = obs.proj_mask if proj_mask is None else proj_mask
     prior_mean = np.array(shared0, dtype=float)
@@ -202,17 +275,26 @@ def _solve(
             raise ValueError(f"prior on {name!r}: expected one of {', '.join(PARAMETER_NAMES)}")
         k = PARAMETER_NAMES.index(name)
         prior_mean[k], prior_std[k] = float(mean), float(std)
-    w = np.broadcast_to(np.asarray(weights, float), (obs.m_pad, 2))
+    weights = np.asarray(weights, float)
+    w = np.broadcast_to(np.concatenate([weights, np.ones(3 - len(weights))]), (obs.m_pad, 3))
+    data = (jnp.asarray(obs.board), jnp.asarray(obs.cam), jnp.asarray(obs.proj), jnp.asarray(w))
+    masks = [cam_mask, proj_mask]
+    residual_fn, loss = _procam_residuals, None
+    if obs.dense_cam is not None and len(weights) == 3:
+        residual_fn, loss = _procam_dense_residuals, HuberLoss(huber)
+        data = data + (jnp.asarray(obs.dense_cam), jnp.asarray(obs.dense_proj))
+        masks.append(obs.dense_mask if dense_mask is None else dense_mask)
     problem = make_block_problem(
-        _procam_residuals,
-        (jnp.asarray(obs.board), jnp.asarray(obs.cam), jnp.asarray(obs.proj), jnp.asarray(w)),
+        residual_fn,
+        data,
         len(PARAMETER_NAMES),
         6,
-        point_mask=np.concatenate([cam_mask, proj_mask], axis=1),
+        point_mask=np.concatenate(masks, axis=1),
         block_mask=obs.block_mask if block_mask is None else block_mask,
         shared_free=free,
         prior_mean=prior_mean,
         prior_std=prior_std,
+        loss=loss,
     )
     return solve_block_least_squares(problem, shared0, poses0, max_steps=max_steps)
 
@@ -221,7 +303,7 @@ def _split_residuals(result: LeastSquaresResult, obs: _Observations, weights):
     r = np.asarray(result.residuals[: obs.m])
     n = obs.n
     r_cam = r[:, :n] / weights[0]
-    r_proj = r[:, n:] / weights[1]
+    r_proj = r[:, n : 2 * n] / weights[1]
     r_cam = np.where(obs.cam_mask[: obs.m, :, None] > 0, r_cam, np.nan)
     r_proj = np.where(obs.proj_mask[: obs.m, :, None] > 0, r_proj, np.nan)
     return r_cam, r_proj
@@ -291,6 +373,7 @@ def calibrate_procam(
     options: ProcamOptions = ProcamOptions(),
     *,
     camera: Camera | None = None,
+    dense: list | None = None,
     max_steps: int = 100,
 ) -> ProcamCalibration:
     """Calibrate a camera, a projector and the pose between them from board views.
@@ -303,6 +386,9 @@ def calibrate_procam(
     - ``camera_size``, ``projector_size``: ``(width, height)``.
     - ``options``: :class:`ProcamOptions`; ``camera``: a calibrated camera, used as the camera's start
       (and kept fixed with ``options.fix_camera``).
+    - ``dense``: optional, per view, dense board points ``(camera_uv (k, 2), projector_uv (k, 2))``
+      (:func:`diffprocam.fit.procam_dense.dense_board_points`; any pair of arrays works), fitted with
+      the corners (see the module docstring).
 
     **Returns:** a :class:`ProcamCalibration`. Warnings also go to :mod:`warnings` as
     :class:`WeakGeometryWarning`.
@@ -324,12 +410,51 @@ def calibrate_procam(
     result = _solve(obs, shared0, poses_pad, free, weights, options.priors, max_steps=max_steps)
     r_cam, r_proj = _split_residuals(result, obs, weights)
     sigma = {"camera": float(_rms(r_cam)), "projector": float(_rms(r_proj))}
-    if options.reweight:
-        weights = 1.0 / np.maximum(np.array([sigma["camera"], sigma["projector"]]) / np.sqrt(2.0), 1e-6)
+    dense_used, rms_dense, dense_mask = None, float("nan"), None
+    if dense is not None:
+        if len(dense) != obs.m:
+            raise ValueError(f"dense: expected one entry per view ({obs.m}), got {len(dense)}")
+        obs = _Observations(boards, cam_corners, proj_corners, proj_ok, dense)
+        dense_mask, sigma["dense"] = _dense_gate(obs, result.shared, result.blocks, options)
+    if options.reweight or dense is not None:
+        keys = ("camera", "projector", "dense") if dense is not None else ("camera", "projector")
+        if not options.reweight:
+            sigma_w = np.ones(len(keys))
+        else:
+            sigma_w = np.array([sigma[k] for k in keys]) / np.sqrt(2.0)
+        weights = 1.0 / np.maximum(sigma_w, 1e-6)
         result = _solve(obs, np.asarray(result.shared), np.asarray(result.blocks), free, weights, options.priors,
+                        dense_mask=dense_mask, huber=options.dense_huber,
                         max_steps=max_steps)  # fmt: skip
         r_cam, r_proj = _split_residuals(result, obs, weights)
-    return _package(result, obs, r_cam, r_proj, sigma, camera_size, projector_size, options)
+    if dense is not None:
+        errors = np.asarray(_all_dense_errors(result.shared, result.blocks, obs.dense_cam, obs.dense_proj))
+        used = dense_mask[: obs.m] > 0
+        dense_used = used.sum(axis=1).astype(int)
+        rms_dense = (
+            float(np.sqrt(np.mean(np.sum(errors[: obs.m][used] ** 2, axis=-1)))) if used.any() else np.nan
+        )
+    calibration = _package(result, obs, r_cam, r_proj, sigma, camera_size, projector_size, options)
+    if dense is None:
+        return calibration
+    return dataclasses.replace(calibration, dense_used=dense_used, rms_dense_px=rms_dense)
+
+
+def _dense_gate(obs: _Observations, shared, poses, options: ProcamOptions):
+    """Dense points that agree with the corners-only fit: ``(mask (m_pad, k), σ)``, σ the RMS error
+    of the kept points. Decoding errors are hundreds of pixels off, the fit's own error a tenth of a
+    pixel, so one gate at ``max(dense_gate_px, 4 σ)`` (σ from the points inside the fixed gate first)
+    separates them."""
+    errors = np.asarray(_all_dense_errors(jnp.asarray(shared), jnp.asarray(poses), obs.dense_cam,
+                                          obs.dense_proj))  # fmt: skip
+    norm = np.linalg.norm(errors, axis=-1)
+    norm = np.where(np.isfinite(norm), norm, np.inf)
+    live = obs.dense_mask > 0
+    inside = live & (norm <= options.dense_gate_px)
+    sigma = float(np.sqrt(np.mean(norm[inside] ** 2))) if inside.any() else options.dense_gate_px
+    keep = live & (norm <= max(options.dense_gate_px, 4.0 * sigma))
+    sigma = float(np.sqrt(np.mean(norm[keep] ** 2))) if keep.any() else sigma
+    return keep.astype(float), sigma
 
 
 def _package(result, obs, r_cam, r_proj, sigma, camera_size, projector_size, options) -> ProcamCalibration:
@@ -376,29 +501,33 @@ def cross_validate(
     calibration: ProcamCalibration,
     options: ProcamOptions = ProcamOptions(),
     *,
+    dense: list | None = None,
     max_steps: int = 100,
 ) -> np.ndarray:
     """Leave-one-view-out prediction error of the projector corners, ``(m,)`` RMS pixels.
 
     For each view ``i``: fit every parameter on the other views (from the full fit, with the same noise
-    weights), then place view ``i``'s board from its *camera* corners alone (the calibrated camera
-    fixed) and predict its projector corners. Unlike the reprojection RMS, which the fit minimised, this
-    error measures how well the calibration maps camera observations to projector pixels on data it has
-    not seen: the number to trust.
+    weights, and the other views' dense points when ``dense`` is given as to :func:`calibrate_procam`),
+    then place view ``i``'s board from its *camera* corners alone (the calibrated camera fixed) and
+    predict its projector corners. Unlike the reprojection RMS, which the fit minimised, this error
+    measures how well the calibration maps camera observations to projector pixels on data it has not
+    seen: the number to trust.
     """
     boards = [np.asarray(b, np.float64).reshape(-1, 3) for b in boards]
     cam_corners = [np.asarray(c, np.float64).reshape(-1, 2) for c in camera_corners]
     proj_corners = [np.asarray(p, np.float64).reshape(-1, 2) for p in projector_corners]
     proj_ok = [np.all(np.isfinite(p), axis=1) for p in proj_corners]
-    obs = _Observations(boards, cam_corners, proj_corners, proj_ok)
+    obs = _Observations(boards, cam_corners, proj_corners, proj_ok, dense)
     if obs.m < 3:
         raise ValueError(f"cross-validation needs at least 3 views, got {obs.m}")
     s = calibration.sigma_px
-    weights = 1.0 / np.maximum(np.array([s["camera"], s["projector"]]) / np.sqrt(2.0), 1e-6)
+    keys = ("camera", "projector", "dense") if dense is not None else ("camera", "projector")
+    weights = 1.0 / np.maximum(np.array([s[k] for k in keys]) / np.sqrt(2.0), 1e-6)
     if not options.reweight:
-        weights = np.ones(2)
+        weights = np.ones(len(keys))
     poses = np.repeat(calibration.T_camera_board[:1], obs.m_pad, axis=0)
     poses[: obs.m] = calibration.T_camera_board
+    dense_mask = _dense_gate(obs, calibration.params, poses, options)[0] if dense is not None else None
     free = options.free_mask()
     errors = np.full(obs.m, np.nan)
     for i in range(obs.m):
@@ -407,10 +536,10 @@ def cross_validate(
         keep = obs.block_mask.copy()
         keep[i] = 0.0
         fit = _solve(obs, calibration.params, poses, free, weights, options.priors, block_mask=keep,
-                     max_steps=max_steps)  # fmt: skip
+                     dense_mask=dense_mask, huber=options.dense_huber, max_steps=max_steps)  # fmt: skip
         only = np.zeros(obs.m_pad)
         only[i] = 1.0
-        held = _solve(obs, np.asarray(fit.shared), poses, np.zeros_like(free), weights, {}, block_mask=only,
+        held = _solve(obs, np.asarray(fit.shared), poses, np.zeros_like(free), weights[:2], {}, block_mask=only,
                       proj_mask=np.zeros_like(obs.proj_mask), max_steps=max_steps)  # fmt: skip
         shared = np.asarray(fit.shared)
         board_in_cam = obs.board[i] @ np.asarray(so3_exp(jnp.asarray(held.blocks[i, :3]))).T + np.asarray(

@@ -45,28 +45,21 @@ _N, _XY, _A, _B, _S, _RECORD = 0, 1, 9, 18, 27, 30
 
 @numba.njit(inline="always", error_model="numpy")
 def _edge(ax, ay, bx, by):
-    """Edge ``a → b`` of a triangle as ``x = c + k·y`` and which side of it is inside.
+    """Edge ``a → b`` of a polygon as the bounds it puts on a row's span: ``x ≥ lc + lk·y`` and
+    ``x ≤ hc + hk·y`` (one of them vacuous, ``∓inf``; both for a horizontal edge, which bounds only
+    the rows — the bounding box does that), widened by the slack.
 
     The vertices go round so that the inside lies at ``(y − a_y)·e_x − (x − a_x)·e_y ≥ 0``, ``e = b − a``.
-    **Returns:** ``(c, k, side)``: ``side`` ``+1`` where the inside is ``x ≥ c + k·y`` (a lower bound of a
-    row's span), ``−1`` where it is ``x ≤`` (an upper bound), ``0`` for a horizontal edge, which bounds
-    only the rows (the bounding box does that).
+    Bounds as coefficients, not a flag, keep the per-row work free of branches (they mispredict).
     """
     ey = by - ay
     if ey == 0.0:
-        return 0.0, 0.0, 0
+        return -np.inf, 0.0, np.inf, 0.0
     k = (bx - ax) / ey
-    return ax - ay * k, k, -1 if ey > 0.0 else 1
-
-
-@numba.njit(inline="always", error_model="numpy")
-def _bound(c, k, side, y, lo, hi):
-    x = c + k * y
-    if side > 0:
-        return max(lo, x - _EPS), hi
-    if side < 0:
-        return lo, min(hi, x + _EPS)
-    return lo, hi
+    c = ax - ay * k
+    if ey > 0.0:
+        return -np.inf, 0.0, c + _EPS, k
+    return c - _EPS, k, np.inf, 0.0
 
 
 @numba.njit(inline="always", error_model="numpy")
@@ -287,15 +280,15 @@ def _fill_polygon(polys, t, orientation, y_lo, y_hi, W, max_extent, sx, sy, u_ma
     if iy0 > iy1 or hi_x < -_EPS or lo_x > W - 1 + _EPS:
         return
     if area > 0.0:  # positive area (y down) goes round clockwise on screen: edges in vertex order
-        c0, k0, s0 = _edge(x0, y0, x1, y1)
-        c1, k1, s1 = _edge(x1, y1, x2, y2)
-        c2, k2, s2 = _edge(x2, y2, x3, y3)
-        c3, k3, s3 = _edge(x3, y3, x0, y0)
+        l0, m0, h0, n0 = _edge(x0, y0, x1, y1)
+        l1, m1, h1, n1 = _edge(x1, y1, x2, y2)
+        l2, m2, h2, n2 = _edge(x2, y2, x3, y3)
+        l3, m3, h3, n3 = _edge(x3, y3, x0, y0)
     else:
-        c0, k0, s0 = _edge(x1, y1, x0, y0)
-        c1, k1, s1 = _edge(x2, y2, x1, y1)
-        c2, k2, s2 = _edge(x3, y3, x2, y2)
-        c3, k3, s3 = _edge(x0, y0, x3, y3)
+        l0, m0, h0, n0 = _edge(x1, y1, x0, y0)
+        l1, m1, h1, n1 = _edge(x2, y2, x1, y1)
+        l2, m2, h2, n2 = _edge(x3, y3, x2, y2)
+        l3, m3, h3, n3 = _edge(x0, y0, x3, y3)
     # Element reads, not slices: a slice is an array view, reference-counted each time. The content
     # scale (u + ½)·s − ½ is affine too: folded into the models once.
     ua, uxa, uya = (polys[t, 9] + 0.5) * sx - 0.5, polys[t, 10] * sx, polys[t, 11] * sx
@@ -307,10 +300,8 @@ def _fill_polygon(polys, t, orientation, y_lo, y_hi, W, max_extent, sx, sy, u_ma
     q0, qx, qy = polys[t, _S], polys[t, _S + 1], polys[t, _S + 2]
     inv_qx = 1.0 / qx if qx != 0.0 else 0.0
     for y in range(iy0, iy1 + 1):
-        lo, hi = _bound(c0, k0, s0, y, lo_x - _EPS, hi_x + _EPS)
-        lo, hi = _bound(c1, k1, s1, y, lo, hi)
-        lo, hi = _bound(c2, k2, s2, y, lo, hi)
-        lo, hi = _bound(c3, k3, s3, y, lo, hi)
+        lo = max(lo_x - _EPS, l0 + m0 * y, l1 + m1 * y, l2 + m2 * y, l3 + m3 * y)
+        hi = min(hi_x + _EPS, h0 + n0 * y, h1 + n1 * y, h2 + n2 * y, h3 + n3 * y)
         ix0, ix1 = max(int(math.ceil(lo)), 0), min(int(math.floor(hi)), W - 1)
         if ix0 > ix1:
             continue
