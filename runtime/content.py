@@ -81,7 +81,9 @@ def nearest_blob(depth: np.ndarray, previous=None, margin_m: float = 0.15, min_a
     valid = np.isfinite(depth) & (depth > 0)
     if not valid.any():
         return None
-    background = np.percentile(depth[valid], 90)
+    # Every 4th pixel each way estimates the percentile as well for a whole frame, 16× cheaper.
+    sample = depth[::4, ::4][valid[::4, ::4]]
+    background = np.percentile(sample if sample.size else depth[valid], 90)
     foreground = (valid & (depth < background - margin_m)).astype(np.uint8)
     n, _, stats, centroids = cv2.connectedComponentsWithStats(foreground, connectivity=8)
     blobs = [k for k in range(1, n) if stats[k, cv2.CC_STAT_AREA] >= min_area]
@@ -201,8 +203,11 @@ class Grid:
 
     def __init__(self, spacing: int = 32, thickness: int = 2, colour=(0, 255, 0)):
         self.spacing, self.thickness, self.colour = int(spacing), int(thickness), np.asarray(colour, np.uint8)
+        self._image = None  # the grid of the last canvas size, read-only: it is the same every frame
 
     def __call__(self, frame: Frame) -> np.ndarray:
+        if self._image is not None and self._image.shape[:2] == canvas_shape(frame):
+            return self._image
         image = _blank(frame)
         h, w = image.shape[:2]
         on = np.zeros((h, w), bool)
@@ -211,6 +216,8 @@ class Grid:
             on[(offset + t) % self.spacing :: self.spacing] = True
             on[:, (offset + t) % self.spacing :: self.spacing] = True
         image[on] = self.colour
+        image.flags.writeable = False
+        self._image = image
         return image
 
 
