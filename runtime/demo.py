@@ -10,7 +10,7 @@
    surfaces, a spotlight and a label following the ball) into projector frames with the *estimated*
    calibration; fps and capture-to-output latency are measured on the null sink.
 5. What the camera sees when the projector shows those frames, rendered with the *true* rig: the
-   picture of alignment, and the mapping error on the live scene's surfaces.
+   picture of alignment, and the mapping error on the live scene's surfaces the projector can light.
 
 Everything is written to ``OUT`` (``report.md`` and its pictures); nothing is faked: every number in the
 report is computed in this run.
@@ -78,14 +78,23 @@ def mapping_errors(truth, estimate, uv, depth) -> np.ndarray:
     return np.linalg.norm(np.asarray(q_est - q_true), axis=-1)
 
 
+def _lit_by_projector(truth, uv, depth) -> np.ndarray:
+    """Which camera pixels + depths the projector can light: their true projector pixel is in its image.
+
+    Elsewhere a mapping error only says how a distortion model extrapolates beyond the calibrated field.
+    """
+    proj = truth.projector
+    q = np.asarray(truth.rig.projector_pixel_of_camera_point(truth.camera.unproject(uv, depth)))
+    return (q[:, 0] >= 0) & (q[:, 0] <= proj.width - 1) & (q[:, 1] >= 0) & (q[:, 1] <= proj.height - 1)
+
+
 def _visible_random_points(truth, n: int, seed: int):
     """Random camera pixels at depths 0.5–1.5 m whose projector pixel lies inside the projector image."""
     rng = np.random.default_rng(seed)
-    cam, proj = truth.camera, truth.projector
+    cam = truth.camera
     uv = rng.uniform([0, 0], [cam.width - 1, cam.height - 1], (4 * n, 2))
     depth = rng.uniform(0.5, 1.5, 4 * n)
-    q = np.asarray(truth.rig.projector_pixel_of_camera_point(cam.unproject(uv, depth)))
-    inside = (q[:, 0] >= 0) & (q[:, 0] <= proj.width - 1) & (q[:, 1] >= 0) & (q[:, 1] <= proj.height - 1)
+    inside = _lit_by_projector(truth, uv, depth)
     return uv[inside][:n], depth[inside][:n]
 
 
@@ -191,7 +200,9 @@ def run_demo(out: pathlib.Path, views: int = 9, frames: int = 150, seed: int = 0
         valid = depth_k > 0
         v, u = np.nonzero(valid)
         uv_k = (np.stack([u, v], -1) + 0.5) / 0.5 - 0.5  # depth pixel centres → full-resolution camera pixels
-        frame_errors.append(mapping_errors(truth, estimate, uv_k, depth_k[valid].astype(np.float64)))
+        z_k = depth_k[valid].astype(np.float64)
+        lit = _lit_by_projector(truth, uv_k, z_k)  # surfaces the projector can light
+        frame_errors.append(mapping_errors(truth, estimate, uv_k[lit], z_k[lit]))
     scene_errors = np.concatenate(frame_errors)
     _save_png(
         out / "capture_white.png", cv2.imread(str(capture / "view_00" / "white.png"), cv2.IMREAD_GRAYSCALE)
@@ -258,7 +269,7 @@ def _write_report(out, truth, estimate, summary, pictures) -> None:
         f"**{live['latency_ms']['p50']:.1f} ms**, p95 **{live['latency_ms']['p95']:.1f} ms**, dropped {live['dropped']}, "
         f"errors {live['errors']} (null sink, this machine's CPU).",
         "",
-        f"Mapping error on the live scene's surfaces: mean {summary['live_scene_mapping_error_px']['mean']:.3f} px, "
+        f"Mapping error on the live scene's surfaces the projector can light: mean {summary['live_scene_mapping_error_px']['mean']:.3f} px, "
         f"95th percentile {summary['live_scene_mapping_error_px']['p95']:.3f} px.",
         "",
         "Left: what the camera sees when the projector shows the frame (rendered with the true rig); "
