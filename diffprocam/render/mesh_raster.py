@@ -319,28 +319,38 @@ def _fill_polygon(polys, t, orientation, y_lo, y_hi, W, max_extent, sx, sy, u_ma
 
 
 @numba.njit(error_model="numpy")
-def _valid_pixels(pu, pv, pz, depth, max_extent):
-    """Which depth pixels are mapped, and the projector rows each depth row's pixels reach (± margin)."""
+def _valid_pixels(pu, pv, pz, depth, W, H, margin):
+    """Which depth pixels are mapped, and where the mesh can reach the projector image.
+
+    A polygon no wider or taller than ``margin`` (larger ones are dropped) that lights a pixel has
+    every vertex within ``margin`` of it, so only *near* pixels — mapped to within ``margin`` of the
+    image — matter: per depth row, the first and last near column and the projector rows the near
+    pixels reach (± ``margin``). Culling the rest skips most of a depth camera's wider field.
+    """
     h, w = depth.shape
     ok = np.empty((h, w), np.bool_)
     row_lo = np.empty(h, np.float64)
     row_hi = np.empty(h, np.float64)
+    col_lo = np.empty(h, np.int64)
+    col_hi = np.empty(h, np.int64)
     for r in range(h):
-        lo, hi = np.inf, -np.inf
+        lo, hi, first, last = np.inf, -np.inf, w, -1
         for c in range(w):
             d, x, y, z = depth[r, c], pu[r, c], pv[r, c], pz[r, c]
             good = d > 0 and d < np.inf and z > 0 and abs(x) < np.inf and abs(y) < np.inf
             ok[r, c] = good
-            if good:
+            if good and -margin <= x <= W - 1 + margin and -margin <= y <= H - 1 + margin:
                 lo, hi = min(lo, y), max(hi, y)
-        row_lo[r], row_hi[r] = lo - max_extent, hi + max_extent
-    return ok, row_lo, row_hi
+                first, last = min(first, c), c
+        row_lo[r], row_hi[r] = lo - margin, hi + margin
+        col_lo[r], col_hi[r] = first, last
+    return ok, row_lo, row_hi, col_lo, col_hi
 
 
 @numba.njit(error_model="numpy")
 def _rasterize_band(
-    pu, pv, pz, depth, ok, row_lo, row_hi, jump, orientation, W, y_lo, y_hi, max_extent, sx, sy, u_max,
-    v_max, map_u, map_v, zbuf,
+    pu, pv, pz, depth, ok, row_lo, row_hi, col_lo, col_hi, jump, orientation, W, y_lo, y_hi, max_extent, sx,
+    sy, u_max, v_max, map_u, map_v, zbuf,
 ):  # fmt: skip
     """Every quad (or half-pixel corner square) of the mesh that reaches projector rows ``[y_lo, y_hi)``,
     z-buffered, in mesh order (ties in depth keep the first)."""
@@ -353,7 +363,8 @@ def _rasterize_band(
         ra, rb = max(r, 0), min(r + 1, h - 1)
         if min(row_lo[ra], row_lo[rb]) > y_hi or max(row_hi[ra], row_hi[rb]) < y_lo:
             continue
-        for c in range(-1, w):
+        # Quads c − 1 and c share the pixels of column c: those holding a near pixel.
+        for c in range(max(min(col_lo[ra], col_lo[rb]) - 1, -1), min(max(col_hi[ra], col_hi[rb]), w - 1) + 1):
             if _kept(r, c, pu, pv, depth, ok, jump, orientation):
                 x0, y0, x1, y1 = pu[r, c], pv[r, c], pu[r, c + 1], pv[r, c + 1]
                 x2, y2, x3, y3 = pu[r + 1, c], pv[r + 1, c], pu[r + 1, c + 1], pv[r + 1, c + 1]
@@ -387,10 +398,10 @@ def _rasterize_band(
 def _rasterize(
     pu, pv, pz, depth, jump, orientation, W, H, n_bands, max_extent, sx, sy, u_max, v_max, map_u, map_v, zbuf
 ):
-    ok, row_lo, row_hi = _valid_pixels(pu, pv, pz, depth, max_extent)
+    ok, row_lo, row_hi, col_lo, col_hi = _valid_pixels(pu, pv, pz, depth, W, H, max_extent)
     for band in numba.prange(n_bands):
         _rasterize_band(
-            pu, pv, pz, depth, ok, row_lo, row_hi, jump, orientation, W, band * H // n_bands,
+            pu, pv, pz, depth, ok, row_lo, row_hi, col_lo, col_hi, jump, orientation, W, band * H // n_bands,
             (band + 1) * H // n_bands, max_extent, sx, sy, u_max, v_max, map_u, map_v, zbuf,
         )  # fmt: skip
 
