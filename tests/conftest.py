@@ -35,7 +35,7 @@ def data_dir() -> pathlib.Path:
 @pytest.fixture(scope="session")
 def shared_data() -> pathlib.Path:
     """The real-data folder (``DIFFPROCAM_DATA``, default ``../shared/data``); skips when absent."""
-    path = data_dir()
+    path = data_dir().resolve()  # absolute: tests link to it from temporary folders
     if not path.is_dir():
         pytest.skip(f"shared data not found at {path} (set DIFFPROCAM_DATA to the shared/data folder)")
     return path

@@ -133,14 +133,32 @@ def detect_chessboard(image: np.ndarray, inner_corners: tuple[int, int]) -> np.n
     corners = (
         cv2.cornerSubPix(grey8, corners, (win, win), (-1, -1), criteria).reshape(-1, 2).astype(np.float64)
     )
-    outside = corners[0] - 0.5 * (corners[1] - corners[0]) - 0.5 * (corners[nx] - corners[0])
-    u, v = int(round(outside[0])), int(round(outside[1]))
-    if 0 <= v < grey8.shape[0] and 0 <= u < grey8.shape[1]:
-        inner = corners[0] + 0.5 * (corners[1] - corners[0]) + 0.5 * (corners[nx] - corners[0])
-        ui, vi = int(round(inner[0])), int(round(inner[1]))
-        if 0 <= vi < grey8.shape[0] and 0 <= ui < grey8.shape[1] and grey8[v, u] > grey8[vi, ui]:
-            corners = corners[::-1].copy()  # the detector started at the other end (180° turn)
+    return orient_chessboard(grey8, corners, inner_corners)
+
+
+def orient_chessboard(grey: np.ndarray, corners: np.ndarray, inner_corners: tuple[int, int]) -> np.ndarray:
+    """``corners (n, 2)`` in OpenCV order, reversed if the square at the first corner's outer diagonal is
+    white (the detector started at the other end: a 180° turn).
+
+    It compares that square with its neighbour along the first row — the two squares at a corner that
+    differ in colour (diagonal ones never do). On a board with an odd number of squares the two ends
+    differ in colour, so this fixes the orientation; near the image border it leaves the order alone.
+    """
+    nx = inner_corners[0]
+    along, across = corners[1] - corners[0], corners[nx] - corners[0]
+    diagonal = _square_brightness(grey, corners[0] - 0.5 * along - 0.5 * across)
+    beside = _square_brightness(grey, corners[0] + 0.5 * along - 0.5 * across)
+    if diagonal is not None and beside is not None and diagonal > beside:
+        return corners[::-1].copy()
     return corners
+
+
+def _square_brightness(grey: np.ndarray, centre: np.ndarray) -> float | None:
+    """Mean grey of the 3×3 pixels around a square's centre, ``None`` outside the image."""
+    u, v = int(round(centre[0])), int(round(centre[1]))
+    if not (1 <= v < grey.shape[0] - 1 and 1 <= u < grey.shape[1] - 1):
+        return None
+    return float(grey[v - 1 : v + 2, u - 1 : u + 2].mean())
 
 
 def auto_window(corner_sets, inner_corners: tuple[int, int]) -> int:
