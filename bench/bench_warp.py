@@ -1,12 +1,15 @@
-"""Forward warp: the mesh rasteriser of ``diffprocam.render.Warper`` against a numpy/OpenCV z-buffer splat.
+"""Forward warp: ``diffprocam.render.Warper`` (numba scanline rasteriser on the CPU) against a numpy/OpenCV splat.
 
 Method: a wall at 2 m with two boxes and a disc in front (depth discontinuities, shadows), a Kinect v2
 depth camera (512×424, 70° field) or a 1920×1080 one, a lens-shifted projector 0.3 m to the side.
 Both warps run on the same frame after one warm-up call (compilation); the median of 15 calls each,
-measured in the same run. The baseline is what one writes with numpy and OpenCV: vectorised point
-transform (same model, distortion included), a 1-pixel z-buffered splat by ``np.minimum.at`` on packed
-``(depth bits << 21) | index`` keys, then holes filled by a min filter (``cv2.erode`` on the keys) the
-size of a projected depth pixel — a footprint splat, front-most wins — and the point colours gathered.
+measured in the same run. Ours: JAX maps the depth pixels to the projector (camera and projector
+models with distortion), the numba rasteriser z-buffers the depth mesh (two threads, one band of
+projector rows each), ``cv2.remap`` samples the colour. The baseline is what one writes with numpy and
+OpenCV: vectorised point transform (same model, distortion included), a 1-pixel z-buffered splat by
+``np.minimum.at`` on packed ``(depth bits << 21) | index`` keys, then holes filled by a min filter
+(``cv2.erode`` on the keys) the size of a projected depth pixel — a footprint splat, front-most wins —
+and the point colours gathered.
 """
 
 import cv2

@@ -394,7 +394,7 @@ def _rasterize_band(
                 )
 
 
-@numba.njit(parallel=True, cache=True, error_model="numpy")
+@numba.njit(parallel=True, cache=True, nogil=True, error_model="numpy")
 def _rasterize(
     pu, pv, pz, depth, jump, orientation, W, H, n_bands, max_extent, sx, sy, u_max, v_max, map_u, map_v, zbuf
 ):
