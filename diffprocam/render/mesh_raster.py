@@ -183,23 +183,27 @@ def _corner_triangles(r, c, sr, sc, pu, pv, pz, depth, ok, jump, tris, n):
     return n
 
 
-@numba.njit(inline="always", error_model="numpy")
-def _kept(r, c, pu, pv, depth, ok, jump, orientation):
-    """Whether quad ``(r, c)`` is rasterised: inside the image, every vertex measured, no depth jump,
-    both triangles facing the projector (``r``/``c`` of −1 or ``h − 1``/``w − 1``: the border, never)."""
+@numba.njit(error_model="numpy")
+def _kept_quads(pu, pv, depth, ok, jump, orientation):
+    """Which quads are rasterised, ``(h − 1, w − 1)`` bool: every vertex measured, no depth jump, both
+    triangles facing the projector. One branch-free pass over the image, which the compiler
+    vectorises; deciding per quad inside the rasteriser's loop cost more than the rasterising."""
     h, w = depth.shape
-    if not (0 <= r < h - 1 and 0 <= c < w - 1):
-        return False
-    if not (ok[r, c] and ok[r, c + 1] and ok[r + 1, c] and ok[r + 1, c + 1]):
-        return False
-    za, zb, zc, zd = depth[r, c], depth[r, c + 1], depth[r + 1, c], depth[r + 1, c + 1]
-    if max(za, zb, zc, zd) > min(za, zb, zc, zd) * (1.0 + jump):
-        return False
-    x0, y0, x1, y1 = pu[r, c], pv[r, c], pu[r, c + 1], pv[r, c + 1]
-    x2, y2, x3, y3 = pu[r + 1, c], pv[r + 1, c], pu[r + 1, c + 1], pv[r + 1, c + 1]
-    lower = (x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0)
-    upper = (x2 - x3) * (y1 - y3) - (x1 - x3) * (y2 - y3)
-    return lower * orientation > 0 and upper * orientation > 0
+    kept = np.empty((h - 1, w - 1), np.bool_)
+    for r in range(h - 1):
+        for c in range(w - 1):
+            za, zb, zc, zd = depth[r, c], depth[r, c + 1], depth[r + 1, c], depth[r + 1, c + 1]
+            x0, y0, x1, y1 = pu[r, c], pv[r, c], pu[r, c + 1], pv[r, c + 1]
+            x2, y2, x3, y3 = pu[r + 1, c], pv[r + 1, c], pu[r + 1, c + 1], pv[r + 1, c + 1]
+            lower = ((x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0)) * orientation
+            upper = ((x2 - x3) * (y1 - y3) - (x1 - x3) * (y2 - y3)) * orientation
+            z_hi = max(max(za, zb), max(zc, zd))
+            z_lo = min(min(za, zb), min(zc, zd))
+            kept[r, c] = (
+                ok[r, c] & ok[r, c + 1] & ok[r + 1, c] & ok[r + 1, c + 1]
+                & (z_hi <= z_lo * (1.0 + jump)) & (lower > 0) & (upper > 0)
+            )  # fmt: skip
+    return kept
 
 
 @numba.njit(error_model="numpy")
@@ -349,8 +353,8 @@ def _valid_pixels(pu, pv, pz, depth, W, H, margin):
 
 @numba.njit(error_model="numpy")
 def _rasterize_band(
-    pu, pv, pz, depth, ok, row_lo, row_hi, col_lo, col_hi, jump, orientation, W, y_lo, y_hi, max_extent, sx,
-    sy, u_max, v_max, map_u, map_v, zbuf,
+    pu, pv, pz, depth, ok, kept, row_lo, row_hi, col_lo, col_hi, jump, orientation, W, y_lo, y_hi, max_extent,
+    sx, sy, u_max, v_max, map_u, map_v, zbuf,
 ):  # fmt: skip
     """Every quad (or half-pixel corner square) of the mesh that reaches projector rows ``[y_lo, y_hi)``,
     z-buffered, in mesh order (ties in depth keep the first)."""
@@ -365,7 +369,7 @@ def _rasterize_band(
             continue
         # Quads c − 1 and c share the pixels of column c: those holding a near pixel.
         for c in range(max(min(col_lo[ra], col_lo[rb]) - 1, -1), min(max(col_hi[ra], col_hi[rb]), w - 1) + 1):
-            if _kept(r, c, pu, pv, depth, ok, jump, orientation):
+            if 0 <= r < h - 1 and 0 <= c < w - 1 and kept[r, c]:
                 x0, y0, x1, y1 = pu[r, c], pv[r, c], pu[r, c + 1], pv[r, c + 1]
                 x2, y2, x3, y3 = pu[r + 1, c], pv[r + 1, c], pu[r + 1, c + 1], pv[r + 1, c + 1]
                 # A kept quad lies within its vertices: skipped when they hold no pixel centre of this band
@@ -399,9 +403,10 @@ def _rasterize(
     pu, pv, pz, depth, jump, orientation, W, H, n_bands, max_extent, sx, sy, u_max, v_max, map_u, map_v, zbuf
 ):
     ok, row_lo, row_hi, col_lo, col_hi = _valid_pixels(pu, pv, pz, depth, W, H, max_extent)
+    kept = _kept_quads(pu, pv, depth, ok, jump, orientation)
     for band in numba.prange(n_bands):
         _rasterize_band(
-            pu, pv, pz, depth, ok, row_lo, row_hi, col_lo, col_hi, jump, orientation, W, band * H // n_bands,
+            pu, pv, pz, depth, ok, kept, row_lo, row_hi, col_lo, col_hi, jump, orientation, W, band * H // n_bands,
             (band + 1) * H // n_bands, max_extent, sx, sy, u_max, v_max, map_u, map_v, zbuf,
         )  # fmt: skip
 
