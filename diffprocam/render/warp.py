@@ -34,6 +34,7 @@ DESIGN §1).
 """
 
 import functools
+from typing import NamedTuple
 
 import cv2
 import equinox as eqx
@@ -385,9 +386,10 @@ def forward_warp_lookup(
 
 
 @jax.jit
-def _projector_planes(mapping, depth: Float[Array, "h w"]):
-    """``mapping`` on a depth image whose missing measurements are stood in for (the rasteriser drops them)."""
-    return mapping(jnp.where(jnp.isfinite(depth) & (depth > 0), depth, 1.0))
+def _projector_planes(mapping, depth: Float[Array, "h w"]) -> Float[Array, "3 h w"]:
+    """``mapping`` on a depth image whose missing measurements are stood in for (the rasteriser drops
+    them), as one ``(3, h, w)`` array: one hand-over to numpy per frame, not three."""
+    return jnp.stack(mapping(jnp.where(jnp.isfinite(depth) & (depth > 0), depth, 1.0)))
 
 
 class Warper:
@@ -409,8 +411,9 @@ class Warper:
     Calling ``warper(depth_m, image)`` with ``depth_m`` float32 ``(h, w)`` (metres; 0, NaN and inf
     project nothing) and ``image`` uint8 ``(h, w, 3)`` or ``(H, W, 3)`` of the same field of view returns
     the projector image, numpy uint8 ``(H_p, W_p, 3)``, black where nothing is lit. The colour lookup
-    is ``cv2.remap`` (bilinear), which on CPU is far faster than an XLA gather. A warper reuses its
-    lookup buffers from frame to frame: use one per thread.
+    is ``cv2.remap`` (bilinear), which on CPU is far faster than an XLA gather. The call is
+    :meth:`prepare` (the lookup maps) then :meth:`finish` (the colour); a warper reuses the maps of
+    finished frames, so prepare one frame at a time per warper.
     """
 
     def __init__(
@@ -445,7 +448,8 @@ class Warper:
             raise ValueError(f"backend: expected 'cpu', 'jax' or 'auto', got {backend!r}")
         self.backend = backend
         W, H = self.projector_size
-        self._buffers = tuple(np.empty((H, W), np.float32) for _ in range(3))
+        self._zbuf = np.empty((H, W), np.float32)
+        self._free_maps: list[tuple[np.ndarray, np.ndarray]] = []  # lookup maps of finished frames
 
     def _probe(self) -> tuple[float, float]:
         """Projected size of a depth pixel and the mesh orientation, for a plane 2 m in front of the camera."""
@@ -472,31 +476,17 @@ class Warper:
 
     def lookup(self, depth_m) -> tuple[np.ndarray, np.ndarray]:
         """``(camera_uv (H, W, 2) float32, lit (H, W) bool)``: where each projector pixel looks in the camera."""
-        u, v = self._lookup(self._check_depth(depth_m), self.camera_size)
-        return np.stack([u, v], axis=-1), u > -1e3
+        prepared = self._prepare(self._check_depth(depth_m), None, self.camera_size)
+        u, v = prepared.map_u, prepared.map_v
+        uv, lit = np.stack([u, v], axis=-1), u > -1e3
+        self._release(prepared)
+        return uv, lit
 
-    def _lookup(self, depth, content_size) -> tuple[np.ndarray, np.ndarray]:
-        """Content ``(u, v)`` planes, ``(H, W)`` each, of every projector pixel, for content of ``(W_c, H_c)``
-        pixels over the depth camera's field of view; −10⁴ where unlit."""
-        if self.backend == "cpu":
-            pu, pv, pz = _projector_planes(self.mapping, jnp.asarray(depth))
-            u, v, _ = rasterize_depth_mesh(
-                np.asarray(pu), np.asarray(pv), np.asarray(pz), depth, self.projector_size, self.max_depth_jump,
-                self.orientation, content_size, out=self._buffers,
-            )  # fmt: skip
-            return u, v
-        with jax.enable_x64(True):
-            u, v = forward_warp_lookup(
-                self.mapping, jnp.asarray(depth), self.projector_size, self.max_depth_jump, self.cell, self.steps,
-                self.orientation,
-            )  # fmt: skip
-        uv = _dual_to_image(np.asarray(u), np.asarray(v), self.projector_size)
-        scale = np.asarray(content_size, np.float32) / np.asarray(self.camera_size, np.float32)
-        lit = uv[..., :1] > -1e3
-        uv = np.where(lit, np.clip((uv + 0.5) * scale - 0.5, 0, np.asarray(content_size, np.float32) - 1), uv)
-        return np.ascontiguousarray(uv[..., 0]), np.ascontiguousarray(uv[..., 1])
-
-    def __call__(self, depth_m, image) -> np.ndarray:
+    def prepare(self, depth_m, image) -> "PreparedWarp":
+        """The first half of ``warper(depth_m, image)``: the lookup maps, rasterised; :meth:`finish` samples
+        the colour. A real-time loop runs the halves of consecutive frames at the same time (the
+        sampling of one frame overlaps the rasterising of the next); each prepared frame holds its own
+        maps until it is finished."""
         depth = self._check_depth(depth_m)
         image = np.asarray(image)
         w, h = self.camera_size
@@ -506,6 +496,57 @@ class Warper:
                 f"got {image.dtype} {image.shape}"
             )
         # Same field of view at another resolution: scale about pixel edges (DESIGN §1 pixel centres).
-        u, v = self._lookup(depth, (image.shape[1], image.shape[0]))
+        return self._prepare(depth, image, (image.shape[1], image.shape[0]))
+
+    def finish(self, prepared: "PreparedWarp") -> np.ndarray:
+        """The projector image of a :meth:`prepare` d frame (its maps go back to the warper for reuse)."""
         # Unlit pixels carry −10⁴: far outside, so the constant (black) border fills them.
-        return cv2.remap(image, u, v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+        out = cv2.remap(
+            prepared.image, prepared.map_u, prepared.map_v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
+            borderValue=0,
+        )  # fmt: skip
+        self._release(prepared)
+        return out
+
+    def __call__(self, depth_m, image) -> np.ndarray:
+        return self.finish(self.prepare(depth_m, image))
+
+    def _prepare(self, depth, image, content_size) -> "PreparedWarp":
+        """Content ``(u, v)`` maps, ``(H, W)`` each, of every projector pixel, for content of ``(W_c, H_c)``
+        pixels over the depth camera's field of view; −10⁴ where unlit."""
+        if self.backend == "cpu":
+            W, H = self.projector_size
+            try:
+                maps = self._free_maps.pop()
+            except IndexError:  # every map pair is in flight: one more (at most one per frame in flight)
+                maps = (np.empty((H, W), np.float32), np.empty((H, W), np.float32))
+            pu, pv, pz = np.asarray(_projector_planes(self.mapping, depth))
+            u, v, _ = rasterize_depth_mesh(
+                pu, pv, pz, depth, self.projector_size, self.max_depth_jump, self.orientation, content_size,
+                out=(*maps, self._zbuf),
+            )  # fmt: skip
+            return PreparedWarp(u, v, image, maps)
+        with jax.enable_x64(True):
+            u, v = forward_warp_lookup(
+                self.mapping, jnp.asarray(depth), self.projector_size, self.max_depth_jump, self.cell, self.steps,
+                self.orientation,
+            )  # fmt: skip
+        uv = _dual_to_image(np.asarray(u), np.asarray(v), self.projector_size)
+        scale = np.asarray(content_size, np.float32) / np.asarray(self.camera_size, np.float32)
+        lit = uv[..., :1] > -1e3
+        uv = np.where(lit, np.clip((uv + 0.5) * scale - 0.5, 0, np.asarray(content_size, np.float32) - 1), uv)
+        return PreparedWarp(np.ascontiguousarray(uv[..., 0]), np.ascontiguousarray(uv[..., 1]), image, None)
+
+    def _release(self, prepared: "PreparedWarp") -> None:
+        if prepared.buffers is not None and len(self._free_maps) < 4:
+            self._free_maps.append(prepared.buffers)
+
+
+class PreparedWarp(NamedTuple):
+    """A frame between :meth:`Warper.prepare` and :meth:`Warper.finish`: its lookup maps ``(H, W)`` (content
+    pixel coordinates, −10⁴ where unlit), the content image, and the warper's buffers it borrows."""
+
+    map_u: np.ndarray
+    map_v: np.ndarray
+    image: np.ndarray | None
+    buffers: tuple[np.ndarray, np.ndarray] | None
