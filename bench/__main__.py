@@ -29,7 +29,7 @@ def main() -> int:
         ratio = f"{base / row['median_ms']:.2f}x" if base else ""
         base_text = f"{base:.2f}" if base else ""
         print(
-            f"| {row['case']} | {row['median_ms']:.2f} | {row.get('baseline', '')} | {base_text} | {ratio} "
+            f"| {row['case']} | {row['median_ms']:.2f} | {row.get('baseline') or ''} | {base_text} | {ratio} "
             f"| {row.get('note', '')} |"
         )
     return 0
