@@ -30,7 +30,7 @@ from .imaging import (
     cast_floats,
     trace_geometry,
 )
-from .rigs import _aim_projector, _look_at, scale_camera
+from .rigs import _aim_projector, _look_at, _visible, scale_camera
 from .scene import Scene
 
 STEREO_ROOM_MODEL = ImagingModel(reference_distance=1.8, ambient=0.05)
@@ -107,18 +107,6 @@ def projector_points_on_plane(
     return origin[None] + distance[:, None] * directions
 
 
-def _inside(camera: Camera, points: np.ndarray, margin_px: float) -> bool:
-    if np.any(points[:, 2] <= 0.05):
-        return False
-    uv = np.asarray(camera.project(jnp.asarray(points)))
-    return bool(
-        np.all(np.isfinite(uv))
-        and np.all(uv >= margin_px)
-        and np.all(uv[:, 0] <= camera.width - 1 - margin_px)
-        and np.all(uv[:, 1] <= camera.height - 1 - margin_px)
-    )
-
-
 def sample_plane_poses(
     rig: StereoProcamRig,
     projector_uv: Float[np.ndarray, "n 2"],
@@ -154,7 +142,7 @@ def sample_plane_poses(
         T = RigidTransform(jnp.asarray(_look_at(point) @ R_tilt), jnp.asarray(point))
         X = np.asarray(projector_points_on_plane(rig, T, jnp.asarray(projector_uv)))
         if all(
-            _inside(camera, np.asarray(T_cw.apply(jnp.asarray(X))), margin_px)
+            _visible(camera, np.asarray(T_cw.apply(jnp.asarray(X))), margin_px)
             for camera, T_cw in zip(rig.cameras, rig.T_cameras_world, strict=True)
         ):
             poses.append(T)
