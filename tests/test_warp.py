@@ -219,29 +219,3 @@ def test_the_rasteriser_is_deterministic_whatever_the_bands(setup):
         rasterize_depth_mesh(args[0], args[1][:-1], *args[2:])
     with pytest.raises(ValueError, match="out"):
         rasterize_depth_mesh(*args, out=tuple(np.empty((3, 3), np.float32) for _ in range(3)))
-
-
-def test_fixed_point_maps_are_opencvs_conversion_of_the_float_maps(setup):
-    """The image path writes OpenCV's fixed-point remap maps directly: the same as converting the float
-    lookup with ``cv2.convertMaps`` (up to ties in rounding), so the image equals a float remap."""
-    rig, _, depth, warper = setup
-    planes = warper.mapping(np.where(np.isfinite(depth) & (depth > 0), depth, 1.0).astype(np.float32))
-    args = (
-        *(np.asarray(p) for p in planes),
-        depth,
-        warper.projector_size,
-        warper.max_depth_jump,
-        warper.orientation,
-    )
-    u, v, _ = rasterize_depth_mesh(*args)
-    xy, frac, _ = rasterize_depth_mesh(*args, fixed_point=True)
-    lit = u > -1e3
-    ref_xy, ref_frac = cv2.convertMaps(u, v, cv2.CV_16SC2)
-    fixed = xy[..., 0] * 32 + (frac & 31), xy[..., 1] * 32 + (frac >> 5)
-    converted = ref_xy[..., 0] * 32 + (ref_frac & 31), ref_xy[..., 1] * 32 + (ref_frac >> 5)
-    for ours, theirs in zip(fixed, converted, strict=True):
-        assert np.abs(ours[lit].astype(int) - theirs[lit]).max() <= 1  # 1/32 px: a tie rounded the other way
-    assert np.all(xy[~lit] == -10000)
-    content = ws.content_image(*CAMERA)
-    float_image = cv2.remap(content, u, v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
-    assert np.abs(warper(depth, content).astype(int) - float_image).max() <= 2

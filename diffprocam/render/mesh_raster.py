@@ -37,7 +37,6 @@ import numpy as np
 
 _EPS = 1e-4  # slack in pixels: pixel centres on a shared edge are taken by both triangles, never neither
 _UNLIT = np.float32(-1e4)  # lookup coordinate of an unlit pixel: far outside, so cv2.remap fills it black
-_UNLIT_FIXED = np.int16(-10000)  # the same in the fixed-point maps
 # A polygon record (a triangle, or a convex quad of two triangles): vertex count, the vertices' projector
 # x, y in order round the polygon, and two affine models (camera u, v and projector z over the projector
 # pixel: f = f0 + fx·x + fy·y) — model A where s0 + sx·x + sy·y ≥ 0 (the split line), else model B.
@@ -222,23 +221,8 @@ def _dropped_quad(r, c, pu, pv, pz, depth, ok, jump, tris):
 
 
 @numba.njit(inline="always", error_model="numpy")
-def _store(y, x, u, v, map_u, map_v, map_xy, map_frac, fixed):
-    """Content coordinate ``(u, v)`` of projector pixel ``(x, y)``: as floats, or in OpenCV's fixed-point
-    remap format (``fixed``: integer parts in ``map_xy``, 5-bit fractions ``32·fy + fx`` in ``map_frac``),
-    which ``cv2.remap`` reads a third faster and which is half the memory."""
-    if fixed:
-        iu, iv = int(u * 32.0 + 0.5), int(v * 32.0 + 0.5)  # u, v ≥ 0 here: truncation rounds
-        map_xy[y, x, 0] = iu >> 5
-        map_xy[y, x, 1] = iv >> 5
-        map_frac[y, x] = ((iv & 31) << 5) | (iu & 31)
-    else:
-        map_u[y, x] = u
-        map_v[y, x] = v
-
-
-@numba.njit(inline="always", error_model="numpy")
 def _fill_pixel(
-    x, y, xa, ya, za, xb, yb, zb, xc, yc, zc, xd, yd, zd, u, v, sx, sy, u_max, v_max, map_u, map_v, map_xy, map_frac, fixed, zbuf
+    x, y, xa, ya, za, xb, yb, zb, xc, yc, zc, xd, yd, zd, u, v, sx, sy, u_max, v_max, map_u, map_v, zbuf
 ):  # fmt: skip
     """Pixel centre ``(x, y)`` against kept quad ``a b c d`` (camera ``a = (u, v)``): the barycentric
     coordinates in ``(a, b, c)``, else in ``(d, c, b)``; z-tested where inside either."""
@@ -257,50 +241,27 @@ def _fill_pixel(
                 # Camera offsets from a: (f1, f2) in the lower triangle, (1 − f2, 1 − f1) in the upper.
                 du, dv = (f1, f2) if lower else (1.0 - f2, 1.0 - f1)
                 zbuf[y, x] = z
-                _store(
-                    y, x, min(max((u + du + 0.5) * sx - 0.5, 0.0), u_max), min(max((v + dv + 0.5) * sy - 0.5, 0.0), v_max),
-                    map_u, map_v, map_xy, map_frac, fixed,
-                )  # fmt: skip
+                map_u[y, x] = min(max((u + du + 0.5) * sx - 0.5, 0.0), u_max)
+                map_v[y, x] = min(max((v + dv + 0.5) * sy - 0.5, 0.0), v_max)
             return
 
 
 @numba.njit(inline="always", error_model="numpy")
-def _fill_run(
-    y, x0, x1, u0, ux, uy, v0, vx, vy, z0, zx, zy, u_max, v_max, map_u, map_v, map_xy, map_frac, fixed, zbuf
-):
+def _fill_run(y, x0, x1, u0, ux, uy, v0, vx, vy, z0, zx, zy, u_max, v_max, map_u, map_v, zbuf):
     """Pixels ``x0..x1`` of row ``y`` under one affine model, z-tested; the model is stepped along the row."""
     z, u, v = z0 + zx * x0 + zy * y, u0 + ux * x0 + uy * y, v0 + vx * x0 + vy * y
     for x in range(x0, x1 + 1):
         if z < zbuf[y, x]:
             zbuf[y, x] = z
-            _store(
-                y, x, min(max(u, 0.0), u_max), min(max(v, 0.0), v_max), map_u, map_v, map_xy, map_frac, fixed
-            )
+            map_u[y, x] = min(max(u, 0.0), u_max)
+            map_v[y, x] = min(max(v, 0.0), v_max)
         z += zx
         u += ux
         v += vx
 
 
 @numba.njit(inline="always", error_model="numpy")
-def _fill_polygon(
-    polys,
-    t,
-    orientation,
-    y_lo,
-    y_hi,
-    W,
-    max_extent,
-    sx,
-    sy,
-    u_max,
-    v_max,
-    map_u,
-    map_v,
-    map_xy,
-    map_frac,
-    fixed,
-    zbuf,
-):
+def _fill_polygon(polys, t, orientation, y_lo, y_hi, W, max_extent, sx, sy, u_max, v_max, map_u, map_v, zbuf):
     """Scan-convert convex polygon record ``t`` into rows ``[y_lo, y_hi)``, z-buffered.
 
     Each row's span is cut from the edges' half-planes, so only covered pixel centres are visited
@@ -357,50 +318,8 @@ def _fill_polygon(
         else:
             xs = int(math.floor(-(q0 + qy * y) * inv_qx))
             a0, a1, b0, b1 = ix0, min(ix1, xs), max(ix0, xs + 1), ix1
-        _fill_run(
-            y,
-            a0,
-            a1,
-            ua,
-            uxa,
-            uya,
-            va,
-            vxa,
-            vya,
-            za,
-            zxa,
-            zya,
-            u_max,
-            v_max,
-            map_u,
-            map_v,
-            map_xy,
-            map_frac,
-            fixed,
-            zbuf,
-        )
-        _fill_run(
-            y,
-            b0,
-            b1,
-            ub,
-            uxb,
-            uyb,
-            vb,
-            vxb,
-            vyb,
-            zb,
-            zxb,
-            zyb,
-            u_max,
-            v_max,
-            map_u,
-            map_v,
-            map_xy,
-            map_frac,
-            fixed,
-            zbuf,
-        )
+        _fill_run(y, a0, a1, ua, uxa, uya, va, vxa, vya, za, zxa, zya, u_max, v_max, map_u, map_v, zbuf)
+        _fill_run(y, b0, b1, ub, uxb, uyb, vb, vxb, vyb, zb, zxb, zyb, u_max, v_max, map_u, map_v, zbuf)
 
 
 @numba.njit(error_model="numpy")
@@ -435,18 +354,14 @@ def _valid_pixels(pu, pv, pz, depth, W, H, margin):
 @numba.njit(error_model="numpy")
 def _rasterize_band(
     pu, pv, pz, depth, ok, kept, row_lo, row_hi, col_lo, col_hi, jump, orientation, W, y_lo, y_hi, max_extent,
-    sx, sy, u_max, v_max, map_u, map_v, map_xy, map_frac, fixed, zbuf,
+    sx, sy, u_max, v_max, map_u, map_v, zbuf,
 ):  # fmt: skip
     """Every quad (or half-pixel corner square) of the mesh that reaches projector rows ``[y_lo, y_hi)``,
     z-buffered, in mesh order (ties in depth keep the first)."""
     h, w = depth.shape
     zbuf[y_lo:y_hi] = np.inf
-    if fixed:
-        map_xy[y_lo:y_hi] = _UNLIT_FIXED
-        map_frac[y_lo:y_hi] = 0
-    else:
-        map_u[y_lo:y_hi] = _UNLIT
-        map_v[y_lo:y_hi] = _UNLIT
+    map_u[y_lo:y_hi] = _UNLIT
+    map_v[y_lo:y_hi] = _UNLIT
     polys = np.empty((8, _RECORD))
     for r in range(-1, h):  # quad row r: depth rows r and r + 1; −1 and h − 1: the border's half pixel
         ra, rb = max(r, 0), min(r + 1, h - 1)
@@ -468,7 +383,7 @@ def _rasterize_band(
                 if top == bottom and left == right:  # one pixel centre: no set-up (small quads, dense depth)
                     _fill_pixel(
                         left, top, x0, y0, pz[r, c], x1, y1, pz[r, c + 1], x2, y2, pz[r + 1, c], x3, y3,
-                        pz[r + 1, c + 1], float(c), float(r), sx, sy, u_max, v_max, map_u, map_v, map_xy, map_frac, fixed, zbuf,
+                        pz[r + 1, c + 1], float(c), float(r), sx, sy, u_max, v_max, map_u, map_v, zbuf,
                     )  # fmt: skip
                     continue
                 n = _put_quad(
@@ -479,55 +394,20 @@ def _rasterize_band(
                 n = _dropped_quad(r, c, pu, pv, pz, depth, ok, jump, polys)
             for t in range(n):
                 _fill_polygon(
-                    polys,
-                    t,
-                    orientation,
-                    y_lo,
-                    y_hi,
-                    W,
-                    max_extent,
-                    sx,
-                    sy,
-                    u_max,
-                    v_max,
-                    map_u,
-                    map_v,
-                    map_xy,
-                    map_frac,
-                    fixed,
-                    zbuf,
+                    polys, t, orientation, y_lo, y_hi, W, max_extent, sx, sy, u_max, v_max, map_u, map_v, zbuf
                 )
 
 
 @numba.njit(parallel=True, cache=True, nogil=True, error_model="numpy")
 def _rasterize(
-    pu,
-    pv,
-    pz,
-    depth,
-    jump,
-    orientation,
-    W,
-    H,
-    n_bands,
-    max_extent,
-    sx,
-    sy,
-    u_max,
-    v_max,
-    map_u,
-    map_v,
-    map_xy,
-    map_frac,
-    fixed,
-    zbuf,
+    pu, pv, pz, depth, jump, orientation, W, H, n_bands, max_extent, sx, sy, u_max, v_max, map_u, map_v, zbuf
 ):
     ok, row_lo, row_hi, col_lo, col_hi = _valid_pixels(pu, pv, pz, depth, W, H, max_extent)
     kept = _kept_quads(pu, pv, depth, ok, jump, orientation)
     for band in numba.prange(n_bands):
         _rasterize_band(
             pu, pv, pz, depth, ok, kept, row_lo, row_hi, col_lo, col_hi, jump, orientation, W, band * H // n_bands,
-            (band + 1) * H // n_bands, max_extent, sx, sy, u_max, v_max, map_u, map_v, map_xy, map_frac, fixed, zbuf,
+            (band + 1) * H // n_bands, max_extent, sx, sy, u_max, v_max, map_u, map_v, zbuf,
         )  # fmt: skip
 
 
@@ -535,7 +415,7 @@ def rasterize_depth_mesh(
     projector_u: np.ndarray, projector_v: np.ndarray, projector_z: np.ndarray, depth: np.ndarray,
     projector_size: tuple[int, int], max_depth_jump: float, orientation: float = 1.0,
     content_size: tuple[int, int] | None = None, max_extent: float = 64.0, bands: int | None = None,
-    fixed_point: bool = False, out: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+    out: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
     """Lookup maps of the projector pixels into the camera, from a depth mesh taken to the projector.
 
@@ -547,15 +427,13 @@ def rasterize_depth_mesh(
     ``content_size``: ``(W_c, H_c)`` of content with another resolution than the depth but the same field
     of view (default ``(w, h)``; coordinates scale about pixel edges: ``(u + ½)·W_c/w − ½``); ``max_extent``: triangles wider or
     taller than this many projector pixels are dropped as stretched; ``bands``: projector row bands, one
-    per thread (default: numba's thread count); ``fixed_point``: write the maps in OpenCV's fixed-point
-    remap format instead of floats (what ``cv2.convertMaps(..., cv2.CV_16SC2)`` makes: ``cv2.remap`` reads it
-    a third faster, at 1/32 pixel); ``out``: the three arrays to write into, C-contiguous (a real-time
-    caller reuses them: fresh 4 MB buffers cost page faults every frame).
+    per thread (default: numba's thread count); ``out``: three float32 ``(H, W)`` C-contiguous arrays to
+    write into (a real-time caller reuses them: fresh 4 MB buffers cost page faults every frame).
 
     **Returns:** ``(map_u, map_v, z)``, ``(H, W)`` float32 each: the content coordinate each projector
     pixel lights, inside ``[0, W_c − 1] × [0, H_c − 1]`` (−10⁴ where unlit: ``cv2.remap`` with a constant
-    border makes it black), and its projector depth (``inf`` where unlit). With ``fixed_point``:
-    ``(map_xy int16 (H, W, 2), map_frac uint16 (H, W), z)``, for ``cv2.remap(content, map_xy, map_frac, …)``.
+    border makes it black), and its
+    projector depth (``inf`` where unlit).
     """
     W, H = (int(s) for s in projector_size)
     arrays = [np.ascontiguousarray(a, np.float32) for a in (projector_u, projector_v, projector_z, depth)]
@@ -564,28 +442,16 @@ def rasterize_depth_mesh(
             f"projector_u, projector_v, projector_z, depth: expected four (h, w) arrays of one shape, "
             f"got {[a.shape for a in arrays]}"
         )
-    shapes = [((H, W), np.float32), ((H, W), np.float32), ((H, W), np.float32)]
-    if fixed_point:
-        shapes[:2] = [((H, W, 2), np.int16), ((H, W), np.uint16)]
     if out is None:
-        out = tuple(np.empty(shape, dtype) for shape, dtype in shapes)
-    elif len(out) != 3 or any(
-        a.shape != shape or a.dtype != dtype or not a.flags.c_contiguous
-        for a, (shape, dtype) in zip(out, shapes, strict=True)
-    ):
-        expected = ", ".join(f"{np.dtype(d).name} {s}" for s, d in shapes)
-        raise ValueError(f"out: expected three C-contiguous arrays: {expected}")
-    first, second, zbuf = out
-    spare_2d, spare_3d = np.empty((1, 1), np.float32), np.empty((1, 1, 2), np.int16)
-    if fixed_point:
-        map_u, map_v, map_xy, map_frac = spare_2d, spare_2d, first, second
-    else:
-        map_u, map_v, map_xy, map_frac = first, second, spare_3d, np.empty((1, 1), np.uint16)
+        out = tuple(np.empty((H, W), np.float32) for _ in range(3))
+    elif any(a.shape != (H, W) or a.dtype != np.float32 or not a.flags.c_contiguous for a in out):
+        raise ValueError(f"out: expected three C-contiguous float32 arrays of shape (H, W) = ({H}, {W})")
+    map_u, map_v, zbuf = out
     h, w = arrays[0].shape
     Wc, Hc = (int(s) for s in (content_size or (w, h)))
     n_bands = max(1, min(H, int(bands or numba.get_num_threads())))
     _rasterize(
         *arrays, float(max_depth_jump), float(orientation), W, H, n_bands, float(max_extent), Wc / w, Hc / h,
-        float(Wc - 1), float(Hc - 1), map_u, map_v, map_xy, map_frac, bool(fixed_point), zbuf,
+        float(Wc - 1), float(Hc - 1), map_u, map_v, zbuf,
     )  # fmt: skip
-    return first, second, zbuf
+    return map_u, map_v, zbuf

@@ -477,8 +477,10 @@ class Warper:
     def lookup(self, depth_m) -> tuple[np.ndarray, np.ndarray]:
         """``(camera_uv (H, W, 2) float32, lit (H, W) bool)``: where each projector pixel looks in the camera."""
         prepared = self._prepare(self._check_depth(depth_m), None, self.camera_size)
-        u, v = prepared.map_1, prepared.map_2
-        return np.stack([u, v], axis=-1), u > -1e3
+        u, v = prepared.map_u, prepared.map_v
+        uv, lit = np.stack([u, v], axis=-1), u > -1e3
+        self._release(prepared)
+        return uv, lit
 
     def prepare(self, depth_m, image) -> "PreparedWarp":
         """The first half of ``warper(depth_m, image)``: the lookup maps, rasterised; :meth:`finish` samples
@@ -500,7 +502,7 @@ class Warper:
         """The projector image of a :meth:`prepare` d frame (its maps go back to the warper for reuse)."""
         # Unlit pixels carry −10⁴: far outside, so the constant (black) border fills them.
         out = cv2.remap(
-            prepared.image, prepared.map_1, prepared.map_2, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
+            prepared.image, prepared.map_u, prepared.map_v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
             borderValue=0,
         )  # fmt: skip
         self._release(prepared)
@@ -510,25 +512,20 @@ class Warper:
         return self.finish(self.prepare(depth_m, image))
 
     def _prepare(self, depth, image, content_size) -> "PreparedWarp":
-        """The lookup maps of every projector pixel for content of ``(W_c, H_c)`` pixels over the depth
-        camera's field of view (−10⁴ where unlit): OpenCV's fixed-point maps when there is an image to
-        sample (``cv2.remap`` reads them faster), float content coordinates for :meth:`lookup`."""
+        """Content ``(u, v)`` maps, ``(H, W)`` each, of every projector pixel, for content of ``(W_c, H_c)``
+        pixels over the depth camera's field of view; −10⁴ where unlit."""
         if self.backend == "cpu":
-            fixed = image is not None
-            maps = self._free_maps.pop() if fixed and self._free_maps else None
-            if maps is None:  # float maps, or every fixed pair is in flight: one more
-                W, H = self.projector_size
-                maps = (
-                    (np.empty((H, W, 2), np.int16), np.empty((H, W), np.uint16))
-                    if fixed
-                    else (np.empty((H, W), np.float32), np.empty((H, W), np.float32))
-                )
+            W, H = self.projector_size
+            try:
+                maps = self._free_maps.pop()
+            except IndexError:  # every map pair is in flight: one more (at most one per frame in flight)
+                maps = (np.empty((H, W), np.float32), np.empty((H, W), np.float32))
             pu, pv, pz = np.asarray(_projector_planes(self.mapping, depth))
-            first, second, _ = rasterize_depth_mesh(
+            u, v, _ = rasterize_depth_mesh(
                 pu, pv, pz, depth, self.projector_size, self.max_depth_jump, self.orientation, content_size,
-                fixed_point=fixed, out=(*maps, self._zbuf),
+                out=(*maps, self._zbuf),
             )  # fmt: skip
-            return PreparedWarp(first, second, image, maps if fixed else None)
+            return PreparedWarp(u, v, image, maps)
         with jax.enable_x64(True):
             u, v = forward_warp_lookup(
                 self.mapping, jnp.asarray(depth), self.projector_size, self.max_depth_jump, self.cell, self.steps,
@@ -546,12 +543,10 @@ class Warper:
 
 
 class PreparedWarp(NamedTuple):
-    """A frame between :meth:`Warper.prepare` and :meth:`Warper.finish`: its lookup maps in a form
-    ``cv2.remap`` takes (``map_1``, ``map_2``: content ``u`` and ``v``, ``(H, W)`` float32, −10⁴ where unlit;
-    or OpenCV's fixed-point ``(H, W, 2)`` int16 and ``(H, W)`` uint16), the content image, and the warper's
-    buffers it borrows."""
+    """A frame between :meth:`Warper.prepare` and :meth:`Warper.finish`: its lookup maps ``(H, W)`` (content
+    pixel coordinates, −10⁴ where unlit), the content image, and the warper's buffers it borrows."""
 
-    map_1: np.ndarray
-    map_2: np.ndarray
+    map_u: np.ndarray
+    map_v: np.ndarray
     image: np.ndarray | None
     buffers: tuple[np.ndarray, np.ndarray] | None
