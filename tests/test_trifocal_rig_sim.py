@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 from diffprocam.cli import main
+from diffprocam.fit import trifocal as tri
 from diffprocam.io import load
 from diffprocam.render import checker_pattern, default_stereo_procam_rig, projector_points_on_plane
 
@@ -120,3 +121,20 @@ def test_spotlight_tracks_the_ball(calibrated):
         assert f["semi_axes_error"] < 0.05  # [0.024]
         assert f["iou"] > 0.92  # [0.96]
         assert f["ball_lit"] > 0.85 and f["light_on_ball"] > 0.95  # [0.95, 1.0]
+
+
+def test_mismatched_corners_from_the_images_are_found_and_left_out(calibrated):
+    """Triplets from the rendered images, 4 % of them mismatched (a corner paired with another corner's
+    projector pixel, the kind of error a real matcher makes): the default fit sees the outliers, goes
+    robust, keeps exactly the true triplets and reaches the clean fit's residual."""
+    _, _, cal = calibrated
+    x1, x2, x3 = (np.asarray(v, np.float64) for v in cal["x"])
+    rng = np.random.default_rng(3)
+    bad = rng.choice(len(x1), 7, replace=False)
+    x3 = x3.copy()
+    x3[bad] = x3[np.roll(bad, 1)]  # each bad triplet takes the projector pixel of another corner
+    fit = tri.fit_trifocal(x1, x2, x3)
+    truth = np.ones(len(x1), bool)
+    truth[bad] = False
+    assert fit.robust and np.array_equal(np.asarray(fit.inliers), truth)
+    assert fit.rms_px == pytest.approx(cal["tensor_rms_px"], abs=5e-3)
