@@ -21,6 +21,14 @@ objects). So each valid corner of a dropped quad also rasterises its quarter of 
 differences to its continuous neighbours): surfaces reach halfway across the gap, and at an occlusion
 the z-test keeps the front one.
 
+*Merged blocks.* A quad costs its set-up and its rows more than its pixels, so where the surface is
+smooth a 2×2 block of quads is drawn as one quad through its four corners: when every inner vertex
+lies within ``merge_tol`` projector pixels of where the block's quad puts it, which moves no
+projector pixel's content by more than that. The midpoints of merged edges are moved onto the
+edges, so a merged block and a neighbouring quad share their edge exactly (no T-junction cracks).
+On a noise-free or filtered depth image almost every block merges; raw sensor noise (a millimetre
+moves a Kinect's mesh by about a tenth of a projector pixel) keeps the quads.
+
 *Why numba, not XLA.* XLA's CPU backend runs scatters serially at ~40 ns an element, and a hole-free
 z-buffer needs about three fragments per projector pixel (3 M for 1280×800): far over a frame budget.
 A compiled loop does a fragment in a few nanoseconds. The rows of the projector are split into bands,
@@ -36,6 +44,7 @@ import numba
 import numpy as np
 
 _EPS = 1e-4  # slack in pixels: pixel centres on a shared edge are taken by both triangles, never neither
+_MERGE_Z_TOL = 1e-3  # relative depth error a merged block may make (it only orders surfaces)
 _UNLIT = np.float32(-1e4)  # lookup coordinate of an unlit pixel: far outside, so cv2.remap fills it black
 # A polygon record (a triangle, or a convex quad of two triangles): vertex count, the vertices' projector
 # x, y in order round the polygon, and two affine models (camera u, v and projector z over the projector
@@ -105,22 +114,22 @@ def _put_triangle(polys, n, x0, y0, u0, v0, z0, x1, y1, u1, v1, z1, x2, y2, u2, 
 
 
 @numba.njit(inline="always", error_model="numpy")
-def _put_quad(polys, n, xa, ya, za, xb, yb, zb, xc, yc, zc, xd, yd, zd, u, v):
-    """Quad ``a = (u, v)``, ``b = (u+1, v)``, ``c = (u, v+1)``, ``d = (u+1, v+1)`` as one polygon
-    ``a, b, d, c`` if convex (one record: fewer edge set-ups and rows than two triangles), else as its
-    triangles ``(a, b, c)`` and ``(d, c, b)``; returns the records written."""
+def _put_quad(polys, n, xa, ya, za, xb, yb, zb, xc, yc, zc, xd, yd, zd, u, v, s):
+    """Quad ``a = (u, v)``, ``b = (u+s, v)``, ``c = (u, v+s)``, ``d = (u+s, v+s)`` (``s``: 1, or 2 for a
+    merged block) as one polygon ``a, b, d, c`` if convex (one record: fewer edge set-ups and rows than
+    two triangles), else as its triangles ``(a, b, c)`` and ``(d, c, b)``; returns the records written."""
     e1 = (xb - xa) * (yd - yb) - (yb - ya) * (xd - xb)  # turn at b, d, c, a: one sign when convex
     e2 = (xd - xb) * (yc - yd) - (yd - yb) * (xc - xd)
     e3 = (xc - xd) * (ya - yc) - (yc - yd) * (xa - xc)
     e4 = (xa - xc) * (yb - ya) - (ya - yc) * (xb - xa)
     convex = (e1 > 0 and e2 > 0 and e3 > 0 and e4 > 0) or (e1 < 0 and e2 < 0 and e3 < 0 and e4 < 0)
     if not convex:
-        _put_triangle(polys, n, xa, ya, u, v, za, xb, yb, u + 1, v, zb, xc, yc, u, v + 1, zc)
-        _put_triangle(polys, n + 1, xd, yd, u + 1, v + 1, zd, xc, yc, u, v + 1, zc, xb, yb, u + 1, v, zb)
+        _put_triangle(polys, n, xa, ya, u, v, za, xb, yb, u + s, v, zb, xc, yc, u, v + s, zc)
+        _put_triangle(polys, n + 1, xd, yd, u + s, v + s, zd, xc, yc, u, v + s, zc, xb, yb, u + s, v, zb)
         return 2
     _put_vertices(polys, n, 4, xa, ya, xb, yb, xd, yd, xc, yc)
-    _put_model(polys, n, _A, xa, ya, u, v, za, xb, yb, u + 1, v, zb, xc, yc, u, v + 1, zc)
-    _put_model(polys, n, _B, xd, yd, u + 1, v + 1, zd, xc, yc, u, v + 1, zc, xb, yb, u + 1, v, zb)
+    _put_model(polys, n, _A, xa, ya, u, v, za, xb, yb, u + s, v, zb, xc, yc, u, v + s, zc)
+    _put_model(polys, n, _B, xd, yd, u + s, v + s, zd, xc, yc, u, v + s, zc, xb, yb, u + s, v, zb)
     # The diagonal b–c, signed positive on a's side.
     sx, sy = yc - yb, xb - xc
     s0 = -(sx * xb + sy * yb)
@@ -183,27 +192,89 @@ def _corner_triangles(r, c, sr, sc, pu, pv, pz, depth, ok, jump, tris, n):
     return n
 
 
-@numba.njit(error_model="numpy")
-def _kept_quads(pu, pv, depth, ok, jump, orientation):
-    """Which quads are rasterised, ``(h − 1, w − 1)`` bool: every vertex measured, no depth jump, both
-    triangles facing the projector. One branch-free pass over the image, which the compiler
-    vectorises; deciding per quad inside the rasteriser's loop cost more than the rasterising."""
-    h, w = depth.shape
-    kept = np.empty((h - 1, w - 1), np.bool_)
-    for r in range(h - 1):
-        for c in range(w - 1):
-            za, zb, zc, zd = depth[r, c], depth[r, c + 1], depth[r + 1, c], depth[r + 1, c + 1]
-            x0, y0, x1, y1 = pu[r, c], pv[r, c], pu[r, c + 1], pv[r, c + 1]
-            x2, y2, x3, y3 = pu[r + 1, c], pv[r + 1, c], pu[r + 1, c + 1], pv[r + 1, c + 1]
-            lower = ((x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0)) * orientation
-            upper = ((x2 - x3) * (y1 - y3) - (x1 - x3) * (y2 - y3)) * orientation
-            z_hi = max(max(za, zb), max(zc, zd))
-            z_lo = min(min(za, zb), min(zc, zd))
-            kept[r, c] = (
-                ok[r, c] & ok[r, c + 1] & ok[r + 1, c] & ok[r + 1, c + 1]
-                & (z_hi <= z_lo * (1.0 + jump)) & (lower > 0) & (upper > 0)
-            )  # fmt: skip
-    return kept
+@numba.njit(inline="always", error_model="numpy")
+def _kept_row(r, pu, pv, depth, ok, jump, orientation, kept):
+    """Which quads of quad row ``r`` are rasterised (``kept[r]``): every vertex measured, no depth jump,
+    both triangles facing the projector. A branch-free pass, which the compiler vectorises; deciding
+    per quad inside the rasteriser's loop cost more than the rasterising."""
+    for c in range(depth.shape[1] - 1):
+        za, zb, zc, zd = depth[r, c], depth[r, c + 1], depth[r + 1, c], depth[r + 1, c + 1]
+        x0, y0, x1, y1 = pu[r, c], pv[r, c], pu[r, c + 1], pv[r, c + 1]
+        x2, y2, x3, y3 = pu[r + 1, c], pv[r + 1, c], pu[r + 1, c + 1], pv[r + 1, c + 1]
+        lower = ((x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0)) * orientation
+        upper = ((x2 - x3) * (y1 - y3) - (x1 - x3) * (y2 - y3)) * orientation
+        z_hi = max(max(za, zb), max(zc, zd))
+        z_lo = min(min(za, zb), min(zc, zd))
+        kept[r, c] = (
+            ok[r, c] & ok[r, c + 1] & ok[r + 1, c] & ok[r + 1, c + 1]
+            & (z_hi <= z_lo * (1.0 + jump)) & (lower > 0) & (upper > 0)
+        )  # fmt: skip
+
+
+@numba.njit(inline="always", error_model="numpy")
+def _off_chord(qu, qv, qz, rm, cm, r0, c0, r1, c1, tol, z_tol):
+    """Whether vertex ``(rm, cm)`` lies more than ``tol`` projector pixels (``z_tol`` relative in depth)
+    from the midpoint of vertices ``(r0, c0)`` and ``(r1, c1)``."""
+    du = qu[rm, cm] - 0.5 * (qu[r0, c0] + qu[r1, c1])
+    dv = qv[rm, cm] - 0.5 * (qv[r0, c0] + qv[r1, c1])
+    z = 0.5 * (qz[r0, c0] + qz[r1, c1])
+    return (abs(du) > tol) | (abs(dv) > tol) | (abs(qz[rm, cm] - z) > z_tol * z)
+
+
+@numba.njit(inline="always", error_model="numpy")
+def _merged_row(R, pu, pv, pz, kept, col_lo, col_hi, tol, z_tol, max_extent, merged):
+    """Which 2×2 blocks of kept quads in block row ``R`` are drawn as one quad (``merged[R]``).
+
+    Block ``(R, C)`` holds quads ``2R, 2R + 1`` × ``2C, 2C + 1``. On a smooth surface its five inner
+    vertices (the edge midpoints and the centre, on the merged quad's edges and diagonal) lie within
+    ``tol`` projector pixels of the midpoints of the corners they sit between: drawn as one quad, no
+    pixel's camera coordinate moves by more than that, and a quarter of the quads and fewer, longer
+    rows are set up. Only blocks with a near pixel (see :func:`_valid_row`) are looked at, and blocks
+    wider or taller than ``max_extent`` are left to their quads.
+    """
+    r = 2 * R
+    c_lo = min(col_lo[r], col_lo[r + 1], col_lo[r + 2]) // 2
+    c_hi = min(max(col_hi[r], col_hi[r + 1], col_hi[r + 2]) // 2, merged.shape[1] - 1)
+    merged[R] = False
+    for C in range(c_lo, c_hi + 1):
+        c = 2 * C
+        merged[R, C] = (
+            kept[r, c] & kept[r, c + 1] & kept[r + 1, c] & kept[r + 1, c + 1]
+            & ~_off_chord(pu, pv, pz, r, c + 1, r, c, r, c + 2, tol, z_tol)
+            & ~_off_chord(pu, pv, pz, r + 2, c + 1, r + 2, c, r + 2, c + 2, tol, z_tol)
+            & ~_off_chord(pu, pv, pz, r + 1, c, r, c, r + 2, c, tol, z_tol)
+            & ~_off_chord(pu, pv, pz, r + 1, c + 2, r, c + 2, r + 2, c + 2, tol, z_tol)
+            & ~_off_chord(pu, pv, pz, r + 1, c + 1, r, c + 2, r + 2, c, tol, z_tol)
+            & (max(abs(pu[r, c] - pu[r + 2, c + 2]), abs(pu[r, c + 2] - pu[r + 2, c])) < max_extent)
+            & (max(abs(pv[r, c] - pv[r + 2, c + 2]), abs(pv[r, c + 2] - pv[r + 2, c])) < max_extent)
+        )  # fmt: skip
+
+
+@numba.njit(inline="always", error_model="numpy")
+def _snap_midpoint(pu, pv, pz, qu, qv, qz, rm, cm, r0, c0, r1, c1):
+    qu[rm, cm] = 0.5 * (pu[r0, c0] + pu[r1, c1])
+    qv[rm, cm] = 0.5 * (pv[r0, c0] + pv[r1, c1])
+    qz[rm, cm] = 0.5 * (pz[r0, c0] + pz[r1, c1])
+
+
+@numba.njit(inline="always", error_model="numpy")
+def _snap_rows(R, pu, pv, pz, merged, qu, qv, qz):
+    """Vertex rows ``2R`` and ``2R + 1`` of the mesh drawn, ``qu, qv, qz``: the midpoints of merged
+    blocks' edges moved onto the edges (by less than the merge tolerance).
+
+    Where a merged block meets a quad that is not merged, the vertex between them would be a
+    T-junction, and the sliver between the merged edge and the neighbour's two edges a crack of unlit
+    pixel centres; on the straight edge, both sides share it exactly.
+    """
+    hb, wb = merged.shape
+    r = 2 * R
+    for C in range(wb):
+        if (R < hb and merged[R, C]) or (R > 0 and merged[R - 1, C]):  # top edge of R, bottom of R − 1
+            _snap_midpoint(pu, pv, pz, qu, qv, qz, r, 2 * C + 1, r, 2 * C, r, 2 * C + 2)
+    if R < hb:
+        for C in range(wb + 1):  # left edge of (R, C), right edge of (R, C − 1)
+            if (C < wb and merged[R, C]) or (C > 0 and merged[R, C - 1]):
+                _snap_midpoint(pu, pv, pz, qu, qv, qz, r + 1, 2 * C, r, 2 * C, r + 2, 2 * C)
 
 
 @numba.njit(error_model="numpy")
@@ -322,43 +393,38 @@ def _fill_polygon(polys, t, orientation, y_lo, y_hi, W, max_extent, sx, sy, u_ma
         _fill_run(y, b0, b1, ub, uxb, uyb, vb, vxb, vyb, zb, zxb, zyb, u_max, v_max, map_u, map_v, zbuf)
 
 
-@numba.njit(error_model="numpy")
-def _valid_pixels(pu, pv, pz, depth, W, H, margin):
-    """Which depth pixels are mapped, and where the mesh can reach the projector image.
+@numba.njit(inline="always", error_model="numpy")
+def _valid_row(r, pu, pv, pz, depth, W, H, margin, ok, row_lo, row_hi, col_lo, col_hi, qu, qv, qz):
+    """Which depth pixels of row ``r`` are mapped (``ok[r]``), and where the row can reach the projector
+    image; copies the row's vertices to ``qu, qv, qz``.
 
     A polygon no wider or taller than ``margin`` (larger ones are dropped) that lights a pixel has
     every vertex within ``margin`` of it, so only *near* pixels — mapped to within ``margin`` of the
     image — matter: per depth row, the first and last near column and the projector rows the near
     pixels reach (± ``margin``). Culling the rest skips most of a depth camera's wider field.
     """
-    h, w = depth.shape
-    ok = np.empty((h, w), np.bool_)
-    row_lo = np.empty(h, np.float64)
-    row_hi = np.empty(h, np.float64)
-    col_lo = np.empty(h, np.int64)
-    col_hi = np.empty(h, np.int64)
-    for r in range(h):
-        lo, hi, first, last = np.inf, -np.inf, w, -1
-        for c in range(w):
-            d, x, y, z = depth[r, c], pu[r, c], pv[r, c], pz[r, c]
-            good = d > 0 and d < np.inf and z > 0 and abs(x) < np.inf and abs(y) < np.inf
-            ok[r, c] = good
-            if good and -margin <= x <= W - 1 + margin and -margin <= y <= H - 1 + margin:
-                lo, hi = min(lo, y), max(hi, y)
-                first, last = min(first, c), c
-        row_lo[r], row_hi[r] = lo - margin, hi + margin
-        col_lo[r], col_hi[r] = first, last
-    return ok, row_lo, row_hi, col_lo, col_hi
+    lo, hi, first, last = np.inf, -np.inf, depth.shape[1], -1
+    for c in range(depth.shape[1]):
+        d, x, y, z = depth[r, c], pu[r, c], pv[r, c], pz[r, c]
+        qu[r, c], qv[r, c], qz[r, c] = x, y, z
+        good = d > 0 and d < np.inf and z > 0 and abs(x) < np.inf and abs(y) < np.inf
+        ok[r, c] = good
+        if good and -margin <= x <= W - 1 + margin and -margin <= y <= H - 1 + margin:
+            lo, hi = min(lo, y), max(hi, y)
+            first, last = min(first, c), c
+    row_lo[r], row_hi[r] = lo - margin, hi + margin
+    col_lo[r], col_hi[r] = first, last
 
 
 @numba.njit(error_model="numpy")
 def _rasterize_band(
-    pu, pv, pz, depth, ok, kept, row_lo, row_hi, col_lo, col_hi, jump, orientation, W, y_lo, y_hi, max_extent,
-    sx, sy, u_max, v_max, map_u, map_v, zbuf,
+    pu, pv, pz, depth, ok, kept, merged, row_lo, row_hi, col_lo, col_hi, jump, orientation, W, y_lo, y_hi,
+    max_extent, sx, sy, u_max, v_max, map_u, map_v, zbuf,
 ):  # fmt: skip
-    """Every quad (or half-pixel corner square) of the mesh that reaches projector rows ``[y_lo, y_hi)``,
-    z-buffered, in mesh order (ties in depth keep the first)."""
+    """Every quad, merged block (drawn at its first quad) or half-pixel corner square of the mesh that
+    reaches projector rows ``[y_lo, y_hi)``, z-buffered, in mesh order (ties in depth keep the first)."""
     h, w = depth.shape
+    hb, wb = merged.shape
     zbuf[y_lo:y_hi] = np.inf
     map_u[y_lo:y_hi] = _UNLIT
     map_v[y_lo:y_hi] = _UNLIT
@@ -370,8 +436,12 @@ def _rasterize_band(
         # Quads c − 1 and c share the pixels of column c: those holding a near pixel.
         for c in range(max(min(col_lo[ra], col_lo[rb]) - 1, -1), min(max(col_hi[ra], col_hi[rb]), w - 1) + 1):
             if 0 <= r < h - 1 and 0 <= c < w - 1 and kept[r, c]:
-                x0, y0, x1, y1 = pu[r, c], pv[r, c], pu[r, c + 1], pv[r, c + 1]
-                x2, y2, x3, y3 = pu[r + 1, c], pv[r + 1, c], pu[r + 1, c + 1], pv[r + 1, c + 1]
+                block = (r >> 1) < hb and (c >> 1) < wb and merged[r >> 1, c >> 1]
+                if block and (r | c) & 1:
+                    continue  # drawn with its block
+                s = 2 if block else 1
+                x0, y0, x1, y1 = pu[r, c], pv[r, c], pu[r, c + s], pv[r, c + s]
+                x2, y2, x3, y3 = pu[r + s, c], pv[r + s, c], pu[r + s, c + s], pv[r + s, c + s]
                 # A kept quad lies within its vertices: skipped when they hold no pixel centre of this band
                 # (another band's, outside the projector, or smaller than a pixel between centres).
                 top = max(int(math.ceil(min(y0, y1, y2, y3) - _EPS)), y_lo)
@@ -380,15 +450,15 @@ def _rasterize_band(
                 right = min(int(math.floor(max(x0, x1, x2, x3) + _EPS)), W - 1)
                 if top > bottom or left > right:
                     continue
-                if top == bottom and left == right:  # one pixel centre: no set-up (small quads, dense depth)
+                if top == bottom and left == right and not block:  # one pixel centre: no set-up (small quads)
                     _fill_pixel(
                         left, top, x0, y0, pz[r, c], x1, y1, pz[r, c + 1], x2, y2, pz[r + 1, c], x3, y3,
                         pz[r + 1, c + 1], float(c), float(r), sx, sy, u_max, v_max, map_u, map_v, zbuf,
                     )  # fmt: skip
                     continue
                 n = _put_quad(
-                    polys, 0, x0, y0, pz[r, c], x1, y1, pz[r, c + 1], x2, y2, pz[r + 1, c], x3, y3,
-                    pz[r + 1, c + 1], float(c), float(r),
+                    polys, 0, x0, y0, pz[r, c], x1, y1, pz[r, c + s], x2, y2, pz[r + s, c], x3, y3,
+                    pz[r + s, c + s], float(c), float(r), float(s),
                 )  # fmt: skip
             else:  # a dropped quad (a vertex without depth, a depth jump, seen from behind)
                 n = _dropped_quad(r, c, pu, pv, pz, depth, ok, jump, polys)
@@ -400,21 +470,37 @@ def _rasterize_band(
 
 @numba.njit(parallel=True, cache=True, nogil=True, error_model="numpy")
 def _rasterize(
-    pu, pv, pz, depth, jump, orientation, W, H, n_bands, max_extent, sx, sy, u_max, v_max, map_u, map_v, zbuf
-):
-    ok, row_lo, row_hi, col_lo, col_hi = _valid_pixels(pu, pv, pz, depth, W, H, max_extent)
-    kept = _kept_quads(pu, pv, depth, ok, jump, orientation)
+    pu, pv, pz, depth, jump, orientation, W, H, n_bands, max_extent, merge_tol, sx, sy, u_max, v_max, map_u,
+    map_v, zbuf,
+):  # fmt: skip
+    h, w = depth.shape
+    ok = np.empty((h, w), np.bool_)
+    row_lo, row_hi = np.empty(h, np.float64), np.empty(h, np.float64)
+    col_lo, col_hi = np.empty(h, np.int64), np.empty(h, np.int64)
+    qu, qv, qz = np.empty_like(pu), np.empty_like(pv), np.empty_like(pz)
+    for r in numba.prange(h):
+        _valid_row(r, pu, pv, pz, depth, W, H, max_extent, ok, row_lo, row_hi, col_lo, col_hi, qu, qv, qz)
+    kept = np.empty((h - 1, w - 1), np.bool_)
+    merged = np.empty(((h - 1) // 2, (w - 1) // 2), np.bool_)
+    for R in numba.prange(h // 2):  # quad rows 2R and 2R + 1, then block row R
+        for r in range(2 * R, min(2 * R + 2, h - 1)):
+            _kept_row(r, pu, pv, depth, ok, jump, orientation, kept)
+        if R < merged.shape[0]:
+            _merged_row(R, pu, pv, pz, kept, col_lo, col_hi, merge_tol, _MERGE_Z_TOL, max_extent, merged)
+    for R in numba.prange((h + 1) // 2):
+        _snap_rows(R, pu, pv, pz, merged, qu, qv, qz)
     for band in numba.prange(n_bands):
         _rasterize_band(
-            pu, pv, pz, depth, ok, kept, row_lo, row_hi, col_lo, col_hi, jump, orientation, W, band * H // n_bands,
-            (band + 1) * H // n_bands, max_extent, sx, sy, u_max, v_max, map_u, map_v, zbuf,
+            qu, qv, qz, depth, ok, kept, merged, row_lo, row_hi, col_lo, col_hi, jump, orientation, W,
+            band * H // n_bands, (band + 1) * H // n_bands, max_extent, sx, sy, u_max, v_max, map_u, map_v, zbuf,
         )  # fmt: skip
 
 
 def rasterize_depth_mesh(
     projector_u: np.ndarray, projector_v: np.ndarray, projector_z: np.ndarray, depth: np.ndarray,
     projector_size: tuple[int, int], max_depth_jump: float, orientation: float = 1.0,
-    content_size: tuple[int, int] | None = None, max_extent: float = 64.0, bands: int | None = None,
+    content_size: tuple[int, int] | None = None, max_extent: float = 64.0, merge_tol: float = 0.01,
+    bands: int | None = None,
     out: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
     """Lookup maps of the projector pixels into the camera, from a depth mesh taken to the projector.
@@ -426,7 +512,8 @@ def rasterize_depth_mesh(
     quad is dropped; ``orientation``: ``+1``, or ``−1`` where the rig mirrors the mesh (rear projection);
     ``content_size``: ``(W_c, H_c)`` of content with another resolution than the depth but the same field
     of view (default ``(w, h)``; coordinates scale about pixel edges: ``(u + ½)·W_c/w − ½``); ``max_extent``: triangles wider or
-    taller than this many projector pixels are dropped as stretched; ``bands``: projector row bands, one
+    taller than this many projector pixels are dropped as stretched; ``merge_tol``: how far (projector
+    pixels) a merged 2×2 block of quads may move the content (negative: never merge); ``bands``: projector row bands, one
     per thread (default: numba's thread count); ``out``: three float32 ``(H, W)`` C-contiguous arrays to
     write into (a real-time caller reuses them: fresh 4 MB buffers cost page faults every frame).
 
@@ -451,7 +538,8 @@ def rasterize_depth_mesh(
     Wc, Hc = (int(s) for s in (content_size or (w, h)))
     n_bands = max(1, min(H, int(bands or numba.get_num_threads())))
     _rasterize(
-        *arrays, float(max_depth_jump), float(orientation), W, H, n_bands, float(max_extent), Wc / w, Hc / h,
+        *arrays, float(max_depth_jump), float(orientation), W, H, n_bands, float(max_extent), float(merge_tol),
+        Wc / w, Hc / h,
         float(Wc - 1), float(Hc - 1), map_u, map_v, zbuf,
     )  # fmt: skip
     return map_u, map_v, zbuf

@@ -500,13 +500,14 @@ class Warper:
 
     def finish(self, prepared: "PreparedWarp") -> np.ndarray:
         """The projector image of a :meth:`prepare` d frame (its maps go back to the warper for reuse)."""
-        # Unlit pixels carry −10⁴: far outside, so the constant (black) border fills them.
+        # Unlit pixels carry −10⁴: far outside, so the constant (black) border fills them. OpenCV's
+        # remap is 1.5–2.5× faster on four channels than on three; the padding costs a tenth of that.
         out = cv2.remap(
-            prepared.image, prepared.map_u, prepared.map_v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
-            borderValue=0,
+            cv2.cvtColor(prepared.image, cv2.COLOR_RGB2RGBA), prepared.map_u, prepared.map_v, cv2.INTER_LINEAR,
+            borderMode=cv2.BORDER_CONSTANT, borderValue=0,
         )  # fmt: skip
         self._release(prepared)
-        return out
+        return cv2.cvtColor(out, cv2.COLOR_RGBA2RGB)
 
     def __call__(self, depth_m, image) -> np.ndarray:
         return self.finish(self.prepare(depth_m, image))
