@@ -1,11 +1,14 @@
 """Benchmarks (``make bench``). Importing the package sets the measurement environment once, before any
 benchmark module imports jax or numpy: single-threaded BLAS (LAPACK on 2 busy cores otherwise swings
-30×), float64 for the fitting paths, and the persistent compilation cache so compile time is paid once."""
+30×), passive OpenMP workers, float64 for the fitting paths, and the persistent compilation cache so compile time is paid once."""
 
 import os
 import pathlib
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+# As the runtime does (runtime/__init__.py): OpenMP workers sleep when idle instead of spinning on
+# the cores that OpenCV's and XLA's threads need next.
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 os.environ.setdefault(
     "JAX_COMPILATION_CACHE_DIR", str(pathlib.Path(__file__).resolve().parent.parent / ".cache" / "jax")
 )

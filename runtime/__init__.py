@@ -3,7 +3,16 @@
 :class:`LiveLoop` runs capture → content → warp → sink with latest-frame hand-over and counts every
 fault; sources, sinks and contents are small objects that it composes (``runtime.sources``,
 ``runtime.sinks``, ``runtime.content``); :class:`FaultInjector` makes any source misbehave on purpose.
+
+Importing the runtime makes OpenMP's idle workers sleep at once (``OMP_WAIT_POLICY=PASSIVE`` unless
+set): numba's rasteriser workers otherwise spin after each frame's parallel loop and take the cores
+from the OpenCV and XLA threads that run next (a Kinect frame's warp: 17 → 15 ms median on 2 cores).
+It must be set before numba starts its OpenMP pool, so import the runtime first.
 """
+
+import os
+
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 from . import content as content
 from . import sinks as sinks

@@ -197,16 +197,18 @@ def _kept_row(r, pu, pv, depth, ok, jump, orientation, kept):
     """Which quads of quad row ``r`` are rasterised (``kept[r]``): every vertex measured, no depth jump,
     both triangles facing the projector. A branch-free pass, which the compiler vectorises; deciding
     per quad inside the rasteriser's loop cost more than the rasterising."""
+    r0, r1 = np.uint64(r), np.uint64(r + 1)  # unsigned: no wrap-around test per access
     for c in range(depth.shape[1] - 1):
-        za, zb, zc, zd = depth[r, c], depth[r, c + 1], depth[r + 1, c], depth[r + 1, c + 1]
-        x0, y0, x1, y1 = pu[r, c], pv[r, c], pu[r, c + 1], pv[r, c + 1]
-        x2, y2, x3, y3 = pu[r + 1, c], pv[r + 1, c], pu[r + 1, c + 1], pv[r + 1, c + 1]
+        c0, c1 = np.uint64(c), np.uint64(c + 1)
+        za, zb, zc, zd = depth[r0, c0], depth[r0, c1], depth[r1, c0], depth[r1, c1]
+        x0, y0, x1, y1 = pu[r0, c0], pv[r0, c0], pu[r0, c1], pv[r0, c1]
+        x2, y2, x3, y3 = pu[r1, c0], pv[r1, c0], pu[r1, c1], pv[r1, c1]
         lower = ((x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0)) * orientation
         upper = ((x2 - x3) * (y1 - y3) - (x1 - x3) * (y2 - y3)) * orientation
         z_hi = max(max(za, zb), max(zc, zd))
         z_lo = min(min(za, zb), min(zc, zd))
-        kept[r, c] = (
-            ok[r, c] & ok[r, c + 1] & ok[r + 1, c] & ok[r + 1, c + 1]
+        kept[r0, c0] = (
+            ok[r0, c0] & ok[r0, c1] & ok[r1, c0] & ok[r1, c1]
             & (z_hi <= z_lo * (1.0 + jump)) & (lower > 0) & (upper > 0)
         )  # fmt: skip
 
@@ -215,10 +217,11 @@ def _kept_row(r, pu, pv, depth, ok, jump, orientation, kept):
 def _off_chord(qu, qv, qz, rm, cm, r0, c0, r1, c1, tol, z_tol):
     """Whether vertex ``(rm, cm)`` lies more than ``tol`` projector pixels (``z_tol`` relative in depth)
     from the midpoint of vertices ``(r0, c0)`` and ``(r1, c1)``."""
-    du = qu[rm, cm] - 0.5 * (qu[r0, c0] + qu[r1, c1])
-    dv = qv[rm, cm] - 0.5 * (qv[r0, c0] + qv[r1, c1])
-    z = 0.5 * (qz[r0, c0] + qz[r1, c1])
-    return (abs(du) > tol) | (abs(dv) > tol) | (abs(qz[rm, cm] - z) > z_tol * z)
+    m, a, b = (np.uint64(rm), np.uint64(cm)), (np.uint64(r0), np.uint64(c0)), (np.uint64(r1), np.uint64(c1))
+    du = qu[m] - 0.5 * (qu[a] + qu[b])
+    dv = qv[m] - 0.5 * (qv[a] + qv[b])
+    z = 0.5 * (qz[a] + qz[b])
+    return (abs(du) > tol) | (abs(dv) > tol) | (abs(qz[m] - z) > z_tol * z)
 
 
 @numba.njit(inline="always", error_model="numpy")
@@ -308,12 +311,13 @@ def _fill_pixel(
         slack = _EPS / math.sqrt(abs(area))
         if f1 >= -slack and f2 >= -slack and f1 + f2 <= 1.0 + slack:
             z = z0 + f1 * (z1 - z0) + f2 * (z2 - z0)
-            if z < zbuf[y, x]:
+            row, col = np.uint64(y), np.uint64(x)
+            if z < zbuf[row, col]:
                 # Camera offsets from a: (f1, f2) in the lower triangle, (1 − f2, 1 − f1) in the upper.
                 du, dv = (f1, f2) if lower else (1.0 - f2, 1.0 - f1)
-                zbuf[y, x] = z
-                map_u[y, x] = min(max((u + du + 0.5) * sx - 0.5, 0.0), u_max)
-                map_v[y, x] = min(max((v + dv + 0.5) * sy - 0.5, 0.0), v_max)
+                zbuf[row, col] = z
+                map_u[row, col] = min(max((u + du + 0.5) * sx - 0.5, 0.0), u_max)
+                map_v[row, col] = min(max((v + dv + 0.5) * sy - 0.5, 0.0), v_max)
             return
 
 
@@ -321,11 +325,13 @@ def _fill_pixel(
 def _fill_run(y, x0, x1, u0, ux, uy, v0, vx, vy, z0, zx, zy, u_max, v_max, map_u, map_v, zbuf):
     """Pixels ``x0..x1`` of row ``y`` under one affine model, z-tested; the model is stepped along the row."""
     z, u, v = z0 + zx * x0 + zy * y, u0 + ux * x0 + uy * y, v0 + vx * x0 + vy * y
+    row = np.uint64(y)  # unsigned indices: no negative-index wrap-around test per access
     for x in range(x0, x1 + 1):
-        if z < zbuf[y, x]:
-            zbuf[y, x] = z
-            map_u[y, x] = min(max(u, 0.0), u_max)
-            map_v[y, x] = min(max(v, 0.0), v_max)
+        col = np.uint64(x)
+        if z < zbuf[row, col]:
+            zbuf[row, col] = z
+            map_u[row, col] = min(max(u, 0.0), u_max)
+            map_v[row, col] = min(max(v, 0.0), v_max)
         z += zx
         u += ux
         v += vx
@@ -404,11 +410,13 @@ def _valid_row(r, pu, pv, pz, depth, W, H, margin, ok, row_lo, row_hi, col_lo, c
     pixels reach (± ``margin``). Culling the rest skips most of a depth camera's wider field.
     """
     lo, hi, first, last = np.inf, -np.inf, depth.shape[1], -1
+    row = np.uint64(r)  # unsigned: no wrap-around test per access
     for c in range(depth.shape[1]):
-        d, x, y, z = depth[r, c], pu[r, c], pv[r, c], pz[r, c]
-        qu[r, c], qv[r, c], qz[r, c] = x, y, z
+        col = np.uint64(c)
+        d, x, y, z = depth[row, col], pu[row, col], pv[row, col], pz[row, col]
+        qu[row, col], qv[row, col], qz[row, col] = x, y, z
         good = d > 0 and d < np.inf and z > 0 and abs(x) < np.inf and abs(y) < np.inf
-        ok[r, c] = good
+        ok[row, col] = good
         if good and -margin <= x <= W - 1 + margin and -margin <= y <= H - 1 + margin:
             lo, hi = min(lo, y), max(hi, y)
             first, last = min(first, c), c
@@ -435,13 +443,15 @@ def _rasterize_band(
             continue
         # Quads c − 1 and c share the pixels of column c: those holding a near pixel.
         for c in range(max(min(col_lo[ra], col_lo[rb]) - 1, -1), min(max(col_hi[ra], col_hi[rb]), w - 1) + 1):
-            if 0 <= r < h - 1 and 0 <= c < w - 1 and kept[r, c]:
-                block = (r >> 1) < hb and (c >> 1) < wb and merged[r >> 1, c >> 1]
+            # Unsigned indices where they cannot be negative: no wrap-around test per access.
+            if 0 <= r < h - 1 and 0 <= c < w - 1 and kept[np.uint64(r), np.uint64(c)]:
+                block = (r >> 1) < hb and (c >> 1) < wb and merged[np.uint64(r >> 1), np.uint64(c >> 1)]
                 if block and (r | c) & 1:
                     continue  # drawn with its block
                 s = 2 if block else 1
-                x0, y0, x1, y1 = pu[r, c], pv[r, c], pu[r, c + s], pv[r, c + s]
-                x2, y2, x3, y3 = pu[r + s, c], pv[r + s, c], pu[r + s, c + s], pv[r + s, c + s]
+                r0, c0, r1, c1 = np.uint64(r), np.uint64(c), np.uint64(r + s), np.uint64(c + s)
+                x0, y0, x1, y1 = pu[r0, c0], pv[r0, c0], pu[r0, c1], pv[r0, c1]
+                x2, y2, x3, y3 = pu[r1, c0], pv[r1, c0], pu[r1, c1], pv[r1, c1]
                 # A kept quad lies within its vertices: skipped when they hold no pixel centre of this band
                 # (another band's, outside the projector, or smaller than a pixel between centres).
                 top = max(int(math.ceil(min(y0, y1, y2, y3) - _EPS)), y_lo)
@@ -452,19 +462,32 @@ def _rasterize_band(
                     continue
                 if top == bottom and left == right and not block:  # one pixel centre: no set-up (small quads)
                     _fill_pixel(
-                        left, top, x0, y0, pz[r, c], x1, y1, pz[r, c + 1], x2, y2, pz[r + 1, c], x3, y3,
-                        pz[r + 1, c + 1], float(c), float(r), sx, sy, u_max, v_max, map_u, map_v, zbuf,
+                        left, top, x0, y0, pz[r0, c0], x1, y1, pz[r0, c1], x2, y2, pz[r1, c0], x3, y3, pz[r1, c1],
+                        float(c), float(r), sx, sy, u_max, v_max, map_u, map_v, zbuf,
                     )  # fmt: skip
                     continue
                 n = _put_quad(
-                    polys, 0, x0, y0, pz[r, c], x1, y1, pz[r, c + s], x2, y2, pz[r + s, c], x3, y3,
-                    pz[r + s, c + s], float(c), float(r), float(s),
+                    polys, 0, x0, y0, pz[r0, c0], x1, y1, pz[r0, c1], x2, y2, pz[r1, c0], x3, y3, pz[r1, c1],
+                    float(c), float(r), float(s),
                 )  # fmt: skip
             else:  # a dropped quad (a vertex without depth, a depth jump, seen from behind)
                 n = _dropped_quad(r, c, pu, pv, pz, depth, ok, jump, polys)
             for t in range(n):
                 _fill_polygon(
-                    polys, t, orientation, y_lo, y_hi, W, max_extent, sx, sy, u_max, v_max, map_u, map_v, zbuf
+                    polys,
+                    np.uint64(t),
+                    orientation,
+                    y_lo,
+                    y_hi,
+                    W,
+                    max_extent,
+                    sx,
+                    sy,
+                    u_max,
+                    v_max,
+                    map_u,
+                    map_v,
+                    zbuf,
                 )
 
 
