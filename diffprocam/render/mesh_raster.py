@@ -262,8 +262,8 @@ def _snap_midpoint(pu, pv, pz, qu, qv, qz, rm, cm, r0, c0, r1, c1):
 
 @numba.njit(inline="always", error_model="numpy")
 def _snap_rows(R, pu, pv, pz, merged, qu, qv, qz):
-    """Vertex rows ``2R`` and ``2R + 1`` of the mesh drawn, ``qu, qv, qz``: the midpoints of merged
-    blocks' edges moved onto the edges (by less than the merge tolerance).
+    """Vertex rows ``2R`` and ``2R + 1`` of the mesh drawn, ``qu, qv, qz``: copies of ``pu, pv, pz`` with
+    the midpoints of merged blocks' edges moved onto the edges (by less than the merge tolerance).
 
     Where a merged block meets a quad that is not merged, the vertex between them would be a
     T-junction, and the sliver between the merged edge and the neighbour's two edges a crack of unlit
@@ -271,6 +271,10 @@ def _snap_rows(R, pu, pv, pz, merged, qu, qv, qz):
     """
     hb, wb = merged.shape
     r = 2 * R
+    for rr in range(r, min(r + 2, pu.shape[0])):
+        qu[rr] = pu[rr]
+        qv[rr] = pv[rr]
+        qz[rr] = pz[rr]
     for C in range(wb):
         if (R < hb and merged[R, C]) or (R > 0 and merged[R - 1, C]):  # top edge of R, bottom of R − 1
             _snap_midpoint(pu, pv, pz, qu, qv, qz, r, 2 * C + 1, r, 2 * C, r, 2 * C + 2)
@@ -400,9 +404,9 @@ def _fill_polygon(polys, t, orientation, y_lo, y_hi, W, max_extent, sx, sy, u_ma
 
 
 @numba.njit(inline="always", error_model="numpy")
-def _valid_row(r, pu, pv, pz, depth, W, H, margin, ok, row_lo, row_hi, col_lo, col_hi, qu, qv, qz):
+def _valid_row(r, pu, pv, pz, depth, W, H, margin, ok, row_lo, row_hi, col_lo, col_hi):
     """Which depth pixels of row ``r`` are mapped (``ok[r]``), and where the row can reach the projector
-    image; copies the row's vertices to ``qu, qv, qz``.
+    image.
 
     A polygon no wider or taller than ``margin`` (larger ones are dropped) that lights a pixel has
     every vertex within ``margin`` of it, so only *near* pixels — mapped to within ``margin`` of the
@@ -414,7 +418,6 @@ def _valid_row(r, pu, pv, pz, depth, W, H, margin, ok, row_lo, row_hi, col_lo, c
     for c in range(depth.shape[1]):
         col = np.uint64(c)
         d, x, y, z = depth[row, col], pu[row, col], pv[row, col], pz[row, col]
-        qu[row, col], qv[row, col], qz[row, col] = x, y, z
         good = d > 0 and d < np.inf and z > 0 and abs(x) < np.inf and abs(y) < np.inf
         ok[row, col] = good
         if good and -margin <= x <= W - 1 + margin and -margin <= y <= H - 1 + margin:
@@ -500,9 +503,8 @@ def _rasterize(
     ok = np.empty((h, w), np.bool_)
     row_lo, row_hi = np.empty(h, np.float64), np.empty(h, np.float64)
     col_lo, col_hi = np.empty(h, np.int64), np.empty(h, np.int64)
-    qu, qv, qz = np.empty_like(pu), np.empty_like(pv), np.empty_like(pz)
     for r in numba.prange(h):
-        _valid_row(r, pu, pv, pz, depth, W, H, max_extent, ok, row_lo, row_hi, col_lo, col_hi, qu, qv, qz)
+        _valid_row(r, pu, pv, pz, depth, W, H, max_extent, ok, row_lo, row_hi, col_lo, col_hi)
     kept = np.empty((h - 1, w - 1), np.bool_)
     merged = np.empty(((h - 1) // 2, (w - 1) // 2), np.bool_)
     for R in numba.prange(h // 2):  # quad rows 2R and 2R + 1, then block row R
@@ -510,6 +512,15 @@ def _rasterize(
             _kept_row(r, pu, pv, depth, ok, jump, orientation, kept)
         if R < merged.shape[0]:
             _merged_row(R, pu, pv, pz, kept, col_lo, col_hi, merge_tol, _MERGE_Z_TOL, max_extent, merged)
+    if not merged.any():  # raw sensor depth: no block is smooth enough, the mesh is drawn as measured
+        for band in numba.prange(n_bands):
+            _rasterize_band(
+                pu, pv, pz, depth, ok, kept, merged, row_lo, row_hi, col_lo, col_hi, jump, orientation, W,
+                band * H // n_bands, (band + 1) * H // n_bands, max_extent, sx, sy, u_max, v_max, map_u, map_v,
+                zbuf,
+            )  # fmt: skip
+        return
+    qu, qv, qz = np.empty_like(pu), np.empty_like(pv), np.empty_like(pz)
     for R in numba.prange((h + 1) // 2):
         _snap_rows(R, pu, pv, pz, merged, qu, qv, qz)
     for band in numba.prange(n_bands):
