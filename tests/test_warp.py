@@ -3,12 +3,14 @@
 import pathlib
 
 import cv2
+import jax.numpy as jnp
 import numpy as np
 import pytest
 import warp_scenes as ws
 
 from diffprocam.io import DirectCalibration
-from diffprocam.render import Warper, rasterize_depth_mesh
+from diffprocam.models import RigidTransform, so3_exp
+from diffprocam.render import Plane, Warper, rasterize_depth_mesh
 
 ARTIFACTS = pathlib.Path(__file__).resolve().parent.parent / "out" / "test-artifacts" / "warp"
 CAMERA, PROJECTOR = (384, 318), (960, 600)  # Kinect v2 and a 1280×800 projector at 3/4 resolution
@@ -54,6 +56,24 @@ def test_matches_ray_cast_ideal_with_occlusions(setup, backend):
     assert coverage >= 0.995
     assert colour_error <= 3.0
     assert leak <= 0.005
+
+
+@pytest.mark.parametrize("projector_size", [PROJECTOR, (320, 200)])
+@pytest.mark.parametrize("merge_tol", [0.01, -1.0])
+def test_lookup_is_the_ray_cast_camera_pixel_on_a_tilted_wall(projector_size, merge_tol):
+    """Each lit projector pixel looks up the camera pixel that sees its surface point (the mesh
+    interpolates a plane to 10⁻³ px; distortion bends it a little), with merged blocks or quad by quad.
+    At 320×200 a quad is smaller than a projector pixel: without merging, most pixels come from the
+    one-centre path."""
+    rig = ws.make_rig(CAMERA, projector_size)
+    wall = (Plane(RigidTransform(so3_exp(jnp.array([0.3, -0.4, 0.0])), jnp.array([0.0, 0.0, 2.0]))),)
+    uv, lit = Warper(rig, merge_tol=merge_tol).lookup(ws.render_depth(rig, wall))
+    ideal, seen = ws.ideal_camera_uv(rig, wall)
+    interior = cv2.erode((seen & lit).astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
+    error = np.abs(uv - ideal)[interior].max(axis=-1)
+    print(f"{projector_size}: |Δuv| median {np.median(error):.1e}, max {error.max():.1e} px")
+    assert interior.mean() > 0.5
+    assert error.max() < 0.01
 
 
 def test_high_resolution_content_is_sampled_in_the_same_field_of_view(setup):
@@ -191,11 +211,13 @@ def test_cpu_and_jax_rasterisers_agree(setup, projector_size):
     uv_jax, lit_jax = jax_warper.lookup(depth)
     both = lit_cpu & lit_jax
     disagree = (lit_cpu != lit_jax).mean()
+    moved = np.abs(uv_cpu[both] - uv_jax[both]).max(axis=-1)
     print(
-        f"lit disagree {disagree:.4%}, median |Δuv| {np.median(np.abs(uv_cpu[both] - uv_jax[both])):.2e} px"
+        f"lit disagree {disagree:.4%}, |Δuv| median {np.median(moved):.2e}, p99 {np.quantile(moved, 0.99):.2e} px"
     )
     assert disagree < 5e-3
-    assert np.median(np.abs(uv_cpu[both] - uv_jax[both])) < 1e-3
+    assert np.median(moved) < 1e-3
+    assert np.quantile(moved, 0.99) < 0.05  # a swapped barycentric weight moves a pixel by up to one
     with pytest.raises(ValueError, match="backend"):
         Warper(rig, backend="gpu")
 
@@ -219,3 +241,61 @@ def test_the_rasteriser_is_deterministic_whatever_the_bands(setup):
         rasterize_depth_mesh(args[0], args[1][:-1], *args[2:])
     with pytest.raises(ValueError, match="out"):
         rasterize_depth_mesh(*args, out=tuple(np.empty((3, 3), np.float32) for _ in range(3)))
+
+
+def _mesh_maps(warper, depth, **kwargs):
+    planes = warper.mapping(np.where(np.isfinite(depth) & (depth > 0), depth, 1.0).astype(np.float32))
+    u, v, _ = rasterize_depth_mesh(
+        *(np.asarray(p) for p in planes), depth, warper.projector_size, warper.max_depth_jump, warper.orientation,
+        **kwargs,
+    )  # fmt: skip
+    return u, v, u > -1e3
+
+
+def _curved_wall(shape, ripples: bool = False, noisy_patches: bool = False):
+    """A wall bulging 10 cm towards the camera; with 2 cm ripples (too curved to merge at the default
+    tolerance); with patches of 3 mm sensor noise in a checkerboard (so that merged blocks meet quads
+    that are not merged all over the image)."""
+    h, w = shape
+    v, u = np.mgrid[0:h, 0:w] / np.array([h, w]).reshape(2, 1, 1)
+    depth = 2.0 - 0.1 * np.sin(np.pi * u) * np.sin(np.pi * v) - ripples * 0.02 * np.sin(32 * np.pi * u)
+    if noisy_patches:
+        patches = ((np.arange(h)[:, None] // 12 + np.arange(w)[None, :] // 12) % 2).astype(bool)
+        depth = np.where(patches, depth + np.random.default_rng(0).normal(0.0, 0.003, depth.shape), depth)
+    return depth.astype(np.float32)
+
+
+def test_merged_blocks_move_no_content_further_than_the_tolerance(setup):
+    """Smooth 2×2 blocks of quads are drawn as one quad: on the bulge they merge (the maps change, a
+    little) and stay within the merge tolerance of the full mesh's (0.01 projector pixels by default,
+    ~0.004 camera pixels here) and light the same pixels. The ripples are too curved for the default;
+    a huge tolerance merges them anyway and their curvature shows."""
+    _, _, _, warper = setup
+    for ripples, tol, low, high in (
+        (False, None, 0.0, 0.005),
+        (True, None, -1.0, 0.005),
+        (True, 1e3, 0.015, 1.0),
+    ):
+        depth = _curved_wall(CAMERA[::-1], ripples=ripples)
+        u0, v0, lit0 = _mesh_maps(warper, depth, merge_tol=-1.0)
+        u1, v1, lit1 = _mesh_maps(warper, depth, **({} if tol is None else {"merge_tol": tol}))
+        moved = np.hypot(u1 - u0, v1 - v0)[lit0 & lit1].max()
+        print(
+            f"ripples {ripples}, merge_tol {tol}: max |Δuv| {moved:.2e} camera px, lit differs on {(lit0 != lit1).sum()} px"
+        )
+        assert (lit0 != lit1).mean() < 1e-5
+        assert low < moved < high
+
+
+def test_no_cracks_where_merged_blocks_meet_unmerged_quads(setup):
+    """Where a merged block meets quads that are not merged, the vertex between them is moved onto the
+    block's edge: no T-junction, so no pixel centre falls between them — even at a tolerance of half
+    a projector pixel, where an unsnapped T-junction would open gaps of up to that width."""
+    _, _, _, warper = setup
+    depth = _curved_wall(CAMERA[::-1], noisy_patches=True)
+    for tol in (0.01, 0.5):
+        _, _, lit = _mesh_maps(warper, depth, merge_tol=tol)
+        neighbours_lit = lit[:-2, 1:-1] & lit[2:, 1:-1] & lit[1:-1, :-2] & lit[1:-1, 2:]
+        holes = (~lit[1:-1, 1:-1] & neighbours_lit).sum()
+        print(f"merge_tol {tol}: {lit.mean():.2%} lit, {holes} isolated holes")
+        assert holes == 0

@@ -83,19 +83,29 @@ def _bilinear(image, uv):
     return top * (1 - fv) + bottom * fv
 
 
-def ideal_projector_image(rig: ProcamRig, scene, content: np.ndarray):
-    """The ray-cast ideal: for each projector pixel, the first surface its ray hits, and whether the
-    camera sees that point (inside the hull of its pixel centres, not occluded); if so the content
-    sampled bilinearly at the point's camera pixel (content covering the camera's field of view).
+def ideal_camera_uv(rig: ProcamRig, scene):
+    """The ray-cast ideal lookup: for each projector pixel, the first surface its ray hits, its camera
+    pixel, and whether the camera sees that point (inside the hull of its pixel centres, not occluded).
 
-    **Returns:** ``(image float64 (H, W, 3), seen bool (H, W))``.
+    **Returns:** ``(uv float (H, W, 2), seen bool (H, W))``.
     """
     cam = rig.camera
     hit, uv, blocked = (np.asarray(a) for a in _projector_hits(rig, scene))
     inside = (
         (uv[..., 0] >= 0) & (uv[..., 0] <= cam.width - 1) & (uv[..., 1] >= 0) & (uv[..., 1] <= cam.height - 1)
     )
-    seen = hit & inside & ~blocked & np.all(np.isfinite(uv), axis=-1)
+    return uv, hit & inside & ~blocked & np.all(np.isfinite(uv), axis=-1)
+
+
+def ideal_projector_image(rig: ProcamRig, scene, content: np.ndarray):
+    """The ray-cast ideal image: where the camera sees the projector pixel's surface point
+    (:func:`ideal_camera_uv`), the content sampled bilinearly at its camera pixel (content covering
+    the camera's field of view).
+
+    **Returns:** ``(image float64 (H, W, 3), seen bool (H, W))``.
+    """
+    cam = rig.camera
+    uv, seen = ideal_camera_uv(rig, scene)
     scale = np.array([content.shape[1] / cam.width, content.shape[0] / cam.height])
     image = _bilinear(content, (np.where(seen[..., None], uv, 0) + 0.5) * scale - 0.5)
     return np.where(seen[..., None], image, 0.0), seen

@@ -12,7 +12,18 @@ import pathlib
 import sys
 
 # Modules providing subcommands, in the order `--help` lists them.
-_COMMAND_MODULES = ("info", "convert", "simulate", "calibrate", "fit", "warp", "patterns", "decode", "live", "demo")
+_COMMAND_MODULES = (
+    "info",
+    "convert",
+    "simulate",
+    "calibrate",
+    "fit",
+    "warp",
+    "patterns",
+    "decode",
+    "live",
+    "demo",
+)
 
 
 class CommandError(Exception):

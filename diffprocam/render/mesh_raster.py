@@ -317,8 +317,9 @@ def _fill_pixel(
             z = z0 + f1 * (z1 - z0) + f2 * (z2 - z0)
             row, col = np.uint64(y), np.uint64(x)
             if z < zbuf[row, col]:
-                # Camera offsets from a: (f1, f2) in the lower triangle, (1 − f2, 1 − f1) in the upper.
-                du, dv = (f1, f2) if lower else (1.0 - f2, 1.0 - f1)
+                # Camera offsets from a: (f1, f2) in the lower triangle (weights of b = a + (1, 0) and
+                # c = a + (0, 1)); in the upper, d + f1·(c − d) + f2·(b − d) = a + (1 − f1, 1 − f2).
+                du, dv = (f1, f2) if lower else (1.0 - f1, 1.0 - f2)
                 zbuf[row, col] = z
                 map_u[row, col] = min(max((u + du + 0.5) * sx - 0.5, 0.0), u_max)
                 map_v[row, col] = min(max((v + dv + 0.5) * sy - 0.5, 0.0), v_max)

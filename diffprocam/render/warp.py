@@ -407,6 +407,8 @@ class Warper:
     ``"jax"`` (:func:`forward_warp_lookup`, for an accelerator), or ``"auto"``: ``"jax"`` where JAX's default
     device is not a CPU. ``cell``, ``steps``: the JAX rasteriser's coarse z-buffer cell, in projector
     pixels (default: the projected size of a depth pixel at the image centre, 2 to 8), and mesh-walk steps.
+    ``merge_tol``: the CPU rasteriser draws smooth 2×2 blocks of quads as one where that moves no content
+    by more than this many projector pixels (negative: never; see :func:`~diffprocam.render.rasterize_depth_mesh`).
 
     Calling ``warper(depth_m, image)`` with ``depth_m`` float32 ``(h, w)`` (metres; 0, NaN and inf
     project nothing) and ``image`` uint8 ``(h, w, 3)`` or ``(H, W, 3)`` of the same field of view returns
@@ -419,6 +421,7 @@ class Warper:
     def __init__(
         self, calibration, camera_size=None, projector_size=None, max_depth_jump: float | None = None,
         max_grazing_deg: float = 87.0, backend: str = "auto", cell: int | None = None, steps: int = 4,
+        merge_tol: float = 0.01,
     ):  # fmt: skip
         self.mapping, self.projector_size = camera_to_projector_mapping(
             calibration, camera_size, projector_size
@@ -440,6 +443,7 @@ class Warper:
             max_depth_jump = np.tan(np.radians(max_grazing_deg)) / f
         self.max_depth_jump = float(max_depth_jump)
         self.steps = int(steps)
+        self.merge_tol = float(merge_tol)
         step, self.orientation = self._probe()
         self.cell = int(cell) if cell is not None else int(np.clip(np.round(step), 2, 8))
         if backend == "auto":
@@ -524,7 +528,7 @@ class Warper:
             pu, pv, pz = np.asarray(_projector_planes(self.mapping, depth))
             u, v, _ = rasterize_depth_mesh(
                 pu, pv, pz, depth, self.projector_size, self.max_depth_jump, self.orientation, content_size,
-                out=(*maps, self._zbuf),
+                merge_tol=self.merge_tol, out=(*maps, self._zbuf),
             )  # fmt: skip
             return PreparedWarp(u, v, image, maps)
         with jax.enable_x64(True):
