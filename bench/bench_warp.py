@@ -2,7 +2,9 @@
 
 Method: a wall at 2 m with two boxes and a disc in front (depth discontinuities, shadows), a Kinect v2
 depth camera (512×424, 70° field) or a 1920×1080 one, a lens-shifted projector 0.3 m to the side.
-Both warps run on the same frame after one warm-up call (compilation); the median of 15 calls each,
+The noisy case adds the simulator's depth noise (``kinect_depth_sigma``, 6 mm at 2 m), as the live
+source delivers: no 2×2 block of the mesh is smooth enough to be drawn as one quad there, so it
+measures the rasteriser quad by quad. Both warps run on the same frame after one warm-up call (compilation); the median of 15 calls each,
 measured in the same run. Ours: JAX maps the depth pixels to the projector (camera and projector
 models with distortion), the numba rasteriser z-buffers the depth mesh (two threads, one band of
 projector rows each), ``cv2.remap`` samples the colour. The baseline is what one writes with numpy and
@@ -19,7 +21,7 @@ import numpy as np
 
 from bench.timing import median_ms
 from diffprocam.models import Camera, ProcamRig, Projector, RigidTransform, so3_exp
-from diffprocam.render import Warper
+from diffprocam.render import Warper, kinect_depth_sigma
 
 
 def rig_and_frame(camera_size, projector_size):
@@ -91,8 +93,12 @@ class SplatBaseline:
         return out
 
 
-def _case(camera_size, projector_size, name) -> dict:
+def _case(camera_size, projector_size, name, noisy=False) -> dict:
     rig, depth, content = rig_and_frame(camera_size, projector_size)
+    if noisy:  # the simulator's sensor noise (what a live Kinect-like source delivers): no block merges
+        sigma = np.asarray(kinect_depth_sigma(jnp.asarray(depth)))
+        depth = np.where(depth > 0, depth + sigma * np.random.default_rng(0).normal(size=depth.shape), 0)
+        depth = depth.astype(np.float32)
     warper = Warper(rig)
     baseline = SplatBaseline(rig, footprint=warper.cell)
     ours = median_ms(lambda: warper(depth, content), repeats=15)
@@ -110,6 +116,7 @@ def _case(camera_size, projector_size, name) -> dict:
 def run() -> list[dict]:
     return [
         _case((512, 424), (1280, 800), "Kinect v2 depth 512x424 -> projector 1280x800"),
+        _case((512, 424), (1280, 800), "same, with the simulator's sensor noise (6 mm at 2 m)", noisy=True),
         _case((1920, 1080), (1920, 1080), "depth 1920x1080 -> projector 1920x1080"),
     ]
 

@@ -45,6 +45,7 @@ import numpy as np
 
 _EPS = 1e-4  # slack in pixels: pixel centres on a shared edge are taken by both triangles, never neither
 _MERGE_Z_TOL = 1e-3  # relative depth error a merged block may make (it only orders surfaces)
+_BOX_MAX = 64  # quads whose box holds at most this many pixel centres test each one (_fill_box)
 _UNLIT = np.float32(-1e4)  # lookup coordinate of an unlit pixel: far outside, so cv2.remap fills it black
 # A polygon record (a triangle, or a convex quad of two triangles): vertex count, the vertices' projector
 # x, y in order round the polygon, and two affine models (camera u, v and projector z over the projector
@@ -299,31 +300,49 @@ def _dropped_quad(r, c, pu, pv, pz, depth, ok, jump, tris):
 
 
 @numba.njit(inline="always", error_model="numpy")
-def _fill_pixel(
-    x, y, xa, ya, za, xb, yb, zb, xc, yc, zc, xd, yd, zd, u, v, sx, sy, u_max, v_max, map_u, map_v, zbuf
+def _barycentric(x0, y0, x1, y1, x2, y2):
+    """The weights of vertices 1 and 2 of triangle ``(0, 1, 2)`` as affine functions of the pixel,
+    ``w = w0 + wx·x + wy·y`` (six coefficients), and the slack that takes pixel centres on an edge."""
+    area = (x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0)
+    inv = 1.0 / area
+    ax, ay = (y2 - y0) * inv, (x0 - x2) * inv  # weight of vertex 1
+    bx, by = (y0 - y1) * inv, (x1 - x0) * inv  # weight of vertex 2
+    return -(x0 * ax + y0 * ay), ax, ay, -(x0 * bx + y0 * by), bx, by, _EPS / math.sqrt(abs(area))
+
+
+@numba.njit(inline="always", error_model="numpy")
+def _fill_box(
+    left, top, right, bottom, xa, ya, za, xb, yb, zb, xc, yc, zc, xd, yd, zd, u, v, s, sx, sy, u_max, v_max,
+    map_u, map_v, zbuf,
 ):  # fmt: skip
-    """Pixel centre ``(x, y)`` against kept quad ``a b c d`` (camera ``a = (u, v)``): the barycentric
-    coordinates in ``(a, b, c)``, else in ``(d, c, b)``; z-tested where inside either."""
-    for lower in (True, False):
-        if lower:
-            x0, y0, z0, x1, y1, z1, x2, y2, z2 = xa, ya, za, xb, yb, zb, xc, yc, zc
-        else:
-            x0, y0, z0, x1, y1, z1, x2, y2, z2 = xd, yd, zd, xc, yc, zc, xb, yb, zb
-        area = (x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0)
-        f1 = ((x - x0) * (y2 - y0) - (x2 - x0) * (y - y0)) / area  # weight of vertex 1
-        f2 = ((x1 - x0) * (y - y0) - (x - x0) * (y1 - y0)) / area  # weight of vertex 2
-        slack = _EPS / math.sqrt(abs(area))
-        if f1 >= -slack and f2 >= -slack and f1 + f2 <= 1.0 + slack:
-            z = z0 + f1 * (z1 - z0) + f2 * (z2 - z0)
-            row, col = np.uint64(y), np.uint64(x)
+    """The pixel centres of box ``[left, right] × [top, bottom]`` against kept quad ``a b c d`` (camera
+    ``a = (u, v)``, ``s`` pixels a side): the barycentric coordinates in ``(a, b, c)``, else in
+    ``(d, c, b)``; z-tested where inside either.
+
+    For a quad over only a few pixel centres (a dense depth image, a small projector) this beats scan
+    conversion: no edge set-up, no span per row.
+    """
+    b0, bx, by, c0, cx, cy, slack_a = _barycentric(xa, ya, xb, yb, xc, yc)  # in (a, b, c): weights of b, c
+    e0, ex, ey, f0, fx, fy, slack_d = _barycentric(xd, yd, xc, yc, xb, yb)  # in (d, c, b): weights of c, b
+    row0, col0 = np.uint64(top), np.uint64(left)  # unsigned indices: no wrap-around test per access
+    for j in range(bottom - top + 1):
+        y = float(top + j)
+        row = row0 + np.uint64(j)
+        for i in range(right - left + 1):
+            x = float(left + i)
+            col = col0 + np.uint64(i)
+            wb, wc = b0 + bx * x + by * y, c0 + cx * x + cy * y
+            if wb >= -slack_a and wc >= -slack_a and wb + wc <= 1.0 + slack_a:
+                z, du, dv = za + wb * (zb - za) + wc * (zc - za), wb, wc
+            else:
+                wc, wb = e0 + ex * x + ey * y, f0 + fx * x + fy * y
+                if not (wb >= -slack_d and wc >= -slack_d and wb + wc <= 1.0 + slack_d):
+                    continue
+                z, du, dv = zd + wc * (zc - zd) + wb * (zb - zd), 1.0 - wc, 1.0 - wb  # camera offsets from a
             if z < zbuf[row, col]:
-                # Camera offsets from a: (f1, f2) in the lower triangle (weights of b = a + (1, 0) and
-                # c = a + (0, 1)); in the upper, d + f1·(c − d) + f2·(b − d) = a + (1 − f1, 1 − f2).
-                du, dv = (f1, f2) if lower else (1.0 - f1, 1.0 - f2)
                 zbuf[row, col] = z
-                map_u[row, col] = min(max((u + du + 0.5) * sx - 0.5, 0.0), u_max)
-                map_v[row, col] = min(max((v + dv + 0.5) * sy - 0.5, 0.0), v_max)
-            return
+                map_u[row, col] = min(max((u + s * du + 0.5) * sx - 0.5, 0.0), u_max)
+                map_v[row, col] = min(max((v + s * dv + 0.5) * sy - 0.5, 0.0), v_max)
 
 
 @numba.njit(inline="always", error_model="numpy")
@@ -458,16 +477,20 @@ def _rasterize_band(
                 x2, y2, x3, y3 = pu[r1, c0], pv[r1, c0], pu[r1, c1], pv[r1, c1]
                 # A kept quad lies within its vertices: skipped when they hold no pixel centre of this band
                 # (another band's, outside the projector, or smaller than a pixel between centres).
-                top = max(int(math.ceil(min(y0, y1, y2, y3) - _EPS)), y_lo)
-                bottom = min(int(math.floor(max(y0, y1, y2, y3) + _EPS)), y_hi - 1)
+                top = int(math.ceil(min(y0, y1, y2, y3) - _EPS))
+                bottom = int(math.floor(max(y0, y1, y2, y3) + _EPS))
                 left = max(int(math.ceil(min(x0, x1, x2, x3) - _EPS)), 0)
                 right = min(int(math.floor(max(x0, x1, x2, x3) + _EPS)), W - 1)
+                # Not many centres: no scan set-up. Decided on the whole box, so that every band takes
+                # the same path for a quad (the result does not depend on the number of bands).
+                boxed = (bottom - top + 1) * (right - left + 1) <= _BOX_MAX
+                top, bottom = max(top, y_lo), min(bottom, y_hi - 1)
                 if top > bottom or left > right:
                     continue
-                if top == bottom and left == right and not block:  # one pixel centre: no set-up (small quads)
-                    _fill_pixel(
-                        left, top, x0, y0, pz[r0, c0], x1, y1, pz[r0, c1], x2, y2, pz[r1, c0], x3, y3, pz[r1, c1],
-                        float(c), float(r), sx, sy, u_max, v_max, map_u, map_v, zbuf,
+                if boxed:
+                    _fill_box(
+                        left, top, right, bottom, x0, y0, pz[r0, c0], x1, y1, pz[r0, c1], x2, y2, pz[r1, c0], x3,
+                        y3, pz[r1, c1], float(c), float(r), float(s), sx, sy, u_max, v_max, map_u, map_v, zbuf,
                     )  # fmt: skip
                     continue
                 n = _put_quad(
