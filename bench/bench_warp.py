@@ -1,14 +1,17 @@
-"""Forward warp: ``diffprocam.render.Warper`` (numba scanline rasteriser on the CPU) against a numpy/OpenCV splat.
+"""Forward warp: ``diffprocam.render.Warper`` (numba rasteriser on the CPU) against a numpy/OpenCV splat.
 
 Method: a wall at 2 m with two boxes and a disc in front (depth discontinuities, shadows), a Kinect v2
 depth camera (512×424, 70° field) or a 1920×1080 one, a lens-shifted projector 0.3 m to the side.
-The noisy case adds the simulator's depth noise (``kinect_depth_sigma``, 6 mm at 2 m), as the live
-source delivers: no 2×2 block of the mesh is smooth enough to be drawn as one quad there, so it
-measures the rasteriser quad by quad. Both warps run on the same frame after one warm-up call (compilation); the median of 15 calls each,
-measured in the same run. Ours: JAX maps the depth pixels to the projector (camera and projector
-models with distortion), the numba rasteriser z-buffers the depth mesh (two threads, one band of
-projector rows each), ``cv2.remap`` samples the colour. The baseline is what one writes with numpy and
-OpenCV: vectorised point transform (same model, distortion included), a 1-pixel z-buffered splat by
+This depth is noise-free: almost every 2×2 block of the mesh is smooth enough to be drawn as one
+quad. The noisy case adds the simulator's depth noise (``kinect_depth_sigma``, 6 mm at 2 m), as the
+live source delivers: no block merges, so it measures the rasteriser quad by quad.
+
+Both warps run on the same frame, in turns (5 rounds of an untimed and 5 timed calls each: the
+virtual machine's speed drifts), after a second of warm-up (compilation, then the machine under
+load); the median of 25 calls each. Ours: JAX maps the depth pixels to the projector (camera and projector models with
+distortion), the numba rasteriser z-buffers the depth mesh (two threads, one band of projector rows
+each), ``cv2.remap`` samples the colour. The baseline is what one writes with numpy and OpenCV:
+vectorised point transform (same model, distortion included), a 1-pixel z-buffered splat by
 ``np.minimum.at`` on packed ``(depth bits << 21) | index`` keys, then holes filled by a min filter
 (``cv2.erode`` on the keys) the size of a projected depth pixel — a footprint splat, front-most wins —
 and the point colours gathered.
@@ -19,7 +22,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from bench.timing import median_ms
+from bench.timing import interleaved_median_ms
 from diffprocam.models import Camera, ProcamRig, Projector, RigidTransform, so3_exp
 from diffprocam.render import Warper, kinect_depth_sigma
 
@@ -101,8 +104,10 @@ def _case(camera_size, projector_size, name, noisy=False) -> dict:
         depth = depth.astype(np.float32)
     warper = Warper(rig)
     baseline = SplatBaseline(rig, footprint=warper.cell)
-    ours = median_ms(lambda: warper(depth, content), repeats=15)
-    base = median_ms(lambda: baseline(depth, content), repeats=15)
+    timed = interleaved_median_ms(
+        {"ours": lambda: warper(depth, content), "base": lambda: baseline(depth, content)}
+    )
+    ours, base = timed["ours"], timed["base"]
     lit = warper.lookup(depth)[1].mean()
     return {
         "case": f"warp {name}",

@@ -27,8 +27,9 @@ class FaultPlan:
 
     **Fields:** ``rates``: probability per frame of each of :data:`KINDS` (exclusive: one fault at most
     per frame; they must sum to ≤ 1); ``patch_area``: ``(min, max)`` fraction of the image an invalid
-    patch covers; ``late_s``: how long a late frame is held back; ``disconnect_every``: frames between
-    outages (0: never); ``disconnect_reads``: failed reads per outage; ``seed``.
+    patch covers (placed where at least ¾ of it had a measurement); ``late_s``: how long a late frame
+    is held back; ``disconnect_every``: frames between outages (0: never); ``disconnect_reads``: failed
+    reads per outage; ``seed``.
     """
 
     invalid_depth: float = 0.05
@@ -77,13 +78,20 @@ class FaultInjector:
         return None
 
     def _invalidate(self, frame: Frame) -> Frame:
+        """The frame with a patch of its depth measurements removed: one that takes at least ¾ of its
+        area from measured pixels (up to 50 draws), so that the frame really misses more than usual — a
+        patch over pixels the sensor already missed (edges, grazing surfaces) would hide the fault."""
         h, w = frame.depth.shape
-        area = self._rng.uniform(*self.plan.patch_area)
-        aspect = self._rng.uniform(0.5, 2.0)
-        ph = int(np.clip(np.sqrt(area * h * w / aspect), 1, h))
-        pw = int(np.clip(area * h * w / ph, 1, w))
-        v0, u0 = self._rng.integers(0, h - ph + 1), self._rng.integers(0, w - pw + 1)
         depth = np.array(frame.depth, dtype=np.float32)
+        measured = np.isfinite(depth) & (depth > 0)
+        for _ in range(50):
+            area = self._rng.uniform(*self.plan.patch_area)
+            aspect = self._rng.uniform(0.5, 2.0)
+            ph = int(np.clip(np.sqrt(area * h * w / aspect), 1, h))
+            pw = int(np.clip(area * h * w / ph, 1, w))
+            v0, u0 = self._rng.integers(0, h - ph + 1), self._rng.integers(0, w - pw + 1)
+            if np.count_nonzero(measured[v0 : v0 + ph, u0 : u0 + pw]) >= 0.75 * area * h * w:
+                break
         depth[v0 : v0 + ph, u0 : u0 + pw] = np.nan if self._rng.uniform() < 0.5 else 0.0
         return dataclasses.replace(frame, depth=depth)
 

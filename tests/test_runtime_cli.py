@@ -32,11 +32,7 @@ def test_sim_with_faults_runs_300_frames_and_counts_every_fault(capsys):
     health, faults = summary["health"], summary["faults"]
     for kind in ("missing", "duplicated", "disconnects"):
         assert health[kind] == faults[kind] > 0, kind
-    # An invalid patch (5–20 % of the image) that lands mostly on pixels already without depth adds less
-    # than the 2 % the loop looks for. One CI run counted 62 of 63 such frames; five local runs, idle or
-    # loaded, counted all. One miss is tolerated, no more.
-    assert faults["invalid_depth"] - 1 <= health["invalid_depth"] <= faults["invalid_depth"]
-    assert faults["invalid_depth"] > 0
+    assert health["invalid_depth"] == faults["invalid_depth"] > 0
     assert health["late"] >= faults["late"] > 0  # a loaded machine can make more frames late, never fewer
     assert health["reconnects"] == health["disconnects"]
     assert err.count("live: ") >= 2 and "fps" in err

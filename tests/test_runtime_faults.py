@@ -34,6 +34,26 @@ def run_loop(plan, frames=80, fps=200.0):
     return source.injected, result.health, result
 
 
+class HalfBlindSource(CountingSource):
+    """Frames whose left 60 % has no measurement (a sensor that misses a whole region)."""
+
+    def read(self):
+        frame = super().read()
+        frame.depth[:, : int(0.6 * self.shape[1])] = 0.0
+        return frame
+
+
+def test_invalid_patches_land_on_measured_pixels():
+    """A patch over pixels the sensor already missed would hide the fault: each one takes at least ¾ of
+    its area from pixels that had a measurement, so the frame misses clearly more than usual."""
+    source = FaultInjector(
+        HalfBlindSource(shape=(40, 50), fps=None), only(invalid_depth=1.0, patch_area=(0.05, 0.1), seed=5)
+    )
+    for frame in read_all(source, 40)[1:]:  # the first frame is clean
+        newly = ~(np.isfinite(frame.depth) & (frame.depth > 0))[:, 30:]
+        assert newly.mean() * 0.4 >= 0.75 * 0.05  # of the image: ≥ ¾ of the smallest patch
+
+
 def test_invalid_depth_patches():
     source = FaultInjector(CountingSource(shape=(40, 50), fps=None), only(invalid_depth=0.5, seed=3))
     frames = read_all(source, 60)

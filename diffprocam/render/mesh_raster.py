@@ -21,7 +21,14 @@ objects). So each valid corner of a dropped quad also rasterises its quarter of 
 differences to its continuous neighbours): surfaces reach halfway across the gap, and at an occlusion
 the z-test keeps the front one.
 
-*Merged blocks.* A quad costs its set-up and its rows more than its pixels, so where the surface is
+*Two ways to fill.* A quad whose bounding box holds at most 64 pixel centres (a Kinect pixel covers
+a few projector pixels) tests each centre against its two triangles, with barycentric weights affine
+in the pixel; larger polygons are scan-converted row by row. Testing costs a few operations per
+centre and no set-up, and beat scan conversion by 17–24 % on 512×424 → 1280×800 frames: with a
+quad 3–4 pixels across, edge and span set-up and the mispredicted ends of 2-pixel runs cost more
+than the centres a box wastes.
+
+*Merged blocks.* A quad costs its set-up more than its pixels, so where the surface is
 smooth a 2×2 block of quads is drawn as one quad through its four corners: when every inner vertex
 lies within ``merge_tol`` projector pixels of where the block's quad puts it, which moves no
 projector pixel's content by more than that. The midpoints of merged edges are moved onto the

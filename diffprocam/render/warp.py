@@ -12,7 +12,7 @@ is lit where the camera cannot see; each depth pixel still stands for the surfac
 of its centre, so surfaces reach halfway across a dropped quad.
 
 Two rasterisers do this job. On the CPU, :func:`~diffprocam.render.rasterize_depth_mesh` (compiled
-with numba) scan-converts the triangles into a z-buffer: XLA's CPU backend runs scatters serially, far
+with numba) rasterises the triangles into a z-buffer: XLA's CPU backend runs scatters serially, far
 too slowly for a frame budget. On an accelerator, :func:`forward_warp_lookup` does it in JAX, as
 described next.
 
