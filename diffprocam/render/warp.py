@@ -415,7 +415,9 @@ class Warper:
     the projector image, numpy uint8 ``(H_p, W_p, 3)``, black where nothing is lit. The colour lookup
     is ``cv2.remap`` (bilinear), which on CPU is far faster than an XLA gather. The call is
     :meth:`prepare` (the lookup maps) then :meth:`finish` (the colour); a warper reuses the maps of
-    finished frames, so prepare one frame at a time per warper.
+    finished frames, so prepare one frame at a time per warper. In a real-time process of your own, set
+    ``OMP_WAIT_POLICY=PASSIVE`` before the first warp (``runtime`` does): numba's idle OpenMP workers
+    otherwise spin on the cores that OpenCV and XLA need next (about 15 % of a frame on 2 cores).
     """
 
     def __init__(
