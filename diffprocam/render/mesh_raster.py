@@ -335,8 +335,11 @@ def _fill_box(
     for j in range(bottom - top + 1):
         y = float(top + j)
         row = row0 + np.uint64(j)
+        # A floating-point induction variable: LLVM then leaves this loop of a few centres scalar. Vectorised
+        # (8 lanes), its per-quad set-up of broadcasts and spills cost 20 % of the raster on sensor depth.
+        x = float(left) - 1.0
         for i in range(right - left + 1):
-            x = float(left + i)
+            x += 1.0
             col = col0 + np.uint64(i)
             wb, wc = b0 + bx * x + by * y, c0 + cx * x + cy * y
             if wb >= -slack_a and wc >= -slack_a and wb + wc <= 1.0 + slack_a:
