@@ -331,28 +331,37 @@ def _fill_box(
     """
     b0, bx, by, c0, cx, cy, slack_a = _barycentric(xa, ya, xb, yb, xc, yc)  # in (a, b, c): weights of b, c
     e0, ex, ey, f0, fx, fy, slack_d = _barycentric(xd, yd, xc, yc, xb, yb)  # in (d, c, b): weights of c, b
+    # Content coordinates are affine in the weights: (u + s·w + ½)·sx − ½.
+    ua, us = (u + 0.5) * sx - 0.5, s * sx
+    va, vs = (v + 0.5) * sy - 0.5, s * sy
+    dzb, dzc, dzb_d, dzc_d = zb - za, zc - za, zb - zd, zc - zd
+    hi_a, hi_d = 1.0 + slack_a, 1.0 + slack_d
     row0, col0 = np.uint64(top), np.uint64(left)  # unsigned indices: no wrap-around test per access
+    x0 = float(left)
     for j in range(bottom - top + 1):
         y = float(top + j)
         row = row0 + np.uint64(j)
-        # A floating-point induction variable: LLVM then leaves this loop of a few centres scalar. Vectorised
-        # (8 lanes), its per-quad set-up of broadcasts and spills cost 20 % of the raster on sensor depth.
-        x = float(left) - 1.0
+        # The weights at the row's first centre, then stepped along the row. The step is a floating-point
+        # induction: LLVM then leaves this loop of a few centres scalar (vectorised 8-wide, its per-quad
+        # broadcasts and spills cost 20 % of the raster on sensor depth).
+        wb, wc = b0 + bx * x0 + by * y, c0 + cx * x0 + cy * y
+        we, wf = e0 + ex * x0 + ey * y, f0 + fx * x0 + fy * y
         for i in range(right - left + 1):
-            x += 1.0
             col = col0 + np.uint64(i)
-            wb, wc = b0 + bx * x + by * y, c0 + cx * x + cy * y
-            if wb >= -slack_a and wc >= -slack_a and wb + wc <= 1.0 + slack_a:
-                z, du, dv = za + wb * (zb - za) + wc * (zc - za), wb, wc
+            if wb >= -slack_a and wc >= -slack_a and wb + wc <= hi_a:
+                z, mu, mv = za + wb * dzb + wc * dzc, ua + us * wb, va + vs * wc
+            elif wf >= -slack_d and we >= -slack_d and we + wf <= hi_d:  # offsets from a: 1 − we, 1 − wf
+                z, mu, mv = zd + we * dzc_d + wf * dzb_d, ua + us * (1.0 - we), va + vs * (1.0 - wf)
             else:
-                wc, wb = e0 + ex * x + ey * y, f0 + fx * x + fy * y
-                if not (wb >= -slack_d and wc >= -slack_d and wb + wc <= 1.0 + slack_d):
-                    continue
-                z, du, dv = zd + wc * (zc - zd) + wb * (zb - zd), 1.0 - wc, 1.0 - wb  # camera offsets from a
+                z, mu, mv = np.inf, 0.0, 0.0
             if z < zbuf[row, col]:
                 zbuf[row, col] = z
-                map_u[row, col] = min(max((u + s * du + 0.5) * sx - 0.5, 0.0), u_max)
-                map_v[row, col] = min(max((v + s * dv + 0.5) * sy - 0.5, 0.0), v_max)
+                map_u[row, col] = min(max(mu, 0.0), u_max)
+                map_v[row, col] = min(max(mv, 0.0), v_max)
+            wb += bx
+            wc += cx
+            we += ex
+            wf += fx
 
 
 @numba.njit(inline="always", error_model="numpy")
