@@ -158,12 +158,18 @@ def _continuous(ok, depth, r0, c0, r1, c1, jump):
 
 
 @numba.njit(error_model="numpy")
-def _corner_triangles(r, c, sr, sc, pu, pv, pz, depth, ok, jump, tris, n):
-    """Append the two triangles of the ``½ × ½`` camera square of valid pixel ``(r, c)`` towards
-    ``(r + sr, c + sc)``, on the pixel's own surface; returns the new count (unchanged without one).
+def _corner_square(
+    r, c, sr, sc, pu, pv, pz, depth, ok, jump, orientation, W, y_lo, y_hi, max_extent, sx, sy, u_max, v_max,
+    map_u, map_v, zbuf, tris, n,
+):  # fmt: skip
+    """The ``½ × ½`` camera square of valid pixel ``(r, c)`` towards ``(r + sr, c + sc)``, on the pixel's
+    own surface, in projector rows ``[y_lo, y_hi)``: box-tested here when it holds few pixel centres (the
+    usual case: a quarter of a depth pixel), else appended to ``tris`` as two triangles; returns the new
+    triangle count.
 
     The surface's affine model comes from the differences to continuous neighbours, towards the square
-    where that edge is continuous, else away from it.
+    where that edge is continuous, else away from it. Squares seen from behind or stretched wider than
+    ``max_extent`` are dropped, as the mesh's triangles are.
     """
     if _continuous(ok, depth, r, c, r, c + sc, jump):
         n1 = c + sc
@@ -177,27 +183,37 @@ def _corner_triangles(r, c, sr, sc, pu, pv, pz, depth, ok, jump, tris, n):
         n2 = r - sr
     else:
         return n
-    # Half a pixel along u (towards the square) and along v, as projector offsets.
+    # Corners 0 (the pixel), 1 (half a pixel along u, towards the square), 2 (along v) and 3, as the mesh
+    # quad's a, b, c, d.
     hu, hv = 0.5 * sc / (n1 - c), 0.5 * sr / (n2 - r)
-    ax, ay, az = pu[r, n1] - pu[r, c], pv[r, n1] - pv[r, c], pz[r, n1] - pz[r, c]
-    bx, by, bz = pu[n2, c] - pu[r, c], pv[n2, c] - pv[r, c], pz[n2, c] - pz[r, c]
-    corners = (  # (projector x, y, z, camera du, dv) of the square's corners 0, a, b, a + b
-        (0.0, 0.0, 0.0, 0.0, 0.0),
-        (hu * ax, hu * ay, hu * az, 0.5 * sc, 0.0),
-        (hv * bx, hv * by, hv * bz, 0.0, 0.5 * sr),
-        (hu * ax + hv * bx, hu * ay + hv * by, hu * az + hv * bz, 0.5 * sc, 0.5 * sr),
-    )
-    # Same camera-space winding as the mesh's triangles (a, b, c) and (d, c, b).
-    order = ((0, 1, 2), (3, 2, 1)) if sc * sr > 0 else ((0, 2, 1), (3, 1, 2))
-    x, y, z = pu[r, c], pv[r, c], pz[r, c]
-    for tri in order:
-        p0, p1, p2 = corners[tri[0]], corners[tri[1]], corners[tri[2]]
-        _put_triangle(
-            tris, n, x + p0[0], y + p0[1], c + p0[3], r + p0[4], z + p0[2], x + p1[0], y + p1[1], c + p1[3],
-            r + p1[4], z + p1[2], x + p2[0], y + p2[1], c + p2[3], r + p2[4], z + p2[2],
-        )  # fmt: skip
-        n += 1
-    return n
+    x0, y0, z0 = pu[r, c], pv[r, c], pz[r, c]
+    x1, y1, z1 = x0 + hu * (pu[r, n1] - x0), y0 + hu * (pv[r, n1] - y0), z0 + hu * (pz[r, n1] - z0)
+    bx, by, bz = hv * (pu[n2, c] - x0), hv * (pv[n2, c] - y0), hv * (pz[n2, c] - z0)
+    x2, y2, z2, x3, y3, z3 = x0 + bx, y0 + by, z0 + bz, x1 + bx, y1 + by, z1 + bz
+    # Same camera-space winding as the mesh's triangles: a parallelogram's two have one orientation.
+    if not ((x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0)) * orientation * sc * sr > 0.0:
+        return n  # seen from behind, or degenerate
+    if (
+        max(x0, x1, x2, x3) - min(x0, x1, x2, x3) > max_extent
+        or max(y0, y1, y2, y3) - min(y0, y1, y2, y3) > max_extent
+    ):
+        return n
+    left, top, right, bottom, boxed = _box(x0, y0, x1, y1, x2, y2, x3, y3, W, y_lo, y_hi)
+    cu, cv = c + 0.5 * sc, r + 0.5 * sr
+    if boxed:
+        if top <= bottom and left <= right:
+            _fill_box(
+                left, top, right, bottom, x0, y0, z0, x1, y1, z1, x2, y2, z2, x3, y3, z3, float(c), float(r),
+                0.5 * sc, 0.5 * sr, sx, sy, u_max, v_max, map_u, map_v, zbuf,
+            )  # fmt: skip
+        return n
+    if sc * sr > 0:
+        _put_triangle(tris, n, x0, y0, c, r, z0, x1, y1, cu, r, z1, x2, y2, c, cv, z2)
+        _put_triangle(tris, n + 1, x3, y3, cu, cv, z3, x2, y2, c, cv, z2, x1, y1, cu, r, z1)
+    else:
+        _put_triangle(tris, n, x0, y0, c, r, z0, x2, y2, c, cv, z2, x1, y1, cu, r, z1)
+        _put_triangle(tris, n + 1, x3, y3, cu, cv, z3, x1, y1, cu, r, z1, x2, y2, c, cv, z2)
+    return n + 2
 
 
 @numba.njit(inline="always", error_model="numpy")
@@ -293,17 +309,39 @@ def _snap_rows(R, pu, pv, pz, merged, qu, qv, qz):
 
 
 @numba.njit(error_model="numpy")
-def _dropped_quad(r, c, pu, pv, pz, depth, ok, jump, tris):
+def _dropped_quad(
+    r, c, pu, pv, pz, depth, ok, jump, orientation, W, y_lo, y_hi, max_extent, sx, sy, u_max, v_max, map_u, map_v,
+    zbuf, tris,
+):  # fmt: skip
     """The corner squares of the valid vertices of dropped quad ``(r, c)`` (−1 and ``h − 1``/``w − 1``:
-    the half-pixel border), written to ``tris``; returns their triangle count."""
+    the half-pixel border): small ones filled, larger ones written to ``tris``; returns their triangle
+    count."""
     h, w = depth.shape
     n = 0
     for dr in range(2):
         for dc in range(2):
             rr, cc = r + dr, c + dc
             if 0 <= rr < h and 0 <= cc < w and ok[rr, cc]:
-                n = _corner_triangles(rr, cc, 1 - 2 * dr, 1 - 2 * dc, pu, pv, pz, depth, ok, jump, tris, n)
+                n = _corner_square(
+                    rr, cc, 1 - 2 * dr, 1 - 2 * dc, pu, pv, pz, depth, ok, jump, orientation, W, y_lo, y_hi,
+                    max_extent, sx, sy, u_max, v_max, map_u, map_v, zbuf, tris, n,
+                )  # fmt: skip
     return n
+
+
+@numba.njit(inline="always", error_model="numpy")
+def _box(x0, y0, x1, y1, x2, y2, x3, y3, W, y_lo, y_hi):
+    """The pixel centres within a quad's vertices, ``left, top, right, bottom`` (image columns, band rows
+    ``[y_lo, y_hi)``; empty when ``top > bottom`` or ``left > right``), and whether they are few enough
+    to test each one (:func:`_fill_box`) rather than scan-convert: decided on the box in the whole image,
+    so that every band takes the same path for a quad (the result does not depend on the number of bands).
+    """
+    top = int(math.ceil(min(y0, y1, y2, y3) - _EPS))
+    bottom = int(math.floor(max(y0, y1, y2, y3) + _EPS))
+    left = max(int(math.ceil(min(x0, x1, x2, x3) - _EPS)), 0)
+    right = min(int(math.floor(max(x0, x1, x2, x3) + _EPS)), W - 1)
+    boxed = (bottom - top + 1) * (right - left + 1) <= _BOX_MAX
+    return left, max(top, y_lo), right, min(bottom, y_hi - 1), boxed
 
 
 @numba.njit(inline="always", error_model="numpy")
@@ -319,21 +357,21 @@ def _barycentric(x0, y0, x1, y1, x2, y2):
 
 @numba.njit(inline="always", error_model="numpy")
 def _fill_box(
-    left, top, right, bottom, xa, ya, za, xb, yb, zb, xc, yc, zc, xd, yd, zd, u, v, s, sx, sy, u_max, v_max,
+    left, top, right, bottom, xa, ya, za, xb, yb, zb, xc, yc, zc, xd, yd, zd, u, v, su, sv, sx, sy, u_max, v_max,
     map_u, map_v, zbuf,
 ):  # fmt: skip
-    """The pixel centres of box ``[left, right] × [top, bottom]`` against kept quad ``a b c d`` (camera
-    ``a = (u, v)``, ``s`` pixels a side): the barycentric coordinates in ``(a, b, c)``, else in
-    ``(d, c, b)``; z-tested where inside either.
+    """The pixel centres of box ``[left, right] × [top, bottom]`` against quad ``a b c d`` (camera
+    ``a = (u, v)``, ``b = (u + su, v)``, ``c = (u, v + sv)``, ``d = (u + su, v + sv)``): the barycentric
+    coordinates in ``(a, b, c)``, else in ``(d, c, b)``; z-tested where inside either.
 
     For a quad over only a few pixel centres (a dense depth image, a small projector) this beats scan
     conversion: no edge set-up, no span per row.
     """
     b0, bx, by, c0, cx, cy, slack_a = _barycentric(xa, ya, xb, yb, xc, yc)  # in (a, b, c): weights of b, c
     e0, ex, ey, f0, fx, fy, slack_d = _barycentric(xd, yd, xc, yc, xb, yb)  # in (d, c, b): weights of c, b
-    # Content coordinates are affine in the weights: (u + s·w + ½)·sx − ½.
-    ua, us = (u + 0.5) * sx - 0.5, s * sx
-    va, vs = (v + 0.5) * sy - 0.5, s * sy
+    # Content coordinates are affine in the weights: (u + su·w + ½)·sx − ½.
+    ua, us = (u + 0.5) * sx - 0.5, su * sx
+    va, vs = (v + 0.5) * sy - 0.5, sv * sy
     dzb, dzc, dzb_d, dzc_d = zb - za, zc - za, zb - zd, zc - zd
     hi_a, hi_d = 1.0 + slack_a, 1.0 + slack_d
     row0, col0 = np.uint64(top), np.uint64(left)  # unsigned indices: no wrap-around test per access
@@ -496,20 +534,14 @@ def _rasterize_band(
                 x2, y2, x3, y3 = pu[r1, c0], pv[r1, c0], pu[r1, c1], pv[r1, c1]
                 # A kept quad lies within its vertices: skipped when they hold no pixel centre of this band
                 # (another band's, outside the projector, or smaller than a pixel between centres).
-                top = int(math.ceil(min(y0, y1, y2, y3) - _EPS))
-                bottom = int(math.floor(max(y0, y1, y2, y3) + _EPS))
-                left = max(int(math.ceil(min(x0, x1, x2, x3) - _EPS)), 0)
-                right = min(int(math.floor(max(x0, x1, x2, x3) + _EPS)), W - 1)
-                # Not many centres: no scan set-up. Decided on the whole box, so that every band takes
-                # the same path for a quad (the result does not depend on the number of bands).
-                boxed = (bottom - top + 1) * (right - left + 1) <= _BOX_MAX
-                top, bottom = max(top, y_lo), min(bottom, y_hi - 1)
+                left, top, right, bottom, boxed = _box(x0, y0, x1, y1, x2, y2, x3, y3, W, y_lo, y_hi)
                 if top > bottom or left > right:
                     continue
-                if boxed:
+                if boxed:  # not many centres: no scan set-up
                     _fill_box(
                         left, top, right, bottom, x0, y0, pz[r0, c0], x1, y1, pz[r0, c1], x2, y2, pz[r1, c0], x3,
-                        y3, pz[r1, c1], float(c), float(r), float(s), sx, sy, u_max, v_max, map_u, map_v, zbuf,
+                        y3, pz[r1, c1], float(c), float(r), float(s), float(s), sx, sy, u_max, v_max, map_u, map_v,
+                        zbuf,
                     )  # fmt: skip
                     continue
                 n = _put_quad(
@@ -517,7 +549,10 @@ def _rasterize_band(
                     float(c), float(r), float(s),
                 )  # fmt: skip
             else:  # a dropped quad (a vertex without depth, a depth jump, seen from behind)
-                n = _dropped_quad(r, c, pu, pv, pz, depth, ok, jump, polys)
+                n = _dropped_quad(
+                    r, c, pu, pv, pz, depth, ok, jump, orientation, W, y_lo, y_hi, max_extent, sx, sy, u_max,
+                    v_max, map_u, map_v, zbuf, polys,
+                )  # fmt: skip
             for t in range(n):
                 _fill_polygon(
                     polys,
