@@ -21,9 +21,9 @@ objects). So each valid corner of a dropped quad also rasterises its quarter of 
 differences to its continuous neighbours): surfaces reach halfway across the gap, and at an occlusion
 the z-test keeps the front one.
 
-*Two ways to fill.* A quad whose bounding box holds at most 64 pixel centres (a Kinect pixel covers
-a few projector pixels) tests each centre against its two triangles, with barycentric weights affine
-in the pixel; larger polygons are scan-converted row by row. Testing costs a few operations per
+*Two ways to fill.* A quad or corner square whose bounding box holds at most 64 pixel centres (a
+Kinect pixel covers a few projector pixels) tests each centre against its two triangles, with
+barycentric weights stepped along the row; larger polygons are scan-converted row by row. Testing costs a few operations per
 centre and no set-up, and beat scan conversion by 17–24 % on 512×424 → 1280×800 frames: with a
 quad 3–4 pixels across, edge and span set-up and the mispredicted ends of 2-pixel runs cost more
 than the centres a box wastes.
