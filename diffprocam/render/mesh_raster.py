@@ -265,6 +265,9 @@ def _merged_row(R, pu, pv, pz, kept, col_lo, col_hi, tol, z_tol, max_extent, mer
     merged[R] = False
     for C in range(c_lo, c_hi + 1):
         c = 2 * C
+        # The centre vertex first, alone: on raw sensor depth it is off its chord in almost every block.
+        if _off_chord(pu, pv, pz, r + 1, c + 1, r, c + 2, r + 2, c, tol, z_tol):
+            continue
         merged[R, C] = (
             kept[r, c] & kept[r, c + 1] & kept[r + 1, c] & kept[r + 1, c + 1]
             & ~_off_chord(pu, pv, pz, r, c + 1, r, c, r, c + 2, tol, z_tol)
