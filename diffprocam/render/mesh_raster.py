@@ -159,8 +159,8 @@ def _continuous(ok, depth, r0, c0, r1, c1, jump):
 
 @numba.njit(error_model="numpy")
 def _corner_square(
-    r, c, sr, sc, pu, pv, pz, depth, ok, jump, orientation, W, y_lo, y_hi, max_extent, sx, sy, u_max, v_max,
-    map_u, map_v, zbuf, tris, n,
+    r, c, sr, sc, pu, pv, pz, merged, snap, depth, ok, jump, orientation, W, y_lo, y_hi, max_extent, sx, sy,
+    u_max, v_max, map_u, map_v, zbuf, tris, n,
 ):  # fmt: skip
     """The ``½ × ½`` camera square of valid pixel ``(r, c)`` towards ``(r + sr, c + sc)``, on the pixel's
     own surface, in projector rows ``[y_lo, y_hi)``: box-tested here when it holds few pixel centres (the
@@ -186,9 +186,11 @@ def _corner_square(
     # Corners 0 (the pixel), 1 (half a pixel along u, towards the square), 2 (along v) and 3, as the mesh
     # quad's a, b, c, d.
     hu, hv = 0.5 * sc / (n1 - c), 0.5 * sr / (n2 - r)
-    x0, y0, z0 = pu[r, c], pv[r, c], pz[r, c]
-    x1, y1, z1 = x0 + hu * (pu[r, n1] - x0), y0 + hu * (pv[r, n1] - y0), z0 + hu * (pz[r, n1] - z0)
-    bx, by, bz = hv * (pu[n2, c] - x0), hv * (pv[n2, c] - y0), hv * (pz[n2, c] - z0)
+    x0, y0, z0 = _vertex(pu, pv, pz, merged, snap, r, c)
+    xu, yu, zu = _vertex(pu, pv, pz, merged, snap, r, n1)
+    xv, yv, zv = _vertex(pu, pv, pz, merged, snap, n2, c)
+    x1, y1, z1 = x0 + hu * (xu - x0), y0 + hu * (yu - y0), z0 + hu * (zu - z0)
+    bx, by, bz = hv * (xv - x0), hv * (yv - y0), hv * (zv - z0)
     x2, y2, z2, x3, y3, z3 = x0 + bx, y0 + by, z0 + bz, x1 + bx, y1 + by, z1 + bz
     # Same camera-space winding as the mesh's triangles: a parallelogram's two have one orientation.
     if not ((x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0)) * orientation * sc * sr > 0.0:
@@ -281,40 +283,39 @@ def _merged_row(R, pu, pv, pz, kept, col_lo, col_hi, tol, z_tol, max_extent, mer
 
 
 @numba.njit(inline="always", error_model="numpy")
-def _snap_midpoint(pu, pv, pz, qu, qv, qz, rm, cm, r0, c0, r1, c1):
-    qu[rm, cm] = 0.5 * (pu[r0, c0] + pu[r1, c1])
-    qv[rm, cm] = 0.5 * (pv[r0, c0] + pv[r1, c1])
-    qz[rm, cm] = 0.5 * (pz[r0, c0] + pz[r1, c1])
-
-
-@numba.njit(inline="always", error_model="numpy")
-def _snap_rows(R, pu, pv, pz, merged, qu, qv, qz):
-    """Vertex rows ``2R`` and ``2R + 1`` of the mesh drawn, ``qu, qv, qz``: copies of ``pu, pv, pz`` with
-    the midpoints of merged blocks' edges moved onto the edges (by less than the merge tolerance).
+def _vertex(pu, pv, pz, merged, snap, i, j):
+    """Vertex ``(i, j)`` of the mesh as drawn: where ``snap`` (some blocks are merged), the midpoint of a
+    merged block's edge is moved onto that edge (by less than the merge tolerance).
 
     Where a merged block meets a quad that is not merged, the vertex between them would be a
     T-junction, and the sliver between the merged edge and the neighbour's two edges a crack of unlit
-    pixel centres; on the straight edge, both sides share it exactly.
+    pixel centres; on the straight edge, both sides share it exactly. Worked out per vertex drawn, not
+    in a copy of the mesh: the copy cost 15 % of the rasteriser at 1920×1080.
     """
-    hb, wb = merged.shape
-    r = 2 * R
-    for rr in range(r, min(r + 2, pu.shape[0])):
-        qu[rr] = pu[rr]
-        qv[rr] = pv[rr]
-        qz[rr] = pz[rr]
-    for C in range(wb):
-        if (R < hb and merged[R, C]) or (R > 0 and merged[R - 1, C]):  # top edge of R, bottom of R − 1
-            _snap_midpoint(pu, pv, pz, qu, qv, qz, r, 2 * C + 1, r, 2 * C, r, 2 * C + 2)
-    if R < hb:
-        for C in range(wb + 1):  # left edge of (R, C), right edge of (R, C − 1)
-            if (C < wb and merged[R, C]) or (C > 0 and merged[R, C - 1]):
-                _snap_midpoint(pu, pv, pz, qu, qv, qz, r + 1, 2 * C, r, 2 * C, r + 2, 2 * C)
+    if snap:
+        hb, wb = merged.shape
+        R, C = i >> 1, j >> 1
+        if (i & 1) == 0 and (j & 1) == 1:  # on a horizontal block edge: top of block R, bottom of R − 1
+            if C < wb and ((R < hb and merged[R, C]) or (R > 0 and merged[R - 1, C])):
+                return (
+                    np.float32(0.5 * (pu[i, j - 1] + pu[i, j + 1])),
+                    np.float32(0.5 * (pv[i, j - 1] + pv[i, j + 1])),
+                    np.float32(0.5 * (pz[i, j - 1] + pz[i, j + 1])),
+                )
+        elif (i & 1) == 1 and (j & 1) == 0:  # on a vertical block edge: left of block C, right of C − 1
+            if R < hb and ((C < wb and merged[R, C]) or (C > 0 and merged[R, C - 1])):
+                return (
+                    np.float32(0.5 * (pu[i - 1, j] + pu[i + 1, j])),
+                    np.float32(0.5 * (pv[i - 1, j] + pv[i + 1, j])),
+                    np.float32(0.5 * (pz[i - 1, j] + pz[i + 1, j])),
+                )
+    return pu[i, j], pv[i, j], pz[i, j]
 
 
 @numba.njit(error_model="numpy")
 def _dropped_quad(
-    r, c, pu, pv, pz, depth, ok, jump, orientation, W, y_lo, y_hi, max_extent, sx, sy, u_max, v_max, map_u, map_v,
-    zbuf, tris,
+    r, c, pu, pv, pz, merged, snap, depth, ok, jump, orientation, W, y_lo, y_hi, max_extent, sx, sy, u_max, v_max,
+    map_u, map_v, zbuf, tris,
 ):  # fmt: skip
     """The corner squares of the valid vertices of dropped quad ``(r, c)`` (−1 and ``h − 1``/``w − 1``:
     the half-pixel border): small ones filled, larger ones written to ``tris``; returns their triangle
@@ -326,8 +327,8 @@ def _dropped_quad(
             rr, cc = r + dr, c + dc
             if 0 <= rr < h and 0 <= cc < w and ok[rr, cc]:
                 n = _corner_square(
-                    rr, cc, 1 - 2 * dr, 1 - 2 * dc, pu, pv, pz, depth, ok, jump, orientation, W, y_lo, y_hi,
-                    max_extent, sx, sy, u_max, v_max, map_u, map_v, zbuf, tris, n,
+                    rr, cc, 1 - 2 * dr, 1 - 2 * dc, pu, pv, pz, merged, snap, depth, ok, jump, orientation, W, y_lo,
+                    y_hi, max_extent, sx, sy, u_max, v_max, map_u, map_v, zbuf, tris, n,
                 )  # fmt: skip
     return n
 
@@ -518,11 +519,12 @@ def _valid_row(r, pu, pv, pz, depth, W, H, margin, ok, row_lo, row_hi, col_lo, c
 
 @numba.njit(error_model="numpy")
 def _rasterize_band(
-    pu, pv, pz, depth, ok, kept, merged, row_lo, row_hi, col_lo, col_hi, jump, orientation, W, y_lo, y_hi,
+    pu, pv, pz, depth, ok, kept, merged, snap, row_lo, row_hi, col_lo, col_hi, jump, orientation, W, y_lo, y_hi,
     max_extent, sx, sy, u_max, v_max, map_u, map_v, zbuf,
 ):  # fmt: skip
     """Every quad, merged block (drawn at its first quad) or half-pixel corner square of the mesh that
-    reaches projector rows ``[y_lo, y_hi)``, z-buffered, in mesh order (ties in depth keep the first)."""
+    reaches projector rows ``[y_lo, y_hi)``, z-buffered, in mesh order (ties in depth keep the first);
+    ``snap``: whether any block is merged (see :func:`_vertex`)."""
     h, w = depth.shape
     hb, wb = merged.shape
     zbuf[y_lo:y_hi] = np.inf
@@ -541,9 +543,17 @@ def _rasterize_band(
                 if block and (r | c) & 1:
                     continue  # drawn with its block
                 s = 2 if block else 1
-                r0, c0, r1, c1 = np.uint64(r), np.uint64(c), np.uint64(r + s), np.uint64(c + s)
-                x0, y0, x1, y1 = pu[r0, c0], pv[r0, c0], pu[r0, c1], pv[r0, c1]
-                x2, y2, x3, y3 = pu[r1, c0], pv[r1, c0], pu[r1, c1], pv[r1, c1]
+                if snap and s == 1:  # a quad may share vertices with a merged block's edges
+                    x0, y0, z0 = _vertex(pu, pv, pz, merged, snap, r, c)
+                    x1, y1, z1 = _vertex(pu, pv, pz, merged, snap, r, c + 1)
+                    x2, y2, z2 = _vertex(pu, pv, pz, merged, snap, r + 1, c)
+                    x3, y3, z3 = _vertex(pu, pv, pz, merged, snap, r + 1, c + 1)
+                else:  # a block's corners are never moved
+                    r0, c0, r1, c1 = np.uint64(r), np.uint64(c), np.uint64(r + s), np.uint64(c + s)
+                    x0, y0, z0 = pu[r0, c0], pv[r0, c0], pz[r0, c0]
+                    x1, y1, z1 = pu[r0, c1], pv[r0, c1], pz[r0, c1]
+                    x2, y2, z2 = pu[r1, c0], pv[r1, c0], pz[r1, c0]
+                    x3, y3, z3 = pu[r1, c1], pv[r1, c1], pz[r1, c1]
                 # A kept quad lies within its vertices: skipped when they hold no pixel centre of this band
                 # (another band's, outside the projector, or smaller than a pixel between centres).
                 left, top, right, bottom, boxed = _box(x0, y0, x1, y1, x2, y2, x3, y3, W, y_lo, y_hi)
@@ -551,19 +561,17 @@ def _rasterize_band(
                     continue
                 if boxed:  # not many centres: no scan set-up
                     _fill_box(
-                        left, top, right, bottom, x0, y0, pz[r0, c0], x1, y1, pz[r0, c1], x2, y2, pz[r1, c0], x3,
-                        y3, pz[r1, c1], float(c), float(r), float(s), float(s), sx, sy, u_max, v_max, map_u, map_v,
-                        zbuf,
+                        left, top, right, bottom, x0, y0, z0, x1, y1, z1, x2, y2, z2, x3, y3, z3, float(c), float(r),
+                        float(s), float(s), sx, sy, u_max, v_max, map_u, map_v, zbuf,
                     )  # fmt: skip
                     continue
                 n = _put_quad(
-                    polys, 0, x0, y0, pz[r0, c0], x1, y1, pz[r0, c1], x2, y2, pz[r1, c0], x3, y3, pz[r1, c1],
-                    float(c), float(r), float(s),
+                    polys, 0, x0, y0, z0, x1, y1, z1, x2, y2, z2, x3, y3, z3, float(c), float(r), float(s),
                 )  # fmt: skip
             else:  # a dropped quad (a vertex without depth, a depth jump, seen from behind)
                 n = _dropped_quad(
-                    r, c, pu, pv, pz, depth, ok, jump, orientation, W, y_lo, y_hi, max_extent, sx, sy, u_max,
-                    v_max, map_u, map_v, zbuf, polys,
+                    r, c, pu, pv, pz, merged, snap, depth, ok, jump, orientation, W, y_lo, y_hi, max_extent, sx,
+                    sy, u_max, v_max, map_u, map_v, zbuf, polys,
                 )  # fmt: skip
             for t in range(n):
                 _fill_polygon(
@@ -602,20 +610,10 @@ def _rasterize(
             _kept_row(r, pu, pv, depth, ok, jump, orientation, kept)
         if R < merged.shape[0]:
             _merged_row(R, pu, pv, pz, kept, col_lo, col_hi, merge_tol, _MERGE_Z_TOL, max_extent, merged)
-    if not merged.any():  # raw sensor depth: no block is smooth enough, the mesh is drawn as measured
-        for band in numba.prange(n_bands):
-            _rasterize_band(
-                pu, pv, pz, depth, ok, kept, merged, row_lo, row_hi, col_lo, col_hi, jump, orientation, W,
-                band * H // n_bands, (band + 1) * H // n_bands, max_extent, sx, sy, u_max, v_max, map_u, map_v,
-                zbuf,
-            )  # fmt: skip
-        return
-    qu, qv, qz = np.empty_like(pu), np.empty_like(pv), np.empty_like(pz)
-    for R in numba.prange((h + 1) // 2):
-        _snap_rows(R, pu, pv, pz, merged, qu, qv, qz)
+    snap = merged.any()  # raw sensor depth: no block is smooth enough, the mesh is drawn as measured
     for band in numba.prange(n_bands):
         _rasterize_band(
-            qu, qv, qz, depth, ok, kept, merged, row_lo, row_hi, col_lo, col_hi, jump, orientation, W,
+            pu, pv, pz, depth, ok, kept, merged, snap, row_lo, row_hi, col_lo, col_hi, jump, orientation, W,
             band * H // n_bands, (band + 1) * H // n_bands, max_extent, sx, sy, u_max, v_max, map_u, map_v, zbuf,
         )  # fmt: skip
 
