@@ -242,6 +242,20 @@ def test_the_rasteriser_is_deterministic_whatever_the_bands(setup):
         rasterize_depth_mesh(*args, out=tuple(np.empty((3, 3), np.float32) for _ in range(3)))
 
 
+def test_a_quad_stretched_far_past_the_image_edge_lights_nothing():
+    """One quad of a 2×2 mesh reaches 1000 projector pixels beyond the left edge (a surface seen almost
+    edge-on by the projector): only three pixel columns of it fall in the image, few enough to be
+    box-tested, but it is stretched beyond ``max_extent`` and must be dropped, as inside the image."""
+    x = np.array([[-1000.0, 2.0], [-1000.0, 2.0]], np.float32)
+    y = np.array([[10.0, 10.0], [12.0, 12.0]], np.float32)
+    z = np.full((2, 2), 2.0, np.float32)
+    u, _, _ = rasterize_depth_mesh(x, y, z, z, (32, 32), 0.05)
+    assert not (u > -1e3).any()
+    x[:, 0] = -2.0  # the same quad 4 pixels wide, and the half pixel beyond the mesh's border: 5 × 5 lit
+    u, _, _ = rasterize_depth_mesh(x, y, z, z, (32, 32), 0.05)
+    assert np.array_equal(np.argwhere(u > -1e3), np.argwhere(np.ones((5, 5))) + [9, 0])
+
+
 def _mesh_maps(warper, depth, **kwargs):
     planes = warper.mapping(np.where(np.isfinite(depth) & (depth > 0), depth, 1.0).astype(np.float32))
     u, v, _ = rasterize_depth_mesh(

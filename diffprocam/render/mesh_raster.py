@@ -337,15 +337,16 @@ def _dropped_quad(
 def _box(x0, y0, x1, y1, x2, y2, x3, y3, W, y_lo, y_hi):
     """The pixel centres within a quad's vertices, ``left, top, right, bottom`` (image columns, band rows
     ``[y_lo, y_hi)``; empty when ``top > bottom`` or ``left > right``), and whether they are few enough
-    to test each one (:func:`_fill_box`) rather than scan-convert: decided on the box in the whole image,
-    so that every band takes the same path for a quad (the result does not depend on the number of bands).
+    to test each one (:func:`_fill_box`) rather than scan-convert: decided on the whole box, unclipped, so
+    that every band takes the same path for a quad (the result does not depend on the number of bands)
+    and a quad stretched far beyond the image's edge is left to the scan conversion, which drops it.
     """
     top = int(math.ceil(min(y0, y1, y2, y3) - _EPS))
     bottom = int(math.floor(max(y0, y1, y2, y3) + _EPS))
-    left = max(int(math.ceil(min(x0, x1, x2, x3) - _EPS)), 0)
-    right = min(int(math.floor(max(x0, x1, x2, x3) + _EPS)), W - 1)
+    left = int(math.ceil(min(x0, x1, x2, x3) - _EPS))
+    right = int(math.floor(max(x0, x1, x2, x3) + _EPS))
     boxed = (bottom - top + 1) * (right - left + 1) <= _BOX_MAX
-    return left, max(top, y_lo), right, min(bottom, y_hi - 1), boxed
+    return max(left, 0), max(top, y_lo), min(right, W - 1), min(bottom, y_hi - 1), boxed
 
 
 @numba.njit(inline="always", error_model="numpy")
@@ -492,7 +493,7 @@ def _valid_row(r, pu, pv, pz, depth, W, H, margin, ok, row_lo, row_hi, col_lo, c
     A polygon no wider or taller than ``margin`` (larger ones are dropped) that lights a pixel has
     every vertex within ``margin`` of it, so only *near* pixels — mapped to within ``margin`` of the
     image — matter: per depth row, the first and last near column and the projector rows the near
-    pixels reach (± ``margin``). Culling the rest skips most of a depth camera's wider field.
+    pixels reach (rounded out to whole rows). Culling the rest skips most of a depth camera's wider field.
     """
     w = depth.shape[1]
     # Branch-free with 32-bit integer reductions, which the compiler vectorises (2.7× faster at 1920×1080
@@ -513,7 +514,7 @@ def _valid_row(r, pu, pv, pz, depth, W, H, margin, ok, row_lo, row_hi, col_lo, c
         hi = max(hi, y_row + np.int32(1) if near else -big)
         first = min(first, np.int32(c) if near else np.int32(w))
         last = max(last, np.int32(c) if near else none)
-    row_lo[r], row_hi[r] = lo - margin, hi + margin
+    row_lo[r], row_hi[r] = lo, hi
     col_lo[r], col_hi[r] = first, last
 
 
@@ -533,12 +534,18 @@ def _rasterize_band(
     polys = np.empty((8, _RECORD))
     for r in range(-1, h):  # quad row r: depth rows r and r + 1; −1 and h − 1: the border's half pixel
         ra, rb = max(r, 0), min(r + 1, h - 1)
-        if min(row_lo[ra], row_lo[rb]) > y_hi or max(row_hi[ra], row_hi[rb]) < y_lo:
-            continue
+        lo, hi = min(row_lo[ra], row_lo[rb]), max(row_hi[ra], row_hi[rb])
+        if lo - max_extent > y_hi or hi + max_extent < y_lo:
+            continue  # no quad or corner square of these rows reaches the band
+        # A quad that lights a pixel spans at most max_extent, so its vertices are near pixels: it lies
+        # within their rows. (Corner squares reach up to max_extent beyond.)
+        quads = lo <= y_hi and hi >= y_lo
         # Quads c − 1 and c share the pixels of column c: those holding a near pixel.
         for c in range(max(min(col_lo[ra], col_lo[rb]) - 1, -1), min(max(col_hi[ra], col_hi[rb]), w - 1) + 1):
             # Unsigned indices where they cannot be negative: no wrap-around test per access.
             if 0 <= r < h - 1 and 0 <= c < w - 1 and kept[np.uint64(r), np.uint64(c)]:
+                if not quads:
+                    continue
                 block = (r >> 1) < hb and (c >> 1) < wb and merged[np.uint64(r >> 1), np.uint64(c >> 1)]
                 if block and (r | c) & 1:
                     continue  # drawn with its block
