@@ -222,7 +222,8 @@ def test_cpu_and_jax_rasterisers_agree(setup, projector_size):
 
 
 def test_the_rasteriser_is_deterministic_whatever_the_bands(setup):
-    """Bands split the projector rows between threads; each owns its pixels, so the maps are bit-equal."""
+    """Bands split the projector rows between threads; each owns its pixels, so the maps are bit-equal
+    (also for many thin bands, whose edges cut merged blocks of quads: a machine with many cores)."""
     rig, _, depth, warper = setup
     planes = warper.mapping(np.where(np.isfinite(depth) & (depth > 0), depth, 1.0).astype(np.float32))
     args = (
@@ -233,7 +234,7 @@ def test_the_rasteriser_is_deterministic_whatever_the_bands(setup):
         warper.orientation,
     )
     one = rasterize_depth_mesh(*args, bands=1)
-    for bands in (2, 7):
+    for bands in (2, 7, 13, 50, 101):
         for a, b in zip(one, rasterize_depth_mesh(*args, bands=bands), strict=True):
             assert np.array_equal(a, b)
     with pytest.raises(ValueError, match="one shape"):

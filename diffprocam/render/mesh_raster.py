@@ -533,12 +533,14 @@ def _rasterize_band(
     map_v[y_lo:y_hi] = _UNLIT
     polys = np.empty((8, _RECORD))
     for r in range(-1, h):  # quad row r: depth rows r and r + 1; −1 and h − 1: the border's half pixel
-        ra, rb = max(r, 0), min(r + 1, h - 1)
-        lo, hi = min(row_lo[ra], row_lo[rb]), max(row_hi[ra], row_hi[rb])
+        ra, rb, rc = max(r, 0), min(r + 1, h - 1), min(r + 2, h - 1)
+        lo = min(row_lo[ra], row_lo[rb], row_lo[rc])
+        hi = max(row_hi[ra], row_hi[rb], row_hi[rc])
         if lo - max_extent > y_hi or hi + max_extent < y_lo:
             continue  # no quad or corner square of these rows reaches the band
         # A quad that lights a pixel spans at most max_extent, so its vertices are near pixels: it lies
-        # within their rows. (Corner squares reach up to max_extent beyond.)
+        # within their rows, and a merged block (drawn at quad row r) within those of rows r to r + 2.
+        # (Corner squares reach up to max_extent beyond.)
         quads = lo <= y_hi and hi >= y_lo
         # Quads c − 1 and c share the pixels of column c: those holding a near pixel.
         for c in range(max(min(col_lo[ra], col_lo[rb]) - 1, -1), min(max(col_hi[ra], col_hi[rb]), w - 1) + 1):
