@@ -71,30 +71,40 @@ class Strokes:
         return image
 
 
-def nearest_blob(depth: np.ndarray, previous=None, margin_m: float = 0.15, min_area: int = 50):
+def nearest_blob(depth: np.ndarray, previous=None, margin_m: float = 0.15, min_area: int = 50, step: int = 2):
     """Centre ``(u, v)`` and box ``(x, y, w, h)`` of the foreground blob to follow, or ``None``.
 
     Foreground: valid depth nearer than the background (the 90th percentile of valid depth) by more
     than ``margin_m``. Of its connected components of at least ``min_area`` pixels, the one nearest to
-    ``previous`` ``(u, v)`` (a track keeps its object), else the largest.
+    ``previous`` ``(u, v)`` (a track keeps its object), else the largest. The components are found on
+    every ``step``-th pixel each way, each standing for a ``step × step`` block (``step²`` times cheaper:
+    labelling a whole 512×424 frame took 0.7 ms of the live loop's budget); the centre is then exact to
+    within ``(step − 1) / 2`` pixels, and areas and boxes are in whole blocks.
     """
-    valid = np.isfinite(depth) & (depth > 0)
+    if step < 1:
+        raise ValueError(f"step: expected a positive pixel step, got {step}")
+    depth = depth[::step, ::step]
+    valid = (depth > 0) & (depth < np.inf)  # NaN compares false
     if not valid.any():
         return None
-    # Every 4th pixel each way estimates the percentile as well for a whole frame, 16× cheaper.
-    sample = depth[::4, ::4][valid[::4, ::4]]
-    background = np.percentile(sample if sample.size else depth[valid], 90)
-    foreground = (valid & (depth < background - margin_m)).astype(np.uint8)
+    # Every other sampled pixel each way estimates the percentile as well as all of them. The order
+    # statistic by partial sorting: np.percentile's interpolation costs 10× as much.
+    sample = depth[::2, ::2][valid[::2, ::2]]
+    sample = sample if sample.size else depth[valid]
+    rank = int(0.9 * (sample.size - 1))
+    background = np.partition(sample, rank)[rank]
+    foreground = (valid & (depth < background - margin_m)).view(np.uint8)
     n, _, stats, centroids = cv2.connectedComponentsWithStats(foreground, connectivity=8)
-    blobs = [k for k in range(1, n) if stats[k, cv2.CC_STAT_AREA] >= min_area]
+    blobs = [k for k in range(1, n) if stats[k, cv2.CC_STAT_AREA] * step * step >= min_area]
     if not blobs:
         return None
+    centres = centroids * step + (step - 1) / 2  # a sample stands for the centre of its block
     if previous is not None:
-        best = min(blobs, key=lambda k: np.hypot(*(centroids[k] - np.asarray(previous))))
+        best = min(blobs, key=lambda k: np.hypot(*(centres[k] - np.asarray(previous))))
     else:
         best = max(blobs, key=lambda k: stats[k, cv2.CC_STAT_AREA])
-    x, y, w, h = (int(s) for s in stats[best, :4])
-    return (float(centroids[best][0]), float(centroids[best][1])), (x, y, w, h)
+    x, y, w, h = (int(s) * step for s in stats[best, :4])
+    return (float(centres[best][0]), float(centres[best][1])), (x, y, w, h)
 
 
 class Spotlight:

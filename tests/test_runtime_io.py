@@ -144,6 +144,21 @@ def test_spotlight_follows_the_nearest_object():
     assert spot(frame_of(np.full((60, 80), 3.0))).sum() == 0 and spot.lost == 1
 
 
+def test_the_blob_is_found_on_every_other_pixel_to_within_half_a_pixel():
+    depth = np.full((61, 83), 3.0, np.float32)
+    depth[21:36, 13:30] = 2.0  # odd edges: the samples miss a row and a column of it
+    (u, v), box = content.nearest_blob(depth, step=1)
+    assert (u, v) == (21.0, 28.0) and box == (13, 21, 17, 15)
+    (u2, v2), box2 = content.nearest_blob(depth)  # step 2
+    assert abs(u2 - u) <= 0.5 and abs(v2 - v) <= 0.5
+    assert all(abs(a - b) <= 1 for a, b in zip(box2, box, strict=True))
+    small = np.full((40, 40), 3.0, np.float32)
+    small[10:16, 10:16] = 2.0  # 36 pixels: under min_area whatever the step
+    assert content.nearest_blob(small) is None and content.nearest_blob(small, step=1) is None
+    with pytest.raises(ValueError, match="step"):
+        content.nearest_blob(depth, step=0)
+
+
 def test_spotlight_with_the_opencv_tracker_starts_on_a_box():
     colour = np.zeros((60, 80, 3), np.uint8)
     colour[20:32, 10:22] = (200, 50, 50)
