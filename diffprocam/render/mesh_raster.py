@@ -157,7 +157,7 @@ def _continuous(ok, depth, r0, c0, r1, c1, jump):
     return max(a, b) <= min(a, b) * (1.0 + jump)
 
 
-@numba.njit(error_model="numpy")
+@numba.njit(error_model="numpy", _nrt=False)  # see _dropped_quad
 def _corner_square(
     r, c, sr, sc, pu, pv, pz, merged, snap, depth, ok, jump, orientation, W, y_lo, y_hi, max_extent, sx, sy,
     u_max, v_max, map_u, map_v, zbuf, tris, n,
@@ -312,7 +312,11 @@ def _vertex(pu, pv, pz, merged, snap, i, j):
     return pu[i, j], pv[i, j], pz[i, j]
 
 
-@numba.njit(error_model="numpy")
+# Without numba's reference counting (_nrt=False: these functions allocate nothing): a call otherwise
+# increments and decrements the count of each of its ten array arguments, atomically, and the two bands'
+# threads share those counts: 64 % of the dropped quads' time (profiled alone), a tenth of the rasteriser's
+# on sensor depth.
+@numba.njit(error_model="numpy", _nrt=False)
 def _dropped_quad(
     r, c, pu, pv, pz, merged, snap, depth, ok, jump, orientation, W, y_lo, y_hi, max_extent, sx, sy, u_max, v_max,
     map_u, map_v, zbuf, tris,
