@@ -26,7 +26,8 @@ Kinect pixel covers a few projector pixels) tests each centre against its two tr
 barycentric weights stepped along the row; larger polygons are scan-converted row by row. Testing costs a few operations per
 centre and no set-up, and beat scan conversion by 17–24 % on 512×424 → 1280×800 frames: with a
 quad 3–4 pixels across, edge and span set-up and the mispredicted ends of 2-pixel runs cost more
-than the centres a box wastes.
+than the centres a box wastes. Boxes four or more centres wide are tested a row at a time in vector
+code (:mod:`~diffprocam.render.box_rows`).
 
 *Merged blocks.* A quad costs its set-up more than its pixels, so where the surface is
 smooth a 2×2 block of quads is drawn as one quad through its four corners: when every inner vertex
@@ -50,9 +51,12 @@ import math
 import numba
 import numpy as np
 
+from .box_rows import LANES, fill_box_row
+
 _EPS = 1e-4  # slack in pixels: pixel centres on a shared edge are taken by both triangles, never neither
 _MERGE_Z_TOL = 1e-3  # relative depth error a merged block may make (it only orders surfaces)
 _BOX_MAX = 64  # quads whose box holds at most this many pixel centres test each one (_fill_box)
+_ROW_MIN = 4  # boxes at least this many centres wide are tested a row at a time (fill_box_row)
 _UNLIT = np.float32(-1e4)  # lookup coordinate of an unlit pixel: far outside, so cv2.remap fills it black
 # A polygon record (a triangle, or a convex quad of two triangles): vertex count, the vertices' projector
 # x, y in order round the polygon, and two affine models (camera u, v and projector z over the projector
@@ -374,7 +378,9 @@ def _fill_box(
     coordinates in ``(a, b, c)``, else in ``(d, c, b)``; z-tested where inside either.
 
     For a quad over only a few pixel centres (a dense depth image, a small projector) this beats scan
-    conversion: no edge set-up, no span per row.
+    conversion: no edge set-up, no span per row. A box at least ``_ROW_MIN`` centres wide is tested a row
+    at a time in vector code (:func:`~diffprocam.render.box_rows.fill_box_row`, the same arithmetic);
+    narrower ones, a quad over a pixel or two, one centre at a time.
     """
     b0, bx, by, c0, cx, cy, slack_a = _barycentric(xa, ya, xb, yb, xc, yc)  # in (a, b, c): weights of b, c
     e0, ex, ey, f0, fx, fy, slack_d = _barycentric(xd, yd, xc, yc, xb, yb)  # in (d, c, b): weights of c, b
@@ -383,6 +389,23 @@ def _fill_box(
     va, vs = (v + 0.5) * sy - 0.5, sv * sy
     dzb, dzc, dzb_d, dzc_d = zb - za, zc - za, zb - zd, zc - zd
     hi_a, hi_d = 1.0 + slack_a, 1.0 + slack_d
+    if right - left + 1 >= _ROW_MIN:
+        W = zbuf.shape[1]
+        steps, bounds = (bx, cx, ex, fx), (-slack_a, hi_a, -slack_d, hi_d)
+        depth, content = (za, dzb, dzc, zd, dzc_d, dzb_d), (ua, us, va, vs, u_max, v_max)
+        for y in range(top, bottom + 1):
+            for x in range(left, right + 1, LANES):
+                px, py = float(x), float(y)
+                weights = (
+                    b0 + bx * px + by * py,
+                    c0 + cx * px + cy * py,
+                    e0 + ex * px + ey * py,
+                    f0 + fx * px + fy * py,
+                )
+                fill_box_row(
+                    zbuf, map_u, map_v, y * W + x, right + 1 - x, weights, steps, bounds, depth, content
+                )
+        return
     row0, col0 = np.uint64(top), np.uint64(left)  # unsigned indices: no wrap-around test per access
     x0 = float(left)
     for j in range(bottom - top + 1):
@@ -522,6 +545,17 @@ def _valid_row(r, pu, pv, pz, depth, W, H, margin, ok, row_lo, row_hi, col_lo, c
     col_lo[r], col_hi[r] = first, last
 
 
+@numba.njit(inline="always", error_model="numpy")
+def _unlit_row(y, map_u, map_v, zbuf):
+    """Projector row ``y`` before anything is drawn: infinitely far, lookup coordinates off the content."""
+    row = np.uint64(y)  # unsigned: no wrap-around test per access
+    for x in range(zbuf.shape[1]):
+        col = np.uint64(x)
+        zbuf[row, col] = np.inf
+        map_u[row, col] = _UNLIT
+        map_v[row, col] = _UNLIT
+
+
 @numba.njit(error_model="numpy")
 def _rasterize_band(
     pu, pv, pz, depth, ok, kept, merged, snap, row_lo, row_hi, col_lo, col_hi, jump, orientation, W, y_lo, y_hi,
@@ -532,10 +566,11 @@ def _rasterize_band(
     ``snap``: whether any block is merged (see :func:`_vertex`)."""
     h, w = depth.shape
     hb, wb = merged.shape
-    zbuf[y_lo:y_hi] = np.inf
-    map_u[y_lo:y_hi] = _UNLIT
-    map_v[y_lo:y_hi] = _UNLIT
     polys = np.empty((8, _RECORD))
+    # Rows are initialised just before the first quad row that can reach them, not all at the start: a
+    # band's 6 MB of z-buffer and maps would leave the core's L2 cache before they are drawn, and every
+    # first touch would wait on memory (with vector rows, 10 % of the rasteriser on Kinect frames).
+    ready = np.zeros(y_hi - y_lo, np.bool_)
     for r in range(-1, h):  # quad row r: depth rows r and r + 1; −1 and h − 1: the border's half pixel
         ra, rb, rc = max(r, 0), min(r + 1, h - 1), min(r + 2, h - 1)
         lo = min(row_lo[ra], row_lo[rb], row_lo[rc])
@@ -546,6 +581,10 @@ def _rasterize_band(
         # within their rows, and a merged block (drawn at quad row r) within those of rows r to r + 2.
         # (Corner squares reach up to max_extent beyond.)
         quads = lo <= y_hi and hi >= y_lo
+        for y in range(max(int(lo - max_extent), y_lo), min(int(hi + max_extent) + 1, y_hi)):
+            if not ready[y - y_lo]:
+                _unlit_row(y, map_u, map_v, zbuf)
+                ready[y - y_lo] = True
         # Quads c − 1 and c share the pixels of column c: those holding a near pixel.
         for c in range(max(min(col_lo[ra], col_lo[rb]) - 1, -1), min(max(col_hi[ra], col_hi[rb]), w - 1) + 1):
             # Unsigned indices where they cannot be negative: no wrap-around test per access.
@@ -603,6 +642,9 @@ def _rasterize_band(
                     map_v,
                     zbuf,
                 )
+    for y in range(y_lo, y_hi):
+        if not ready[y - y_lo]:
+            _unlit_row(y, map_u, map_v, zbuf)
 
 
 @numba.njit(parallel=True, cache=True, nogil=True, error_model="numpy")
