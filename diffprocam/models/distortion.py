@@ -33,7 +33,9 @@ def distort_normalized(xy: Float[Array, "*batch 2"], dist: Float[Array, " n"]) -
     k1, k2, p1, p2, k3, k4, k5, k6 = _padded(dist)
     x, y = xy[..., 0], xy[..., 1]
     r2 = x * x + y * y
-    radial = (1 + r2 * (k1 + r2 * (k2 + r2 * k3))) / (1 + r2 * (k4 + r2 * (k5 + r2 * k6)))
+    radial = 1 + r2 * (k1 + r2 * (k2 + r2 * k3))
+    if dist.shape[-1] > 5:  # the rational model's denominator; with 5 coefficients it is 1, exactly
+        radial = radial / (1 + r2 * (k4 + r2 * (k5 + r2 * k6)))
     xd = x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x)
     yd = y * radial + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y
     return jnp.stack([xd, yd], axis=-1)
