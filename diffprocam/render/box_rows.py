@@ -14,6 +14,10 @@ row is written here in LLVM's vector instructions, through numba's ``@intrinsic`
 scalar loop's, in float64 on every lane, so the result is bit-identical: on Kinect-sized frames the
 rasteriser is 13–22 % faster with it alone, and 25–30 % with the lazily initialised rows of the
 rasteriser's bands.
+
+*Editing this file:* numba's on-disk cache of the rasteriser (``cache=True``) is keyed on
+``mesh_raster.py`` alone, so delete ``diffprocam/render/__pycache__/mesh_raster*.nb*`` after a change
+here (a fresh install has no cache).
 """
 
 from llvmlite import ir
