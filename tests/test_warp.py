@@ -243,6 +243,35 @@ def test_the_rasteriser_is_deterministic_whatever_the_bands(setup):
         rasterize_depth_mesh(*args, out=tuple(np.empty((3, 3), np.float32) for _ in range(3)))
 
 
+def test_reused_buffers_are_overwritten_everywhere(setup):
+    """Each band initialises its rows as the mesh first reaches them, and the rest at its end: buffers
+    handed back full of garbage give the maps of fresh ones, also for a mesh that reaches a few rows."""
+    _, _, depth, warper = setup
+    planes = warper.mapping(np.where(np.isfinite(depth) & (depth > 0), depth, 1.0).astype(np.float32))
+    args = (
+        *(np.asarray(p) for p in planes),
+        depth,
+        warper.projector_size,
+        warper.max_depth_jump,
+        warper.orientation,
+    )
+    W, H = warper.projector_size
+    small = (
+        np.array([[4.0, 8.0], [4.0, 8.0]], np.float32),
+        np.array([[10.0, 10.0], [14.0, 14.0]], np.float32),
+    )
+    small = (*small, np.full((2, 2), 2.0, np.float32), np.full((2, 2), 2.0, np.float32), (32, 160), 0.05)
+    for case, size in ((args, (W, H)), (small, (32, 160))):
+        fresh = rasterize_depth_mesh(*case, bands=1)
+        for bands in (1, 2, 7):
+            garbage = tuple(np.full((size[1], size[0]), np.nan, np.float32) for _ in range(3))
+            for a, b in zip(fresh, rasterize_depth_mesh(*case, bands=bands, out=garbage), strict=True):
+                assert np.array_equal(a, b)
+    # The small mesh: a quad over projector rows 10–14 and columns 4–8, and half a depth pixel (2 projector
+    # pixels) beyond it on every side; rows more than max_extent (64) away are never reached.
+    assert np.array_equal(np.argwhere(fresh[0] > -1e3), np.argwhere(np.ones((9, 9))) + [8, 2])
+
+
 def test_a_quad_stretched_far_past_the_image_edge_lights_nothing():
     """One quad of a 2×2 mesh reaches 1000 projector pixels beyond the left edge (a surface seen almost
     edge-on by the projector): only three pixel columns of it fall in the image, few enough to be
