@@ -225,14 +225,7 @@ def test_the_rasteriser_is_deterministic_whatever_the_bands(setup):
     """Bands split the projector rows between threads; each owns its pixels, so the maps are bit-equal
     (also for many thin bands, whose edges cut merged blocks of quads: a machine with many cores)."""
     rig, _, depth, warper = setup
-    planes = warper.mapping(np.where(np.isfinite(depth) & (depth > 0), depth, 1.0).astype(np.float32))
-    args = (
-        *(np.asarray(p) for p in planes),
-        depth,
-        warper.projector_size,
-        warper.max_depth_jump,
-        warper.orientation,
-    )
+    args = _mesh_args(warper, depth)
     one = rasterize_depth_mesh(*args, bands=1)
     for bands in (2, 7, 13, 50, 101):
         for a, b in zip(one, rasterize_depth_mesh(*args, bands=bands), strict=True):
@@ -247,14 +240,7 @@ def test_reused_buffers_are_overwritten_everywhere(setup):
     """Each band initialises its rows as the mesh first reaches them, and the rest at its end: buffers
     handed back full of garbage give the maps of fresh ones, also for a mesh that reaches a few rows."""
     _, _, depth, warper = setup
-    planes = warper.mapping(np.where(np.isfinite(depth) & (depth > 0), depth, 1.0).astype(np.float32))
-    args = (
-        *(np.asarray(p) for p in planes),
-        depth,
-        warper.projector_size,
-        warper.max_depth_jump,
-        warper.orientation,
-    )
+    args = _mesh_args(warper, depth)
     W, H = warper.projector_size
     small = (
         np.array([[4.0, 8.0], [4.0, 8.0]], np.float32),
@@ -286,12 +272,20 @@ def test_a_quad_stretched_far_past_the_image_edge_lights_nothing():
     assert np.array_equal(np.argwhere(u > -1e3), np.argwhere(np.ones((5, 5))) + [9, 0])
 
 
-def _mesh_maps(warper, depth, **kwargs):
+def _mesh_args(warper, depth):
+    """The positional arguments of ``rasterize_depth_mesh`` for a warper's mapping of a depth image."""
     planes = warper.mapping(np.where(np.isfinite(depth) & (depth > 0), depth, 1.0).astype(np.float32))
-    u, v, _ = rasterize_depth_mesh(
-        *(np.asarray(p) for p in planes), depth, warper.projector_size, warper.max_depth_jump, warper.orientation,
-        **kwargs,
-    )  # fmt: skip
+    return (
+        *(np.asarray(p) for p in planes),
+        depth,
+        warper.projector_size,
+        warper.max_depth_jump,
+        warper.orientation,
+    )
+
+
+def _mesh_maps(warper, depth, **kwargs):
+    u, v, _ = rasterize_depth_mesh(*_mesh_args(warper, depth), **kwargs)
     return u, v, u > -1e3
 
 
