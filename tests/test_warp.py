@@ -205,7 +205,7 @@ def test_cpu_and_jax_rasterisers_agree(setup, projector_size):
     (they differ only in how far a surface reaches into a dropped quad at a corner: half a pixel each way).
     At 320×200 a depth quad is smaller than a projector pixel: the one-pixel-centre path."""
     rig, _, depth, _ = setup
-    cpu = Warper(rig, projector_size=projector_size)
+    cpu = Warper(rig, projector_size=projector_size, merge_tol=-1.0)  # the mesh as measured, as JAX draws it
     jax_warper = Warper(rig, projector_size=projector_size, backend="jax")
     uv_cpu, lit_cpu = cpu.lookup(depth)
     uv_jax, lit_jax = jax_warper.lookup(depth)
@@ -221,15 +221,17 @@ def test_cpu_and_jax_rasterisers_agree(setup, projector_size):
         Warper(rig, backend="gpu")
 
 
-def test_the_rasteriser_is_deterministic_whatever_the_bands(setup):
+def test_the_rasteriser_is_deterministic_whatever_the_bands(setup, small_quads):
     """Bands split the projector rows between threads; each owns its pixels, so the maps are bit-equal
-    (also for many thin bands, whose edges cut merged blocks of quads: a machine with many cores)."""
+    (also for many thin bands, whose edges cut merged blocks of quads: a machine with many cores; and
+    at 320×200, with merged 4×4 blocks)."""
     rig, _, depth, warper = setup
-    args = _mesh_args(warper, depth)
-    one = rasterize_depth_mesh(*args, bands=1)
-    for bands in (2, 7, 13, 50, 101):
-        for a, b in zip(one, rasterize_depth_mesh(*args, bands=bands), strict=True):
-            assert np.array_equal(a, b)
+    for mesh in (warper, small_quads):
+        args = _mesh_args(mesh, depth)
+        one = rasterize_depth_mesh(*args, bands=1)
+        for bands in (2, 7, 13, 50, 101):
+            for a, b in zip(one, rasterize_depth_mesh(*args, bands=bands), strict=True):
+                assert np.array_equal(a, b)
     with pytest.raises(ValueError, match="one shape"):
         rasterize_depth_mesh(args[0], args[1][:-1], *args[2:])
     with pytest.raises(ValueError, match="out"):
@@ -291,26 +293,37 @@ def _mesh_maps(warper, depth, **kwargs):
 
 def _curved_wall(shape, ripples: bool = False, noisy_patches: bool = False):
     """A wall bulging 10 cm towards the camera; with 2 cm ripples (too curved to merge at the default
-    tolerance); with patches of 3 mm sensor noise in a checkerboard (so that merged blocks meet quads
-    that are not merged all over the image)."""
+    tolerance); with patches of 3 mm sensor noise in a checkerboard of 10-pixel squares (so that merged
+    blocks meet quads that are not merged all over the image, and 4×4 blocks meet 2×2 ones)."""
     h, w = shape
     v, u = np.mgrid[0:h, 0:w] / np.array([h, w]).reshape(2, 1, 1)
     depth = 2.0 - 0.1 * np.sin(np.pi * u) * np.sin(np.pi * v) - ripples * 0.02 * np.sin(32 * np.pi * u)
     if noisy_patches:
-        patches = ((np.arange(h)[:, None] // 12 + np.arange(w)[None, :] // 12) % 2).astype(bool)
+        patches = ((np.arange(h)[:, None] // 10 + np.arange(w)[None, :] // 10) % 2).astype(bool)
         depth = np.where(patches, depth + np.random.default_rng(0).normal(0.0, 0.003, depth.shape), depth)
     return depth.astype(np.float32)
 
 
-def test_merged_blocks_move_no_content_further_than_the_tolerance(setup):
-    """Smooth 2×2 blocks of quads are drawn as one quad: on the bulge they merge (the maps change, a
-    little) and stay within the merge tolerance of the full mesh's (0.01 projector pixels by default,
-    ~0.004 camera pixels here) and light the same pixels. The ripples are too curved for the default;
-    a huge tolerance merges them anyway and their curvature shows."""
-    _, _, _, warper = setup
-    for ripples, tol, low, high in (
-        (False, None, 0.0, 0.005),
-        (True, None, -1.0, 0.005),
+@pytest.fixture(scope="module")
+def small_quads(setup):
+    """The rig with a 320×200 projector, where a depth quad is under a projector pixel across: smooth
+    4×4 blocks of quads merge too (at 960×600 they are too large)."""
+    rig = setup[0]
+    return Warper(rig, projector_size=(320, 200))
+
+
+@pytest.mark.parametrize("projector", ["960x600", "320x200"])
+def test_merged_blocks_move_no_content_further_than_the_tolerance(setup, small_quads, projector):
+    """Smooth blocks of quads are drawn as one quad: on the bulge they merge (the maps change, a little)
+    and stay within the merge tolerance of the full mesh's (0.01 projector pixels by default: ~0.004
+    camera pixels at 960×600, ~0.012 at 320×200, where 4×4 blocks merge) and light the same pixels. The
+    ripples are too curved for the default; a huge tolerance merges them anyway and their curvature
+    shows."""
+    warper = setup[3] if projector == "960x600" else small_quads
+    high = 0.005 if projector == "960x600" else 0.015
+    for ripples, tol, low, top in (
+        (False, None, 0.0, high),
+        (True, None, -1.0, high),
         (True, 1e3, 0.015, 1.0),
     ):
         depth = _curved_wall(CAMERA[::-1], ripples=ripples)
@@ -321,14 +334,27 @@ def test_merged_blocks_move_no_content_further_than_the_tolerance(setup):
             f"ripples {ripples}, merge_tol {tol}: max |Δuv| {moved:.2e} camera px, lit differs on {(lit0 != lit1).sum()} px"
         )
         assert (lit0 != lit1).mean() < 1e-5
-        assert low < moved < high
+        assert low < moved < top
+    # Pixel by pixel: the content moves by at most the tolerance times the local scale of the map (camera
+    # pixels per projector pixel), here where the ripples merge up to the limit of 0.05 projector pixels.
+    depth = _curved_wall(CAMERA[::-1], ripples=True)
+    u0, v0, lit0 = _mesh_maps(warper, depth, merge_tol=-1.0)
+    u1, v1, lit1 = _mesh_maps(warper, depth, merge_tol=0.05)
+    scale = np.sqrt(sum(g**2 for g in (*np.gradient(u0), *np.gradient(v0))))
+    inner = cv2.erode(lit0.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
+    ratio = (np.hypot(u1 - u0, v1 - v0) / (0.05 * scale))[inner & lit1]
+    print(f"merge_tol 0.05: moved / (tol · scale) at most {ratio.max():.3f}")
+    assert 0.3 < ratio.max() <= 1.0
 
 
-def test_no_cracks_where_merged_blocks_meet_unmerged_quads(setup):
-    """Where a merged block meets quads that are not merged, the vertex between them is moved onto the
-    block's edge: no T-junction, so no pixel centre falls between them — even at a tolerance of half
-    a projector pixel, where an unsnapped T-junction would open gaps of up to that width."""
-    _, _, _, warper = setup
+@pytest.mark.parametrize("projector", ["960x600", "320x200"])
+def test_no_cracks_where_merged_blocks_meet_unmerged_quads(setup, small_quads, projector):
+    """Where a merged block meets quads or smaller blocks that are not merged, the vertex between them is
+    moved onto the block's edge: no T-junction, so no pixel centre falls between them — even at a
+    tolerance of half a projector pixel, where an unsnapped T-junction would open gaps of up to that
+    width. At 320×200, 4×4 blocks meet 2×2 blocks and quads, and 2×2 blocks' corners lie on 4×4 blocks'
+    edges."""
+    warper = setup[3] if projector == "960x600" else small_quads
     depth = _curved_wall(CAMERA[::-1], noisy_patches=True)
     for tol in (0.01, 0.5):
         _, _, lit = _mesh_maps(warper, depth, merge_tol=tol)

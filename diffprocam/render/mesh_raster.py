@@ -32,10 +32,13 @@ code (:mod:`~diffprocam.render.box_rows`).
 *Merged blocks.* A quad costs its set-up more than its pixels, so where the surface is
 smooth a 2×2 block of quads is drawn as one quad through its four corners: when every inner vertex
 lies within ``merge_tol`` projector pixels of where the block's quad puts it, which moves no
-projector pixel's content by more than that. The midpoints of merged edges are moved onto the
-edges, so a merged block and a neighbouring quad share their edge exactly (no T-junction cracks).
-On a noise-free or filtered depth image almost every block merges; raw sensor noise (a millimetre
-moves a Kinect's mesh by about a tenth of a projector pixel) keeps the quads.
+projector pixel's content by more than that. Where the quads are smaller than a projector pixel or
+two (a depth image as sharp as the projector), four merged 2×2 blocks are merged again into a 4×4
+block, within the same tolerance, if it spans at most 7 projector pixels (its box then holds at most
+8 × 8 centres, a vector each row). The vertices inside merged edges are moved onto the edges, so a
+merged block and a neighbouring quad or smaller block share their edge exactly (no T-junction
+cracks). On a noise-free or filtered depth image almost every block merges; raw sensor noise (a
+millimetre moves a Kinect's mesh by about a tenth of a projector pixel) keeps the quads.
 
 *Why numba, not XLA.* XLA's CPU backend runs scatters serially at ~40 ns an element, and a hole-free
 z-buffer needs about three fragments per projector pixel (3 M for 1280×800): far over a frame budget.
@@ -55,6 +58,7 @@ from .box_rows import LANES, fill_box_row
 
 _EPS = 1e-4  # slack in pixels: pixel centres on a shared edge are taken by both triangles, never neither
 _MERGE_Z_TOL = 1e-3  # relative depth error a merged block may make (it only orders surfaces)
+_BLOCK4_EXTENT = 7.0  # 4×4 blocks merge only when narrower and shorter (projector pixels): one vector a row
 _BOX_MAX = 64  # quads whose box holds at most this many pixel centres test each one (_fill_box)
 _ROW_MIN = 4  # boxes at least this many centres wide are tested a row at a time (fill_box_row)
 _UNLIT = np.float32(-1e4)  # lookup coordinate of an unlit pixel: far outside, so cv2.remap fills it black
@@ -163,7 +167,7 @@ def _continuous(ok, depth, r0, c0, r1, c1, jump):
 
 @numba.njit(error_model="numpy", _nrt=False)  # see _dropped_quad
 def _corner_square(
-    r, c, sr, sc, pu, pv, pz, merged, snap, depth, ok, jump, orientation, W, y_lo, y_hi, max_extent, sx, sy,
+    r, c, sr, sc, pu, pv, pz, merged, merged4, levels, depth, ok, jump, orientation, W, y_lo, y_hi, max_extent, sx, sy,
     u_max, v_max, map_u, map_v, zbuf, tris, n,
 ):  # fmt: skip
     """The ``½ × ½`` camera square of valid pixel ``(r, c)`` towards ``(r + sr, c + sc)``, on the pixel's
@@ -190,9 +194,9 @@ def _corner_square(
     # Corners 0 (the pixel), 1 (half a pixel along u, towards the square), 2 (along v) and 3, as the mesh
     # quad's a, b, c, d.
     hu, hv = 0.5 * sc / (n1 - c), 0.5 * sr / (n2 - r)
-    x0, y0, z0 = _vertex(pu, pv, pz, merged, snap, r, c)
-    xu, yu, zu = _vertex(pu, pv, pz, merged, snap, r, n1)
-    xv, yv, zv = _vertex(pu, pv, pz, merged, snap, n2, c)
+    x0, y0, z0 = _vertex(pu, pv, pz, merged, merged4, levels, r, c)
+    xu, yu, zu = _vertex(pu, pv, pz, merged, merged4, levels, r, n1)
+    xv, yv, zv = _vertex(pu, pv, pz, merged, merged4, levels, n2, c)
     x1, y1, z1 = x0 + hu * (xu - x0), y0 + hu * (yu - y0), z0 + hu * (zu - z0)
     bx, by, bz = hv * (xv - x0), hv * (yv - y0), hv * (zv - z0)
     x2, y2, z2, x3, y3, z3 = x0 + bx, y0 + by, z0 + bz, x1 + bx, y1 + by, z1 + bz
@@ -244,19 +248,42 @@ def _kept_row(r, pu, pv, depth, ok, jump, orientation, kept):
 
 
 @numba.njit(inline="always", error_model="numpy")
-def _off_chord(qu, qv, qz, rm, cm, r0, c0, r1, c1, tol, z_tol):
-    """Whether vertex ``(rm, cm)`` lies more than ``tol`` projector pixels (``z_tol`` relative in depth)
-    from the midpoint of vertices ``(r0, c0)`` and ``(r1, c1)``."""
+def _chord_offset(qu, qv, qz, rm, cm, r0, c0, r1, c1, z_scale):
+    """How far vertex ``(rm, cm)`` lies from the midpoint of vertices ``(r0, c0)`` and ``(r1, c1)``: the
+    larger of its projector pixel offsets, or its depth offset times ``z_scale`` (pixels per unit of
+    depth) where that is larger."""
     m, a, b = (np.uint64(rm), np.uint64(cm)), (np.uint64(r0), np.uint64(c0)), (np.uint64(r1), np.uint64(c1))
     du = qu[m] - 0.5 * (qu[a] + qu[b])
     dv = qv[m] - 0.5 * (qv[a] + qv[b])
-    z = 0.5 * (qz[a] + qz[b])
-    return (abs(du) > tol) | (abs(dv) > tol) | (abs(qz[m] - z) > z_tol * z)
+    dz = qz[m] - 0.5 * (qz[a] + qz[b])
+    return max(abs(du), abs(dv), abs(dz) * z_scale)
 
 
 @numba.njit(inline="always", error_model="numpy")
-def _merged_row(R, pu, pv, pz, kept, col_lo, col_hi, tol, z_tol, max_extent, merged):
-    """Which 2×2 blocks of kept quads in block row ``R`` are drawn as one quad (``merged[R]``).
+def _block_offset(pu, pv, pz, r, c, s, tol, z_tol, limit):
+    """The largest :func:`_chord_offset` of the five vertices at the midpoints of the ``s × s`` block of
+    quads at ``(r, c)`` (its edges' midpoints and its centre, on the diagonal ``(r, c + s)–(r + s, c)``),
+    the centre's first: ``inf`` when the centre alone is more than ``limit`` off (on raw sensor depth,
+    almost every block). Depth counts relative to the block's first corner: ``z_tol`` of it weighs as
+    ``tol`` pixels."""
+    h = s >> 1
+    z_scale = tol / (z_tol * pz[np.uint64(r), np.uint64(c)])
+    centre = _chord_offset(pu, pv, pz, r + h, c + h, r, c + s, r + s, c, z_scale)
+    if not centre <= limit:
+        return np.inf
+    return max(
+        centre,
+        _chord_offset(pu, pv, pz, r, c + h, r, c, r, c + s, z_scale),
+        _chord_offset(pu, pv, pz, r + s, c + h, r + s, c, r + s, c + s, z_scale),
+        _chord_offset(pu, pv, pz, r + h, c, r, c, r + s, c, z_scale),
+        _chord_offset(pu, pv, pz, r + h, c + s, r, c + s, r + s, c + s, z_scale),
+    )
+
+
+@numba.njit(inline="always", error_model="numpy")
+def _merged_row(R, pu, pv, pz, kept, col_lo, col_hi, tol, z_tol, max_extent, merged, offset):
+    """Which 2×2 blocks of kept quads in block row ``R`` are drawn as one quad (``merged[R]``), and how far
+    that moves their inner vertices (``offset[R]``, projector pixels; only where merged).
 
     Block ``(R, C)`` holds quads ``2R, 2R + 1`` × ``2C, 2C + 1``. On a smooth surface its five inner
     vertices (the edge midpoints and the centre, on the merged quad's edges and diagonal) lie within
@@ -271,48 +298,112 @@ def _merged_row(R, pu, pv, pz, kept, col_lo, col_hi, tol, z_tol, max_extent, mer
     merged[R] = False
     for C in range(c_lo, c_hi + 1):
         c = 2 * C
-        # The centre vertex first, alone: on raw sensor depth it is off its chord in almost every block.
-        if _off_chord(pu, pv, pz, r + 1, c + 1, r, c + 2, r + 2, c, tol, z_tol):
+        worst = _block_offset(pu, pv, pz, r, c, 2, tol, z_tol, tol)
+        if not worst <= tol:
             continue
+        offset[R, C] = worst
         merged[R, C] = (
             kept[r, c] & kept[r, c + 1] & kept[r + 1, c] & kept[r + 1, c + 1]
-            & ~_off_chord(pu, pv, pz, r, c + 1, r, c, r, c + 2, tol, z_tol)
-            & ~_off_chord(pu, pv, pz, r + 2, c + 1, r + 2, c, r + 2, c + 2, tol, z_tol)
-            & ~_off_chord(pu, pv, pz, r + 1, c, r, c, r + 2, c, tol, z_tol)
-            & ~_off_chord(pu, pv, pz, r + 1, c + 2, r, c + 2, r + 2, c + 2, tol, z_tol)
-            & ~_off_chord(pu, pv, pz, r + 1, c + 1, r, c + 2, r + 2, c, tol, z_tol)
             & (max(abs(pu[r, c] - pu[r + 2, c + 2]), abs(pu[r, c + 2] - pu[r + 2, c])) < max_extent)
             & (max(abs(pv[r, c] - pv[r + 2, c + 2]), abs(pv[r, c + 2] - pv[r + 2, c])) < max_extent)
         )  # fmt: skip
 
 
 @numba.njit(inline="always", error_model="numpy")
-def _vertex(pu, pv, pz, merged, snap, i, j):
-    """Vertex ``(i, j)`` of the mesh as drawn: where ``snap`` (some blocks are merged), the midpoint of a
-    merged block's edge is moved onto that edge (by less than the merge tolerance).
+def _merged4_row(R4, pu, pv, pz, merged, offset, col_lo, col_hi, tol, z_tol, extent, merged4):
+    """Which 4×4 blocks of quads in row ``R4`` are drawn as one quad (``merged4[R4]``): those whose four
+    2×2 blocks are merged, no wider or taller than ``extent`` projector pixels.
 
-    Where a merged block meets a quad that is not merged, the vertex between them would be a
-    T-junction, and the sliver between the merged edge and the neighbour's two edges a crack of unlit
-    pixel centres; on the straight edge, both sides share it exactly. Worked out per vertex drawn, not
-    in a copy of the mesh: the copy cost 15 % of the rasteriser at 1920×1080.
+    Where the quads are smaller than a projector pixel or two (a depth image as sharp as the projector),
+    a 2×2 block still covers only a few pixel centres, and its set-up costs more than they do; a 4×4
+    block fills a box of up to 8 × 8 centres a vector row at a time. Its inner vertices' offset from
+    its chords is at most the 2×2 blocks' own offset plus that of their corners from the 4×4 block's
+    chords (the 2×2 blocks' triangles each lie within one of the 4×4 block's, on which its model is
+    affine), so the pair must stay within ``tol``.
     """
-    if snap:
-        hb, wb = merged.shape
-        R, C = i >> 1, j >> 1
-        if (i & 1) == 0 and (j & 1) == 1:  # on a horizontal block edge: top of block R, bottom of R − 1
-            if C < wb and ((R < hb and merged[R, C]) or (R > 0 and merged[R - 1, C])):
-                return (
-                    np.float32(0.5 * (pu[i, j - 1] + pu[i, j + 1])),
-                    np.float32(0.5 * (pv[i, j - 1] + pv[i, j + 1])),
-                    np.float32(0.5 * (pz[i, j - 1] + pz[i, j + 1])),
-                )
-        elif (i & 1) == 1 and (j & 1) == 0:  # on a vertical block edge: left of block C, right of C − 1
-            if R < hb and ((C < wb and merged[R, C]) or (C > 0 and merged[R, C - 1])):
-                return (
-                    np.float32(0.5 * (pu[i - 1, j] + pu[i + 1, j])),
-                    np.float32(0.5 * (pv[i - 1, j] + pv[i + 1, j])),
-                    np.float32(0.5 * (pz[i - 1, j] + pz[i + 1, j])),
-                )
+    r, R, wb4 = 4 * R4, 2 * R4, merged4.shape[1]
+    c_lo = min(col_lo[r], col_lo[r + 1], col_lo[r + 2], col_lo[r + 3], col_lo[r + 4]) // 4
+    c_hi = min(max(col_hi[r], col_hi[r + 1], col_hi[r + 2], col_hi[r + 3], col_hi[r + 4]) // 4, wb4 - 1)
+    merged4[R4] = False
+    for C4 in range(c_lo, c_hi + 1):
+        c, C = 4 * C4, 2 * C4
+        # Its top edge first, alone: where the quads are a few pixels across, it is already too long.
+        if not (abs(pu[r, c + 4] - pu[r, c]) < extent and abs(pv[r, c + 4] - pv[r, c]) < extent):
+            continue
+        if not (merged[R, C] & merged[R, C + 1] & merged[R + 1, C] & merged[R + 1, C + 1]):
+            continue
+        xs = (pu[r, c], pu[r, c + 4], pu[r + 4, c], pu[r + 4, c + 4])
+        ys = (pv[r, c], pv[r, c + 4], pv[r + 4, c], pv[r + 4, c + 4])
+        if not (max(xs) - min(xs) < extent and max(ys) - min(ys) < extent):
+            continue
+        children = max(offset[R, C], offset[R, C + 1], offset[R + 1, C], offset[R + 1, C + 1])
+        merged4[R4, C4] = _block_offset(pu, pv, pz, r, c, 4, tol, z_tol, tol - children) + children <= tol
+
+
+@numba.njit(inline="always", error_model="numpy")
+def _block_edge(merged, s, i, j):
+    """Whether vertex ``(i, j)`` lies inside an edge (not at a corner) of a merged ``s × s`` block
+    (``merged``: its blocks): 1 on a horizontal edge, 2 on a vertical one, else 0."""
+    hb, wb = merged.shape
+    m = s - 1
+    R, C = i // s, j // s
+    if (i & m) == 0 and (j & m) != 0:  # on a horizontal block edge: top of block R, bottom of R − 1
+        if C < wb and ((R < hb and merged[R, C]) or (R > 0 and merged[R - 1, C])):
+            return 1
+    elif (i & m) != 0 and (j & m) == 0:  # on a vertical block edge: left of block C, right of C − 1
+        if R < hb and ((C < wb and merged[R, C]) or (C > 0 and merged[R, C - 1])):
+            return 2
+    return 0
+
+
+@numba.njit(inline="always", error_model="numpy")
+def _on_edge(pu, pv, pz, i0, j0, i1, j1, t):
+    """The point a fraction ``t`` of the way from vertex ``(i0, j0)`` to vertex ``(i1, j1)``."""
+    return (
+        np.float32(pu[i0, j0] + t * (pu[i1, j1] - pu[i0, j0])),
+        np.float32(pv[i0, j0] + t * (pv[i1, j1] - pv[i0, j0])),
+        np.float32(pz[i0, j0] + t * (pz[i1, j1] - pz[i0, j0])),
+    )
+
+
+@numba.njit(inline="always", error_model="numpy")
+def _vertex4(pu, pv, pz, merged4, levels, i, j):
+    """Vertex ``(i, j)``, moved onto the edge of a merged 4×4 block it lies inside (``levels == 4``)."""
+    edge = _block_edge(merged4, 4, i, j) if levels == 4 else 0
+    if edge == 1:
+        return _on_edge(pu, pv, pz, i, j & ~3, i, (j & ~3) + 4, 0.25 * (j & 3))
+    if edge == 2:
+        return _on_edge(pu, pv, pz, i & ~3, j, (i & ~3) + 4, j, 0.25 * (i & 3))
+    return pu[i, j], pv[i, j], pz[i, j]
+
+
+@numba.njit(error_model="numpy", _nrt=False)  # not inlined: its seven call sites tripled the compile time
+def _snapped_vertex(pu, pv, pz, merged, merged4, levels, i, j):
+    """Vertex ``(i, j)`` moved onto the edge of the merged block it lies inside (see :func:`_vertex`)."""
+    if levels == 4 and _block_edge(merged4, 4, i, j):
+        return _vertex4(pu, pv, pz, merged4, levels, i, j)
+    edge = _block_edge(merged, 2, i, j)
+    i0, j0, i1, j1 = (i, j - 1, i, j + 1) if edge == 1 else (i - 1, j, i + 1, j)
+    x0, y0, z0 = _vertex4(pu, pv, pz, merged4, levels, i0, j0)
+    x1, y1, z1 = _vertex4(pu, pv, pz, merged4, levels, i1, j1)
+    return np.float32(0.5 * (x0 + x1)), np.float32(0.5 * (y0 + y1)), np.float32(0.5 * (z0 + z1))
+
+
+@numba.njit(inline="always", error_model="numpy")
+def _vertex(pu, pv, pz, merged, merged4, levels, i, j):
+    """Vertex ``(i, j)`` of the mesh as drawn: where blocks are merged (``levels``: 1 none, 2 some 2×2
+    blocks, 4 some 4×4 ones too), a vertex inside a merged block's edge is moved onto that edge (by less
+    than the merge tolerance).
+
+    Where a merged block meets a quad or smaller block that is not merged, the vertex between them
+    would be a T-junction, and the sliver between the merged edge and the neighbour's two edges a crack
+    of unlit pixel centres; on the straight edge, both sides share it exactly. A 4×4 block's corners
+    never move; a 2×2 block's may lie inside a 4×4 block's edge, and its edges run between its corners
+    as drawn. Worked out per vertex drawn, not in a copy of the mesh: the copy cost 15 % of the
+    rasteriser at 1920×1080.
+    """
+    if levels >= 2 and ((levels == 4 and _block_edge(merged4, 4, i, j)) or _block_edge(merged, 2, i, j)):
+        return _snapped_vertex(pu, pv, pz, merged, merged4, levels, i, j)
     return pu[i, j], pv[i, j], pz[i, j]
 
 
@@ -322,8 +413,8 @@ def _vertex(pu, pv, pz, merged, snap, i, j):
 # on sensor depth.
 @numba.njit(error_model="numpy", _nrt=False)
 def _dropped_quad(
-    r, c, pu, pv, pz, merged, snap, depth, ok, jump, orientation, W, y_lo, y_hi, max_extent, sx, sy, u_max, v_max,
-    map_u, map_v, zbuf, tris,
+    r, c, pu, pv, pz, merged, merged4, levels, depth, ok, jump, orientation, W, y_lo, y_hi, max_extent, sx, sy,
+    u_max, v_max, map_u, map_v, zbuf, tris,
 ):  # fmt: skip
     """The corner squares of the valid vertices of dropped quad ``(r, c)`` (−1 and ``h − 1``/``w − 1``:
     the half-pixel border): small ones filled, larger ones written to ``tris``; returns their triangle
@@ -335,8 +426,8 @@ def _dropped_quad(
             rr, cc = r + dr, c + dc
             if 0 <= rr < h and 0 <= cc < w and ok[rr, cc]:
                 n = _corner_square(
-                    rr, cc, 1 - 2 * dr, 1 - 2 * dc, pu, pv, pz, merged, snap, depth, ok, jump, orientation, W, y_lo,
-                    y_hi, max_extent, sx, sy, u_max, v_max, map_u, map_v, zbuf, tris, n,
+                    rr, cc, 1 - 2 * dr, 1 - 2 * dc, pu, pv, pz, merged, merged4, levels, depth, ok, jump, orientation, W,
+                    y_lo, y_hi, max_extent, sx, sy, u_max, v_max, map_u, map_v, zbuf, tris, n,
                 )  # fmt: skip
     return n
 
@@ -556,51 +647,66 @@ def _unlit_row(y, map_u, map_v, zbuf):
         map_v[row, col] = _UNLIT
 
 
+@numba.njit(inline="always", error_model="numpy")
+def _is_merged(merged, R, C):
+    """Whether block ``(R, C)`` (non-negative) exists and is merged."""
+    return R < merged.shape[0] and C < merged.shape[1] and merged[np.uint64(R), np.uint64(C)]
+
+
 @numba.njit(error_model="numpy")
 def _rasterize_band(
-    pu, pv, pz, depth, ok, kept, merged, snap, row_lo, row_hi, col_lo, col_hi, jump, orientation, W, y_lo, y_hi,
-    max_extent, sx, sy, u_max, v_max, map_u, map_v, zbuf,
+    pu, pv, pz, depth, ok, kept, merged, merged4, levels, row_lo, row_hi, col_lo, col_hi, jump, orientation, W,
+    y_lo, y_hi, max_extent, sx, sy, u_max, v_max, map_u, map_v, zbuf,
 ):  # fmt: skip
     """Every quad, merged block (drawn at its first quad) or half-pixel corner square of the mesh that
     reaches projector rows ``[y_lo, y_hi)``, z-buffered, in mesh order (ties in depth keep the first);
-    ``snap``: whether any block is merged (see :func:`_vertex`)."""
+    ``levels``: the largest merged blocks (see :func:`_vertex`)."""
     h, w = depth.shape
-    hb, wb = merged.shape
     polys = np.empty((8, _RECORD))
     # Rows are initialised just before the first quad row that can reach them, not all at the start: a
     # band's 6 MB of z-buffer and maps would leave the core's L2 cache before they are drawn, and every
     # first touch would wait on memory (with vector rows, 10 % of the rasteriser on Kinect frames).
     ready = np.zeros(y_hi - y_lo, np.bool_)
     for r in range(-1, h):  # quad row r: depth rows r and r + 1; −1 and h − 1: the border's half pixel
-        ra, rb, rc = max(r, 0), min(r + 1, h - 1), min(r + 2, h - 1)
-        lo = min(row_lo[ra], row_lo[rb], row_lo[rc])
-        hi = max(row_hi[ra], row_hi[rb], row_hi[rc])
+        # A quad that lights a pixel spans at most max_extent, so its vertices are near pixels: it lies
+        # within their rows, and a merged block (drawn at quad row r) within those of rows r to r + levels.
+        # (Corner squares reach up to max_extent beyond.)
+        lo, hi = np.inf, -np.inf
+        for i in range(max(r, 0), min(r + max(levels, 2), h - 1) + 1):
+            lo, hi = min(lo, row_lo[i]), max(hi, row_hi[i])
         if lo - max_extent > y_hi or hi + max_extent < y_lo:
             continue  # no quad or corner square of these rows reaches the band
-        # A quad that lights a pixel spans at most max_extent, so its vertices are near pixels: it lies
-        # within their rows, and a merged block (drawn at quad row r) within those of rows r to r + 2.
-        # (Corner squares reach up to max_extent beyond.)
         quads = lo <= y_hi and hi >= y_lo
         for y in range(max(int(lo - max_extent), y_lo), min(int(hi + max_extent) + 1, y_hi)):
             if not ready[y - y_lo]:
                 _unlit_row(y, map_u, map_v, zbuf)
                 ready[y - y_lo] = True
         # Quads c − 1 and c share the pixels of column c: those holding a near pixel.
-        for c in range(max(min(col_lo[ra], col_lo[rb]) - 1, -1), min(max(col_hi[ra], col_hi[rb]), w - 1) + 1):
+        ra, rb = max(r, 0), min(r + 1, h - 1)
+        c, c_end = max(min(col_lo[ra], col_lo[rb]) - 1, -1), min(max(col_hi[ra], col_hi[rb]), w - 1) + 1
+        while c < c_end:
             # Unsigned indices where they cannot be negative: no wrap-around test per access.
             if 0 <= r < h - 1 and 0 <= c < w - 1 and kept[np.uint64(r), np.uint64(c)]:
                 if not quads:
+                    c += 1
                     continue
-                block = (r >> 1) < hb and (c >> 1) < wb and merged[np.uint64(r >> 1), np.uint64(c >> 1)]
-                if block and (r | c) & 1:
-                    continue  # drawn with its block
-                s = 2 if block else 1
-                if snap and s == 1:  # a quad may share vertices with a merged block's edges
-                    x0, y0, z0 = _vertex(pu, pv, pz, merged, snap, r, c)
-                    x1, y1, z1 = _vertex(pu, pv, pz, merged, snap, r, c + 1)
-                    x2, y2, z2 = _vertex(pu, pv, pz, merged, snap, r + 1, c)
-                    x3, y3, z3 = _vertex(pu, pv, pz, merged, snap, r + 1, c + 1)
-                else:  # a block's corners are never moved
+                s = 1
+                if levels == 4 and _is_merged(merged4, r >> 2, c >> 2):
+                    if (r | c) & 3:
+                        c = (c | 3) + 1  # drawn with its block, as are the block's next quads in this row
+                        continue
+                    s = 4
+                elif levels >= 2 and _is_merged(merged, r >> 1, c >> 1):
+                    if (r | c) & 1:
+                        c = (c | 1) + 1  # drawn with its block
+                        continue
+                    s = 2
+                if s < levels:  # a quad or 2×2 block may share vertices with a larger block's edges
+                    x0, y0, z0 = _vertex(pu, pv, pz, merged, merged4, levels, r, c)
+                    x1, y1, z1 = _vertex(pu, pv, pz, merged, merged4, levels, r, c + s)
+                    x2, y2, z2 = _vertex(pu, pv, pz, merged, merged4, levels, r + s, c)
+                    x3, y3, z3 = _vertex(pu, pv, pz, merged, merged4, levels, r + s, c + s)
+                else:  # the largest blocks' corners are never moved
                     r0, c0, r1, c1 = np.uint64(r), np.uint64(c), np.uint64(r + s), np.uint64(c + s)
                     x0, y0, z0 = pu[r0, c0], pv[r0, c0], pz[r0, c0]
                     x1, y1, z1 = pu[r0, c1], pv[r0, c1], pz[r0, c1]
@@ -610,38 +716,29 @@ def _rasterize_band(
                 # (another band's, outside the projector, or smaller than a pixel between centres).
                 left, top, right, bottom, boxed = _box(x0, y0, x1, y1, x2, y2, x3, y3, W, y_lo, y_hi)
                 if top > bottom or left > right:
+                    c += 1
                     continue
                 if boxed:  # not many centres: no scan set-up
                     _fill_box(
                         left, top, right, bottom, x0, y0, z0, x1, y1, z1, x2, y2, z2, x3, y3, z3, float(c), float(r),
                         float(s), float(s), sx, sy, u_max, v_max, map_u, map_v, zbuf,
                     )  # fmt: skip
+                    c += 1
                     continue
                 n = _put_quad(
                     polys, 0, x0, y0, z0, x1, y1, z1, x2, y2, z2, x3, y3, z3, float(c), float(r), float(s),
                 )  # fmt: skip
             else:  # a dropped quad (a vertex without depth, a depth jump, seen from behind)
                 n = _dropped_quad(
-                    r, c, pu, pv, pz, merged, snap, depth, ok, jump, orientation, W, y_lo, y_hi, max_extent, sx,
-                    sy, u_max, v_max, map_u, map_v, zbuf, polys,
+                    r, c, pu, pv, pz, merged, merged4, levels, depth, ok, jump, orientation, W, y_lo, y_hi, max_extent,
+                    sx, sy, u_max, v_max, map_u, map_v, zbuf, polys,
                 )  # fmt: skip
             for t in range(n):
                 _fill_polygon(
-                    polys,
-                    np.uint64(t),
-                    orientation,
-                    y_lo,
-                    y_hi,
-                    W,
-                    max_extent,
-                    sx,
-                    sy,
-                    u_max,
-                    v_max,
-                    map_u,
-                    map_v,
+                    polys, np.uint64(t), orientation, y_lo, y_hi, W, max_extent, sx, sy, u_max, v_max, map_u, map_v,
                     zbuf,
-                )
+                )  # fmt: skip
+            c += 1
     for y in range(y_lo, y_hi):
         if not ready[y - y_lo]:
             _unlit_row(y, map_u, map_v, zbuf)
@@ -659,17 +756,28 @@ def _rasterize(
     for r in numba.prange(h):
         _valid_row(r, pu, pv, pz, depth, W, H, max_extent, ok, row_lo, row_hi, col_lo, col_hi)
     kept = np.empty((h - 1, w - 1), np.bool_)
-    merged = np.empty(((h - 1) // 2, (w - 1) // 2), np.bool_)
-    for R in numba.prange(h // 2):  # quad rows 2R and 2R + 1, then block row R
-        for r in range(2 * R, min(2 * R + 2, h - 1)):
+    merged = np.zeros(((h - 1) // 2, (w - 1) // 2), np.bool_)
+    offset = np.empty(merged.shape, np.float32)
+    merged4 = np.zeros(((h - 1) // 4, (w - 1) // 4), np.bool_)
+    extent4 = min(_BLOCK4_EXTENT, max_extent)
+    for R4 in numba.prange((h + 2) // 4):  # quad rows 4R4 to 4R4 + 3, block rows 2R4 and 2R4 + 1, then R4
+        for r in range(4 * R4, min(4 * R4 + 4, h - 1)):
             _kept_row(r, pu, pv, depth, ok, jump, orientation, kept)
-        if R < merged.shape[0]:
-            _merged_row(R, pu, pv, pz, kept, col_lo, col_hi, merge_tol, _MERGE_Z_TOL, max_extent, merged)
-    snap = merged.any()  # raw sensor depth: no block is smooth enough, the mesh is drawn as measured
+        if merge_tol > 0.0:
+            for R in range(2 * R4, min(2 * R4 + 2, merged.shape[0])):
+                _merged_row(
+                    R, pu, pv, pz, kept, col_lo, col_hi, merge_tol, _MERGE_Z_TOL, max_extent, merged, offset
+                )  # fmt: skip
+            if R4 < merged4.shape[0]:
+                _merged4_row(
+                    R4, pu, pv, pz, merged, offset, col_lo, col_hi, merge_tol, _MERGE_Z_TOL, extent4, merged4
+                )  # fmt: skip
+    # Raw sensor depth: no block is smooth enough, the mesh is drawn as measured.
+    levels = 4 if merged4.any() else 2 if merged.any() else 1
     for band in numba.prange(n_bands):
         _rasterize_band(
-            pu, pv, pz, depth, ok, kept, merged, snap, row_lo, row_hi, col_lo, col_hi, jump, orientation, W,
-            band * H // n_bands, (band + 1) * H // n_bands, max_extent, sx, sy, u_max, v_max, map_u, map_v, zbuf,
+            pu, pv, pz, depth, ok, kept, merged, merged4, levels, row_lo, row_hi, col_lo, col_hi, jump, orientation,
+            W, band * H // n_bands, (band + 1) * H // n_bands, max_extent, sx, sy, u_max, v_max, map_u, map_v, zbuf,
         )  # fmt: skip
 
 
@@ -690,7 +798,7 @@ def rasterize_depth_mesh(
     ``content_size``: ``(W_c, H_c)`` of content with another resolution than the depth but the same field
     of view (default ``(w, h)``; coordinates scale about pixel edges: ``(u + ½)·W_c/w − ½``); ``max_extent``: triangles wider or
     taller than this many projector pixels are dropped as stretched; ``merge_tol``: how far (projector
-    pixels) a merged 2×2 block of quads may move the content (negative: never merge); ``bands``: projector row bands, one
+    pixels) a merged block of quads may move the content (0 or negative: never merge); ``bands``: projector row bands, one
     per thread (default: numba's thread count); ``out``: three float32 ``(H, W)`` C-contiguous arrays to
     write into (a real-time caller reuses them: fresh 4 MB buffers cost page faults every frame).
 

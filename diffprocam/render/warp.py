@@ -407,8 +407,9 @@ class Warper:
     ``"jax"`` (:func:`forward_warp_lookup`, for an accelerator), or ``"auto"``: ``"jax"`` where JAX's default
     device is not a CPU. ``cell``, ``steps``: the JAX rasteriser's coarse z-buffer cell, in projector
     pixels (default: the projected size of a depth pixel at the image centre, 2 to 8), and mesh-walk steps.
-    ``merge_tol``: the CPU rasteriser draws smooth 2×2 blocks of quads as one where that moves no content
-    by more than this many projector pixels (negative: never; see :func:`~diffprocam.render.rasterize_depth_mesh`).
+    ``merge_tol``: the CPU rasteriser draws smooth 2×2 (and, where quads are small, 4×4) blocks of quads as
+    one where that moves no content by more than this many projector pixels (0 or negative: never; see
+    :func:`~diffprocam.render.rasterize_depth_mesh`).
 
     Calling ``warper(depth_m, image)`` with ``depth_m`` float32 ``(h, w)`` (metres; 0, NaN and inf
     project nothing) and ``image`` uint8 ``(h, w, 3)`` or ``(H, W, 3)`` of the same field of view returns
