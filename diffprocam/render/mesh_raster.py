@@ -227,12 +227,26 @@ def _corner_square(
 
 
 @numba.njit(inline="always", error_model="numpy")
-def _kept_row(r, pu, pv, depth, ok, jump, orientation, kept):
+def _kept_row(r, pu, pv, depth, ok, col_lo, col_hi, jump, orientation, kept):
     """Which quads of quad row ``r`` are rasterised (``kept[r]``): every vertex measured, no depth jump,
     both triangles facing the projector. A branch-free pass, which the compiler vectorises; deciding
-    per quad inside the rasteriser's loop cost more than the rasterising."""
+    per quad inside the rasteriser's loop cost more than the rasterising.
+
+    Only quads next to a near pixel of depth rows ``r − 1`` to ``r + 2`` are looked at (those the quad walk
+    and the merge test read; the others are not kept): at 1920×1080, half the depth camera's field lies
+    outside the projector's.
+    """
+    h, w = depth.shape
+    lo, hi = w, -1
+    for i in range(max(r - 1, 0), min(r + 2, h - 1) + 1):
+        lo, hi = min(lo, col_lo[i]), max(hi, col_hi[i])
+    lo, hi = max(lo - 2, 0), min(hi + 1, w - 2)
     r0, r1 = np.uint64(r), np.uint64(r + 1)  # unsigned: no wrap-around test per access
-    for c in range(depth.shape[1] - 1):
+    for c in range(lo):
+        kept[r0, np.uint64(c)] = False
+    for c in range(max(hi + 1, lo), w - 1):
+        kept[r0, np.uint64(c)] = False
+    for c in range(lo, hi + 1):
         c0, c1 = np.uint64(c), np.uint64(c + 1)
         za, zb, zc, zd = depth[r0, c0], depth[r0, c1], depth[r1, c0], depth[r1, c1]
         x0, y0, x1, y1 = pu[r0, c0], pv[r0, c0], pu[r0, c1], pv[r0, c1]
@@ -762,7 +776,7 @@ def _rasterize(
     extent4 = min(_BLOCK4_EXTENT, max_extent)
     for R4 in numba.prange((h + 2) // 4):  # quad rows 4R4 to 4R4 + 3, block rows 2R4 and 2R4 + 1, then R4
         for r in range(4 * R4, min(4 * R4 + 4, h - 1)):
-            _kept_row(r, pu, pv, depth, ok, jump, orientation, kept)
+            _kept_row(r, pu, pv, depth, ok, col_lo, col_hi, jump, orientation, kept)
         if merge_tol > 0.0:
             for R in range(2 * R4, min(2 * R4 + 2, merged.shape[0])):
                 _merged_row(
