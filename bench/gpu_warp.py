@@ -5,7 +5,9 @@
 Everything stays on the device: :func:`diffprocam.render.forward_warp_lookup`, the dual-cell →
 image interleave (done by numpy on CPU, where XLA is slow at it) and the bilinear colour lookup
 (``cv2.remap`` on CPU). Frames as in ``bench_warp``; median of 50 calls after 3 warm-ups, each call
-synchronised with ``block_until_ready``.
+synchronised with ``block_until_ready``. In the same run, the CPU warp (the numba rasteriser, on this
+machine's cores) is timed the same way as the baseline, and the device's image is compared with it
+(``tests/test_gpu_warp_script.py`` checks on the CPU that the device pipeline gives the warper's image).
 """
 
 import json
@@ -16,12 +18,18 @@ import time
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from bench.bench_warp import rig_and_frame
 from diffprocam.render import Warper, forward_warp_lookup
 
 
-def _device_warp(warper: Warper):
+GOAL_MS = 1.0  # issue 6: per frame on a GPU
+
+
+def device_warp(warper: Warper):
+    """A jitted ``warp(depth, content) -> projector image`` that runs wholly on JAX's default device: the
+    warper's lookup (:func:`~diffprocam.render.forward_warp_lookup`) and a bilinear colour lookup."""
     W, H = warper.projector_size
 
     @jax.jit
@@ -61,26 +69,44 @@ def _device_warp(warper: Warper):
     return warp
 
 
+def _median_ms(call, runs: int = 50) -> tuple[float, float]:
+    """Median and minimum wall time of ``call()`` in milliseconds, after 3 warm-up calls."""
+    for _ in range(3):
+        call()
+    times = []
+    for _ in range(runs):
+        start = time.perf_counter()
+        call()
+        times.append((time.perf_counter() - start) * 1e3)
+    return statistics.median(times), min(times)
+
+
+def agreement(image: np.ndarray, reference: np.ndarray) -> float:
+    """Fraction of pixels of two ``(H, W, 3)`` uint8 images whose channels all differ by at most 3 levels."""
+    return float((np.abs(image.astype(np.int16) - reference).max(axis=-1) <= 3).mean())
+
+
 def main() -> int:
     results = []
     for camera_size, projector_size in (((512, 424), (1280, 800)), ((1920, 1080), (1920, 1080))):
         rig, depth, content = rig_and_frame(camera_size, projector_size)
-        warper = Warper(rig)
+        warper, cpu_warper = Warper(rig), Warper(rig, backend="cpu")
         with jax.enable_x64(True):
-            warp = _device_warp(warper)
+            warp = device_warp(warper)
             d, c = jax.device_put(depth), jax.device_put(content)
-            for _ in range(3):
-                warp(d, c).block_until_ready()
-            times = []
-            for _ in range(50):
-                start = time.perf_counter()
-                warp(d, c).block_until_ready()
-                times.append((time.perf_counter() - start) * 1e3)
+            median_ms, min_ms = _median_ms(lambda: warp(d, c).block_until_ready())
+            image = np.asarray(warp(d, c))
+        cpu_ms, _ = _median_ms(lambda: cpu_warper(depth, content))
         row = {
             "case": f"{camera_size[0]}x{camera_size[1]} -> {projector_size[0]}x{projector_size[1]}",
             "device": str(jax.devices()[0]),
-            "median_ms": statistics.median(times),
-            "min_ms": min(times),
+            "median_ms": median_ms,
+            "min_ms": min_ms,
+            "goal_ms": GOAL_MS,
+            "met": median_ms <= GOAL_MS,
+            "cpu_warp_median_ms": cpu_ms,
+            "ratio_vs_cpu": cpu_ms / median_ms,
+            "agreement_with_cpu": agreement(image, cpu_warper(depth, content)),
             "cell": warper.cell,
         }
         print(row, flush=True)
