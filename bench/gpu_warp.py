@@ -23,7 +23,6 @@ import numpy as np
 from bench.bench_warp import rig_and_frame
 from diffprocam.render import Warper, forward_warp_lookup
 
-
 GOAL_MS = 1.0  # issue 6: per frame on a GPU
 
 
@@ -86,29 +85,34 @@ def agreement(image: np.ndarray, reference: np.ndarray) -> float:
     return float((np.abs(image.astype(np.int16) - reference).max(axis=-1) <= 3).mean())
 
 
+def _case(camera_size, projector_size) -> dict:
+    """One frame size: the device warp's time, the CPU warp's in the same run, and their agreement."""
+    rig, depth, content = rig_and_frame(camera_size, projector_size)
+    warper, cpu_warper = Warper(rig), Warper(rig, backend="cpu")
+    with jax.enable_x64(True):
+        warp = device_warp(warper)
+        d, c = jax.device_put(depth), jax.device_put(content)
+        median_ms, min_ms = _median_ms(lambda: warp(d, c).block_until_ready())
+        image = np.asarray(warp(d, c))
+    cpu_ms, _ = _median_ms(lambda: cpu_warper(depth, content))
+    return {
+        "case": f"{camera_size[0]}x{camera_size[1]} -> {projector_size[0]}x{projector_size[1]}",
+        "device": str(jax.devices()[0]),
+        "median_ms": median_ms,
+        "min_ms": min_ms,
+        "goal_ms": GOAL_MS,
+        "met": median_ms <= GOAL_MS,
+        "cpu_warp_median_ms": cpu_ms,
+        "ratio_vs_cpu": cpu_ms / median_ms,
+        "agreement_with_cpu": agreement(image, cpu_warper(depth, content)),
+        "cell": warper.cell,
+    }
+
+
 def main() -> int:
     results = []
     for camera_size, projector_size in (((512, 424), (1280, 800)), ((1920, 1080), (1920, 1080))):
-        rig, depth, content = rig_and_frame(camera_size, projector_size)
-        warper, cpu_warper = Warper(rig), Warper(rig, backend="cpu")
-        with jax.enable_x64(True):
-            warp = device_warp(warper)
-            d, c = jax.device_put(depth), jax.device_put(content)
-            median_ms, min_ms = _median_ms(lambda: warp(d, c).block_until_ready())
-            image = np.asarray(warp(d, c))
-        cpu_ms, _ = _median_ms(lambda: cpu_warper(depth, content))
-        row = {
-            "case": f"{camera_size[0]}x{camera_size[1]} -> {projector_size[0]}x{projector_size[1]}",
-            "device": str(jax.devices()[0]),
-            "median_ms": median_ms,
-            "min_ms": min_ms,
-            "goal_ms": GOAL_MS,
-            "met": median_ms <= GOAL_MS,
-            "cpu_warp_median_ms": cpu_ms,
-            "ratio_vs_cpu": cpu_ms / median_ms,
-            "agreement_with_cpu": agreement(image, cpu_warper(depth, content)),
-            "cell": warper.cell,
-        }
+        row = _case(camera_size, projector_size)
         print(row, flush=True)
         results.append(row)
     if os.environ.get("OUT"):
