@@ -260,6 +260,27 @@ def test_reused_buffers_are_overwritten_everywhere(setup):
     assert np.array_equal(np.argwhere(fresh[0] > -1e3), np.argwhere(np.ones((9, 9))) + [8, 2])
 
 
+def test_frames_finished_with_reused_images_are_independent(setup):
+    """``finish`` reuses its four-channel images from frame to frame: a returned frame is the caller's
+    own (the next frame does not write into it), content of another size gets buffers of its size, and
+    two frames prepared before either is finished come out as each would alone."""
+    rig, _, depth, warper = setup
+    fresh = Warper(rig)
+    a = ws.content_image(*CAMERA)
+    b = np.ascontiguousarray(a[::-1])
+    big = cv2.resize(a, (2 * CAMERA[0], 2 * CAMERA[1]), interpolation=cv2.INTER_LINEAR)
+    expected = [fresh(depth, image) for image in (a, b, big)]
+    first = warper(depth, a)
+    kept = first.copy()
+    outputs = [first, warper(depth, b), warper(depth, big)]
+    assert np.array_equal(first, kept)
+    for got, want in zip(outputs, expected, strict=True):
+        assert np.array_equal(got, want)
+    pending = [warper.prepare(depth, image) for image in (b, a)]
+    for prepared, want in zip(pending, expected[1::-1], strict=True):
+        assert np.array_equal(warper.finish(prepared), want)
+
+
 def test_a_quad_stretched_far_past_the_image_edge_lights_nothing():
     """One quad of a 2×2 mesh reaches 1000 projector pixels beyond the left edge (a surface seen almost
     edge-on by the projector): only three pixel columns of it fall in the image, few enough to be

@@ -457,6 +457,8 @@ class Warper:
         W, H = self.projector_size
         self._zbuf = np.empty((H, W), np.float32)
         self._free_maps: list[tuple[np.ndarray, np.ndarray]] = []  # lookup maps of finished frames
+        # finish's four-channel images of finished frames, by shape
+        self._free_rgba: dict[tuple[int, ...], list[np.ndarray]] = {}
 
     def _probe(self) -> tuple[float, float]:
         """Projected size of a depth pixel and the mesh orientation, for a plane 2 m in front of the camera."""
@@ -509,12 +511,30 @@ class Warper:
         """The projector image of a :meth:`prepare` d frame (its maps go back to the warper for reuse)."""
         # Unlit pixels carry −10⁴: far outside, so the constant (black) border fills them. OpenCV's
         # remap is 1.5–2.5× faster on four channels than on three; the padding costs a tenth of that.
-        out = cv2.remap(
-            cv2.cvtColor(prepared.image, cv2.COLOR_RGB2RGBA), prepared.map_u, prepared.map_v, cv2.INTER_LINEAR,
-            borderMode=cv2.BORDER_CONSTANT, borderValue=0,
-        )  # fmt: skip
-        self._release(prepared)
-        return cv2.cvtColor(out, cv2.COLOR_RGBA2RGB)
+        # The four-channel images are reused from frame to frame: fresh ones cost 3–8 % of this step.
+        content = self._borrow_rgba(prepared.image.shape[:2])
+        sampled = self._borrow_rgba(prepared.map_u.shape)
+        try:
+            cv2.cvtColor(prepared.image, cv2.COLOR_RGB2RGBA, dst=content)
+            cv2.remap(
+                content, prepared.map_u, prepared.map_v, cv2.INTER_LINEAR, dst=sampled,
+                borderMode=cv2.BORDER_CONSTANT, borderValue=0,
+            )  # fmt: skip
+            self._release(prepared)
+            return cv2.cvtColor(sampled, cv2.COLOR_RGBA2RGB)
+        finally:
+            for image in (content, sampled):
+                free = self._free_rgba.setdefault(image.shape, [])
+                if len(free) < 2:
+                    free.append(image)
+
+    def _borrow_rgba(self, size: tuple[int, int]) -> np.ndarray:
+        """A uint8 ``(h, w, 4)`` image for :meth:`finish`: a finished frame's, or a new one (two frames may be
+        finished at once; ``list.pop`` hands each buffer to one of them)."""
+        try:
+            return self._free_rgba.get((*size, 4), []).pop()
+        except IndexError:
+            return np.empty((*size, 4), np.uint8)
 
     def __call__(self, depth_m, image) -> np.ndarray:
         return self.finish(self.prepare(depth_m, image))
