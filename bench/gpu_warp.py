@@ -1,6 +1,10 @@
 """GPU check for the forward warp (issue 6: ≤ 1 ms per frame on a GPU). Run on a machine with a GPU:
 
     .venv/bin/python -m bench.gpu_warp            # prints one line per case; JSON to $OUT/gpu_warp.json if set
+    PYTHONPATH=. python3 -m bench.gpu_warp        # on a lent device machine, whose python3 has JAX for CUDA
+
+Each case prints ``median_ms`` on the device against ``goal_ms``, the CPU warp's median in the same run
+and the share of pixels within 3 levels of the CPU warp's image (the two rasterisers differ at edges).
 
 Everything stays on the device: :func:`diffprocam.render.forward_warp_lookup`, the dual-cell →
 image interleave (done by numpy on CPU, where XLA is slow at it) and the bilinear colour lookup
