@@ -17,14 +17,13 @@ machine's cores) is timed the same way as the baseline, and the device's image i
 import json
 import os
 import pathlib
-import statistics
-import time
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
 from bench.bench_warp import rig_and_frame
+from bench.timing import median_ms
 from diffprocam.render import Warper, forward_warp_lookup
 
 GOAL_MS = 1.0  # issue 6: per frame on a GPU
@@ -72,18 +71,6 @@ def device_warp(warper: Warper):
     return warp
 
 
-def _median_ms(call, runs: int = 50) -> tuple[float, float]:
-    """Median and minimum wall time of ``call()`` in milliseconds, after 3 warm-up calls."""
-    for _ in range(3):
-        call()
-    times = []
-    for _ in range(runs):
-        start = time.perf_counter()
-        call()
-        times.append((time.perf_counter() - start) * 1e3)
-    return statistics.median(times), min(times)
-
-
 def agreement(image: np.ndarray, reference: np.ndarray) -> float:
     """Fraction of pixels of two ``(H, W, 3)`` uint8 images whose channels all differ by at most 3 levels."""
     return float((np.abs(image.astype(np.int16) - reference).max(axis=-1) <= 3).mean())
@@ -96,18 +83,17 @@ def _case(camera_size, projector_size) -> dict:
     with jax.enable_x64(True):
         warp = device_warp(warper)
         d, c = jax.device_put(depth), jax.device_put(content)
-        median_ms, min_ms = _median_ms(lambda: warp(d, c).block_until_ready())
+        device_ms = median_ms(lambda: warp(d, c).block_until_ready(), repeats=50, warmup=3)
         image = np.asarray(warp(d, c))
-    cpu_ms, _ = _median_ms(lambda: cpu_warper(depth, content))
+    cpu_ms = median_ms(lambda: cpu_warper(depth, content), repeats=50, warmup=3)
     return {
         "case": f"{camera_size[0]}x{camera_size[1]} -> {projector_size[0]}x{projector_size[1]}",
         "device": str(jax.devices()[0]),
-        "median_ms": median_ms,
-        "min_ms": min_ms,
+        "median_ms": device_ms,
         "goal_ms": GOAL_MS,
-        "met": median_ms <= GOAL_MS,
+        "met": device_ms <= GOAL_MS,
         "cpu_warp_median_ms": cpu_ms,
-        "ratio_vs_cpu": cpu_ms / median_ms,
+        "ratio_vs_cpu": cpu_ms / device_ms,
         "agreement_with_cpu": agreement(image, cpu_warper(depth, content)),
         "cell": warper.cell,
     }
