@@ -4,7 +4,8 @@ Method: a wall at 2 m with two boxes and a disc in front (depth discontinuities,
 depth camera (512×424, 70° field) or a 1920×1080 one, a lens-shifted projector 0.3 m to the side.
 This depth is noise-free: almost every 2×2 block of the mesh is smooth enough to be drawn as one
 quad. The noisy case adds the simulator's depth noise (``kinect_depth_sigma``, 6 mm at 2 m), as the
-live source delivers: no block merges, so it measures the rasteriser quad by quad.
+live source delivers: no block merges, so it measures the rasteriser quad by quad. The direct case
+warps the same frame through the rig's ``diffprocam.direct/1`` matrix (report §4.3) and radial term.
 
 Both warps run on the same frame, in turns (5 rounds of an untimed and 5 timed calls each: the
 virtual machine's speed drifts), after a second of warm-up (compilation, then the machine under
@@ -23,6 +24,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from bench.timing import interleaved_median_ms
+from diffprocam.io import DirectCalibration
 from diffprocam.models import Camera, ProcamRig, Projector, RigidTransform, so3_exp
 from diffprocam.render import Warper, kinect_depth_sigma
 
@@ -96,13 +98,28 @@ class SplatBaseline:
         return out
 
 
-def _case(camera_size, projector_size, name, noisy=False) -> dict:
+def direct_calibration(rig: ProcamRig) -> DirectCalibration:
+    """The rig as a ``diffprocam.direct/1`` file holds it: the report's ``M = K_p [R K_c⁻¹ | t]`` (the depth
+    camera's distortion left out, as the direct model does) and the projector's ``k₁`` as the radial term
+    about its principal point, scaled by its focal length (OpenCV's radial model)."""
+    camera, projector = rig.camera, rig.projector
+    R, t = np.asarray(rig.T_projector_camera.R), np.asarray(rig.T_projector_camera.t)
+    M = np.asarray(projector.K) @ np.hstack([R @ np.linalg.inv(np.asarray(camera.K)), t[:, None]])
+    radial = {
+        "center": [float(projector.cx), float(projector.cy)],
+        "scale": float(projector.fx),
+        "k": [float(np.asarray(projector.dist)[0])],
+    }
+    return DirectCalibration(M / np.linalg.norm(M), projector.width, projector.height, radial)
+
+
+def _case(camera_size, projector_size, name, noisy=False, direct=False) -> dict:
     rig, depth, content = rig_and_frame(camera_size, projector_size)
     if noisy:  # the simulator's sensor noise (what a live Kinect-like source delivers): no block merges
         sigma = np.asarray(kinect_depth_sigma(jnp.asarray(depth)))
         depth = np.where(depth > 0, depth + sigma * np.random.default_rng(0).normal(size=depth.shape), 0)
         depth = depth.astype(np.float32)
-    warper = Warper(rig)
+    warper = Warper(direct_calibration(rig), camera_size=camera_size) if direct else Warper(rig)
     baseline = SplatBaseline(rig, footprint=warper.cell)
     timed = interleaved_median_ms(
         {"ours": lambda: warper(depth, content), "base": lambda: baseline(depth, content)}
@@ -122,6 +139,7 @@ def run() -> list[dict]:
     return [
         _case((512, 424), (1280, 800), "Kinect v2 depth 512x424 -> projector 1280x800"),
         _case((512, 424), (1280, 800), "same, with the simulator's sensor noise (6 mm at 2 m)", noisy=True),
+        _case((512, 424), (1280, 800), "same, through a direct/1 matrix with a radial term", direct=True),
         _case((1920, 1080), (1920, 1080), "depth 1920x1080 -> projector 1920x1080"),
     ]
 

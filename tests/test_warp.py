@@ -281,6 +281,27 @@ def test_frames_finished_with_reused_images_are_independent(setup):
         assert np.array_equal(warper.finish(prepared), want)
 
 
+def test_depth_in_any_memory_layout_warps_alike(setup):
+    """Depth that XLA cannot read in place (misaligned, strided, float64) is copied into the warper's
+    buffer: the same image as aligned depth, and the caller's array is left as it was."""
+    rig, _, depth, warper = setup
+    content = ws.content_image(*CAMERA)
+    nbytes = depth.nbytes
+    raw = np.empty(nbytes + 128, np.uint8)
+    start = -raw.ctypes.data % 64
+    aligned = raw[start : start + nbytes].view(np.float32).reshape(depth.shape)
+    misaligned = raw[start + 4 : start + 4 + nbytes].view(np.float32).reshape(depth.shape)
+    strided = np.zeros((depth.shape[0], 2 * depth.shape[1]), np.float32)[:, ::2]
+    layouts = {"misaligned": misaligned, "strided": strided, "float64": depth.astype(np.float64)}
+    aligned[...] = depth
+    want = Warper(rig)(aligned, content)
+    for name, layout in layouts.items():
+        layout[...] = depth
+        kept = layout.copy()
+        assert np.array_equal(warper(layout, content), want), name
+        assert np.array_equal(layout, kept, equal_nan=True), name
+
+
 def test_a_quad_stretched_far_past_the_image_edge_lights_nothing():
     """One quad of a 2×2 mesh reaches 1000 projector pixels beyond the left edge (a surface seen almost
     edge-on by the projector): only three pixel columns of it fall in the image, few enough to be

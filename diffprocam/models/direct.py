@@ -82,7 +82,8 @@ class DirectMatrix(eqx.Module):
     ) -> Float[Array, "*batch 2"]:
         """The projector pixel of the pinhole part alone (before the radial term)."""
         h = self.homogeneous(uv, depth)
-        return h[..., :2] / h[..., 2:3]
+        inverse_c = 1.0 / h[..., 2]  # one reciprocal: XLA fuses it into one loop with its users
+        return jnp.stack([h[..., 0] * inverse_c, h[..., 1] * inverse_c], axis=-1)
 
     def distort(self, p: Float[Array, "*batch 2"]) -> Float[Array, "*batch 2"]:
         """Apply the radial term to undistorted projector pixels ``p``."""
@@ -120,20 +121,24 @@ def default_distortion_scale(width: int, height: int) -> float:
 def direct_homogeneous(
     M: Float[Array, "3 4"], uv: Float[Array, "*batch 2"], depth: Float[Array, "*batch"]
 ) -> Float[Array, "*batch 3"]:
-    """``M q`` with ``q = [x_c·d_c, y_c·d_c, d_c, 1]`` for camera pixels ``uv`` and z-depths ``depth``."""
+    """``M q`` with ``q = [x_c·d_c, y_c·d_c, d_c, 1]`` for camera pixels ``uv`` and z-depths ``depth``.
+
+    Written out per row, not as a matrix product: on images, XLA on CPU then computes this and what
+    follows in one loop (a product of ``(..., 4)`` by ``4×3`` is a separate, slow loop of its own).
+    """
     depth = jnp.asarray(depth, dtype=M.dtype)
-    q = jnp.concatenate([uv * depth[..., None], depth[..., None], jnp.ones_like(depth)[..., None]], axis=-1)
-    return q @ M.T
+    x, y = uv[..., 0] * depth, uv[..., 1] * depth
+    return jnp.stack([M[i, 0] * x + M[i, 1] * y + M[i, 2] * depth + M[i, 3] for i in range(3)], axis=-1)
 
 
 def radial_distort(
     p: Float[Array, "*batch 2"], center: Float[Array, " 2"], scale: Float[Array, ""], k: Float[Array, " m"]
 ) -> Float[Array, "*batch 2"]:
     """``c + (p − c)(1 + k₁ r² + k₂ r⁴ + …)`` with ``r = |p − c| / scale``; the identity for empty ``k``."""
-    center = jnp.reshape(center, (1,) * (p.ndim - 1) + (2,))
-    d = p - center
-    r2 = jnp.sum(d * d, axis=-1, keepdims=True) / scale**2
+    # Per coordinate, not on (..., 2) arrays: XLA's CPU loops are slow on a short minor axis.
+    dx, dy = p[..., 0] - center[0], p[..., 1] - center[1]
+    r2 = (dx * dx + dy * dy) / scale**2
     poly = jnp.zeros_like(r2)
     for i in reversed(range(k.shape[0])):  # Horner: k1 r² + k2 r⁴ + …
         poly = (poly + k[i]) * r2
-    return center + d * (1.0 + poly)
+    return jnp.stack([center[0] + dx * (1.0 + poly), center[1] + dy * (1.0 + poly)], axis=-1)

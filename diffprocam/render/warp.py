@@ -46,6 +46,7 @@ from jaxtyping import Array, Float
 from ..models import Camera, DirectMatrix, Projector, RigidTransform
 from .mesh_raster import rasterize_depth_mesh
 
+_XLA_ALIGNMENT = 64  # bytes: XLA on CPU reads numpy arrays aligned to this in place
 _INSIDE_EPS = 1e-4  # barycentric slack: neighbouring triangles share edges, so no pixel falls between
 
 
@@ -69,27 +70,31 @@ class RigMapping(eqx.Module):
         R, t = self.T_projector_camera.R, self.T_projector_camera.t
         x, y = self.rays_x * depth, self.rays_y * depth
         xp, yp, zp = (R[i, 0] * x + R[i, 1] * y + R[i, 2] * depth + t[i] for i in range(3))
-        uv = self.projector.pixel_from_normalized(jnp.stack([xp / zp, yp / zp], axis=-1))
+        # One reciprocal, not two divisions: XLA keeps divisions out of shared fusions, so two quotients
+        # became three loops over the image (each re-reading it); this is one (25 % less time on CPU).
+        inverse_z = 1.0 / zp
+        uv = self.projector.pixel_from_normalized(jnp.stack([xp * inverse_z, yp * inverse_z], axis=-1))
         return uv[..., 0], uv[..., 1], zp
 
 
 class DirectMapping(eqx.Module):
     """Camera pixel + z-depth → projector pixel + projector depth (up to scale) through a direct matrix.
 
-    **Fields:** ``pixels``: ``(u, v)`` of every depth pixel, ``(h, w, 2)``; ``matrix``: a
-    :class:`~diffprocam.models.DirectMatrix`; ``output_scale``: ``(sx, sy)`` from the matrix's projector
-    size to the output size (1 unless ``projector_size`` differs from the file's).
+    **Fields:** ``pixels_u``, ``pixels_v``: the column and row of every depth pixel, ``(h, w)`` each (planes,
+    as in :class:`RigMapping`); ``matrix``: a :class:`~diffprocam.models.DirectMatrix`; ``output_scale``:
+    ``(sx, sy)`` from the matrix's projector size to the output size (1 unless ``projector_size`` differs
+    from the file's).
     """
 
-    pixels: Float[Array, "h w 2"]
+    pixels_u: Float[Array, "h w"]
+    pixels_v: Float[Array, "h w"]
     matrix: DirectMatrix
     output_scale: Float[Array, " 2"]
 
     def __call__(self, depth: Float[Array, "h w"]):
-        # DirectMatrix broadcasts its (2,) centre against (..., 2) pixels.
-        with jax.numpy_rank_promotion("allow"):
-            uv = self.matrix(self.pixels, depth)
-            z = self.matrix.projector_depth(self.pixels, depth)
+        pixels = jnp.stack([self.pixels_u, self.pixels_v], axis=-1)
+        uv = self.matrix(pixels, depth)
+        z = self.matrix.projector_depth(pixels, depth)  # the same M q: XLA computes it once
         u = (uv[..., 0] + 0.5) * self.output_scale[0] - 0.5
         return u, (uv[..., 1] + 0.5) * self.output_scale[1] - 0.5, z
 
@@ -133,7 +138,7 @@ def camera_to_projector_mapping(calibration, camera_size=None, projector_size=No
         w, h = (int(s) for s in camera_size)
         u, v = np.meshgrid(np.arange(w, dtype=np.float32), np.arange(h, dtype=np.float32))
         scale = jnp.asarray([out[0] / native[0], out[1] / native[1]], dtype=jnp.float32)
-        return DirectMapping(jnp.asarray(np.stack([u, v], -1)), matrix, scale), out
+        return DirectMapping(jnp.asarray(u), jnp.asarray(v), matrix, scale), out
     rig = calibration.rig if hasattr(calibration, "rig") else calibration
     if not hasattr(rig, "T_projector_camera"):
         raise ValueError(
@@ -385,6 +390,14 @@ def forward_warp_lookup(
     return _per_pixel(found, model, pixel_depth, projector_size, (w, h), cell, max_depth_jump)
 
 
+def _aligned_empty(shape: tuple[int, ...], dtype) -> np.ndarray:
+    """An uninitialised C-contiguous array whose data starts at a multiple of ``_XLA_ALIGNMENT`` bytes."""
+    nbytes = int(np.prod(shape)) * np.dtype(dtype).itemsize
+    raw = np.empty(nbytes + _XLA_ALIGNMENT, np.uint8)
+    start = -raw.ctypes.data % _XLA_ALIGNMENT
+    return raw[start : start + nbytes].view(dtype).reshape(shape)
+
+
 @jax.jit
 def _projector_planes(mapping, depth: Float[Array, "h w"]) -> Float[Array, "3 h w"]:
     """``mapping`` on a depth image whose missing measurements are stood in for (the rasteriser drops
@@ -429,8 +442,8 @@ class Warper:
         self.mapping, self.projector_size = camera_to_projector_mapping(
             calibration, camera_size, projector_size
         )
-        grid = self.mapping.rays_x if isinstance(self.mapping, RigMapping) else self.mapping.pixels
-        h, w = grid.shape[:2]
+        grid = self.mapping.rays_x if isinstance(self.mapping, RigMapping) else self.mapping.pixels_u
+        h, w = grid.shape
         if w < 2 or h < 2:
             raise ValueError(f"camera_size: expected at least 2x2 depth pixels, got {w}x{h}")
         self.camera_size = (w, h)
@@ -456,6 +469,7 @@ class Warper:
         self.backend = backend
         W, H = self.projector_size
         self._zbuf = np.empty((H, W), np.float32)
+        self._depth_in_place = _aligned_empty((h, w), np.float32)  # see _readable_in_place
         self._free_maps: list[tuple[np.ndarray, np.ndarray]] = []  # lookup maps of finished frames
         # finish's four-channel images of finished frames, by shape
         self._free_rgba: dict[tuple[int, ...], list[np.ndarray]] = {}
@@ -548,6 +562,7 @@ class Warper:
                 maps = self._free_maps.pop()
             except IndexError:  # every map pair is in flight: one more (at most one per frame in flight)
                 maps = (np.empty((H, W), np.float32), np.empty((H, W), np.float32))
+            depth = self._readable_in_place(depth)
             pu, pv, pz = np.asarray(_projector_planes(self.mapping, depth))
             u, v, _ = rasterize_depth_mesh(
                 pu, pv, pz, depth, self.projector_size, self.max_depth_jump, self.orientation, content_size,
@@ -564,6 +579,15 @@ class Warper:
         lit = uv[..., :1] > -1e3
         uv = np.where(lit, np.clip((uv + 0.5) * scale - 0.5, 0, np.asarray(content_size, np.float32) - 1), uv)
         return PreparedWarp(np.ascontiguousarray(uv[..., 0]), np.ascontiguousarray(uv[..., 1]), image, None)
+
+    def _readable_in_place(self, depth: np.ndarray) -> np.ndarray:
+        """``depth`` as XLA on CPU reads it without a copy of its own: 64-byte aligned and contiguous, else
+        copied into the warper's buffer (XLA's copy of a misaligned image, numpy's usual alignment for
+        large arrays, costs 2–3× as much as this one)."""
+        if depth.ctypes.data % _XLA_ALIGNMENT == 0 and depth.flags.c_contiguous:
+            return depth
+        np.copyto(self._depth_in_place, depth)
+        return self._depth_in_place
 
     def _release(self, prepared: "PreparedWarp") -> None:
         if prepared.buffers is not None and len(self._free_maps) < 4:
