@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import warp_scenes as ws
 
-from diffprocam.io import DirectCalibration
+from diffprocam.io import DirectCalibration, load
 from diffprocam.models import RigidTransform, so3_exp
 from diffprocam.render import Plane, Warper, rasterize_depth_mesh
 
@@ -36,6 +36,29 @@ def test_matches_ray_cast_ideal_with_occlusions(setup, backend):
     _, lit = warper.lookup(depth)
     assert image.dtype == np.uint8 and image.shape == (PROJECTOR[1], PROJECTOR[0], 3)
     assert 0.03 < (~seen).mean() < 0.5  # the scene really has regions the camera cannot see
+    _assert_matches_ideal(backend, image, ideal, seen, lit)
+
+
+def test_real_roomalive_calibration_warps_like_its_ray_cast_ideal(shared_data):
+    """RoomAlive's real Kinect v2 + 1280×720 projector calibration (depth lens distortion; the projector's
+    principal point above its image, lens shift −0.57) on the scene with occlusions, its real 1920×1080
+    colour frame as the content."""
+    folder = shared_data / "RoomAliveToolkit/calibration1x1"
+    calibration = load(folder / "officeTest.xml")
+    scene = ws.make_scene()
+    depth = ws.render_depth(calibration.rig, scene)
+    content = cv2.cvtColor(cv2.imread(str(folder / "officeTest_0.jpg")), cv2.COLOR_BGR2RGB)
+    warper = Warper(calibration)
+    ideal, seen = ws.ideal_projector_image(calibration.rig, scene, content)
+    image = warper(depth, content)
+    assert image.shape == (720, 1280, 3)
+    assert (~seen).mean() > 0.01  # shadows of the boxes and the ball
+    _assert_matches_ideal("roomalive", image, ideal, seen, warper.lookup(depth)[1])
+
+
+def _assert_matches_ideal(name: str, image, ideal, seen, lit) -> None:
+    """The issue's bar against the ray-cast ideal: ≥ 99.5 % of the pixels the camera sees lit, their mean
+    colour error ≤ 3 levels, ≤ 0.5 % of the image lit where it cannot see; the pictures are saved."""
     coverage = lit[seen].mean()
     colour_error = np.abs(image.astype(float) - ideal)[seen & lit].mean()
     leak = (lit & ~seen).mean()
@@ -46,13 +69,13 @@ def test_matches_ray_cast_ideal_with_occlusions(setup, backend):
     )
     error_map[seen & ~lit] = (0, 0, 255)  # seen but dark: red (RGB)
     error_map[lit & ~seen] = (255, 0, 255)  # lit but unseen: magenta
-    for name, picture in (
+    for kind, picture in (
         ("projector", image),
         ("ideal", ideal.round().astype(np.uint8)),
         ("error", error_map),
     ):
-        cv2.imwrite(str(ARTIFACTS / f"{name}-{backend}.png"), picture[..., ::-1])
-    print(f"{backend}: coverage {coverage:.4%}, colour error {colour_error:.3f}, leak {leak:.4%}")
+        cv2.imwrite(str(ARTIFACTS / f"{kind}-{name}.png"), picture[..., ::-1])
+    print(f"{name}: coverage {coverage:.4%}, colour error {colour_error:.3f}, leak {leak:.4%}")
     assert coverage >= 0.995
     assert colour_error <= 3.0
     assert leak <= 0.005
