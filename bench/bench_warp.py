@@ -25,7 +25,7 @@ import numpy as np
 
 from bench.timing import interleaved_median_ms
 from diffprocam.io import DirectCalibration
-from diffprocam.models import Camera, ProcamRig, Projector, RigidTransform, so3_exp
+from diffprocam.models import Camera, DirectMatrix, ProcamRig, Projector, RigidTransform, so3_exp
 from diffprocam.render import Warper, kinect_depth_sigma
 
 
@@ -99,18 +99,14 @@ class SplatBaseline:
 
 
 def direct_calibration(rig: ProcamRig) -> DirectCalibration:
-    """The rig as a ``diffprocam.direct/1`` file holds it: the report's ``M = K_p [R K_c⁻¹ | t]`` (the depth
-    camera's distortion left out, as the direct model does) and the projector's ``k₁`` as the radial term
-    about its principal point, scaled by its focal length (OpenCV's radial model)."""
-    camera, projector = rig.camera, rig.projector
-    R, t = np.asarray(rig.T_projector_camera.R), np.asarray(rig.T_projector_camera.t)
-    M = np.asarray(projector.K) @ np.hstack([R @ np.linalg.inv(np.asarray(camera.K)), t[:, None]])
-    radial = {
-        "center": [float(projector.cx), float(projector.cy)],
-        "scale": float(projector.fx),
-        "k": [float(np.asarray(projector.dist)[0])],
-    }
-    return DirectCalibration(M / np.linalg.norm(M), projector.width, projector.height, radial)
+    """The rig as a ``diffprocam.direct/1`` file holds it (:meth:`DirectMatrix.from_rig`: the report's
+    ``M = K_p [R K_c⁻¹ | t]`` and the projector's radial distortion), its depth camera's distortion left
+    out: the direct model takes undistorted depth."""
+    camera = rig.camera
+    pinhole = Camera(camera.fx, camera.fy, camera.cx, camera.cy, camera.width, camera.height)
+    return DirectCalibration.from_matrix(
+        DirectMatrix.from_rig(ProcamRig(pinhole, rig.projector, rig.T_projector_camera))
+    )
 
 
 def _case(camera_size, projector_size, name, noisy=False, direct=False) -> dict:

@@ -183,3 +183,36 @@ def test_radial_term_equals_opencv_radial_model_about_the_principal_point():
     X = np.random.default_rng(0).uniform([-0.5, -1.0, 1.0], [0.5, 0.0, 2.0], (50, 3))
     uv_c, d = X[:, :2] / X[:, 2:], X[:, 2]
     np.testing.assert_allclose(model(jnp.asarray(uv_c), jnp.asarray(d)), P.project(jnp.asarray(X)), atol=1e-9)
+
+
+def test_from_rig_is_the_rig_and_refuses_what_it_cannot_represent(tmp_path):
+    """``DirectMatrix.from_rig``: camera pixel + depth → the pixel the rig projects (radial k1, k2, k3), and
+    through a ``direct/1`` file; a distorted depth camera or a tangential projector term is an error."""
+    from diffprocam.io import DirectCalibration, load, save
+    from diffprocam.models import Camera, ProcamRig, Projector, RigidTransform
+
+    camera = Camera(365.0, 364.0, 258.0, 205.0, 512, 424, skew=0.3)
+    projector = Projector.from_throw_ratio(
+        1280, 800, 1.2, lens_shift=(0.03, 0.45), dist=[0.04, -0.02, 0, 0, 0.01]
+    )
+    T = RigidTransform.from_rvec_tvec([0.05, -0.12, 0.02], [-0.25, 0.1, 0.03])
+    rig = ProcamRig(camera, projector, T)
+    X = np.random.default_rng(1).uniform([-0.6, -0.5, 1.0], [0.6, 0.5, 3.0], (200, 3))
+    uv_c = np.asarray(camera.project(jnp.asarray(X)))
+    expected = np.asarray(projector.project(T.apply(jnp.asarray(X))))
+    model = DirectMatrix.from_rig(rig)
+    np.testing.assert_allclose(model(jnp.asarray(uv_c), jnp.asarray(X[:, 2])), expected, atol=1e-8)
+    save(DirectCalibration.from_matrix(model, rms_px=0.0), tmp_path / "direct.json")
+    loaded = load(tmp_path / "direct.json")
+    assert loaded.model == "direct+distortion" and loaded.distortion["k"] == pytest.approx(
+        [0.04, -0.02, 0.01]
+    )
+    reloaded = DirectMatrix.from_distortion_dict(loaded.M, 1280, 800, loaded.distortion)
+    np.testing.assert_allclose(reloaded(jnp.asarray(uv_c), jnp.asarray(X[:, 2])), expected, atol=1e-8)
+    with pytest.raises(ValueError, match="undistort the depth"):
+        DirectMatrix.from_rig(ProcamRig(Camera(365.0, 365.0, 258.0, 205.0, 512, 424, dist=[0.1, 0, 0, 0, 0]),
+                                        projector, T))  # fmt: skip
+    with pytest.raises(ValueError, match="tangential"):
+        DirectMatrix.from_rig(
+            ProcamRig(camera, Projector.from_throw_ratio(1280, 800, 1.2, dist=[0, 0, 1e-3, 0, 0]), T)
+        )

@@ -9,7 +9,7 @@ import pytest
 import warp_scenes as ws
 
 from diffprocam.io import DirectCalibration, load
-from diffprocam.models import RigidTransform, so3_exp
+from diffprocam.models import DirectMatrix, RigidTransform, so3_exp
 from diffprocam.render import Plane, Warper, rasterize_depth_mesh
 
 ARTIFACTS = pathlib.Path(__file__).resolve().parent.parent / "out" / "test-artifacts" / "warp"
@@ -155,14 +155,6 @@ def test_wrong_shape_or_dtype_names_what_was_expected(
         warper(np.ones(depth_shape, depth_dtype), np.zeros(image_shape, image_dtype))
 
 
-def _direct_calibration(rig) -> DirectCalibration:
-    """The report's ``M = K_p [R K_c⁻¹ | t]`` of a distortion-free rig."""
-    K_c, K_p = np.asarray(rig.camera.K), np.asarray(rig.projector.K)
-    R, t = np.asarray(rig.T_projector_camera.R), np.asarray(rig.T_projector_camera.t)
-    M = K_p @ np.hstack([R @ np.linalg.inv(K_c), t[:, None]])
-    return DirectCalibration(M / np.linalg.norm(M), rig.projector.width, rig.projector.height)
-
-
 def test_direct_matrix_warps_like_the_rig_it_came_from(setup):
     rig, scene, _, _ = setup
     pinhole = ws.make_rig(CAMERA, PROJECTOR)
@@ -172,7 +164,7 @@ def test_direct_matrix_warps_like_the_rig_it_came_from(setup):
         pinhole.T_projector_camera,
     )
     depth = ws.render_depth(pinhole, scene)
-    direct = Warper(_direct_calibration(pinhole), camera_size=CAMERA)
+    direct = Warper(DirectCalibration.from_matrix(DirectMatrix.from_rig(pinhole)), camera_size=CAMERA)
     uv_a, lit_a = Warper(pinhole).lookup(depth)
     uv_b, lit_b = direct.lookup(depth)
     assert direct.projector_size == PROJECTOR
@@ -192,7 +184,7 @@ def test_projector_size_rescales_the_output(setup):
 
 def test_direct_matrix_needs_the_camera_size(setup):
     with pytest.raises(ValueError, match="camera_size"):
-        Warper(_direct_calibration(setup[0]))
+        Warper(DirectCalibration(np.eye(3, 4), *PROJECTOR))
 
 
 def test_rejects_a_camera_only_calibration(setup):

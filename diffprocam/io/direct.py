@@ -37,6 +37,14 @@ class DirectCalibration:
     distortion: dict | None = None
     extra: dict | None = None
 
+    @classmethod
+    def from_matrix(cls, matrix, **fields) -> "DirectCalibration":
+        """A file's contents for a :class:`~diffprocam.models.DirectMatrix` (``model`` ``direct`` or
+        ``direct+distortion`` as it has a radial term); ``fields``: fit quality and ``extra``."""
+        model = "direct+distortion" if matrix.has_distortion else "direct"
+        return cls(np.asarray(matrix.M, np.float64), matrix.width, matrix.height, model=model,
+                   distortion=matrix.distortion_dict(), **fields)  # fmt: skip
+
     def __post_init__(self):
         M = np.asarray(self.M, dtype=np.float64)
         if M.shape != (3, 4) or not np.all(np.isfinite(M)):

@@ -106,6 +106,38 @@ class DirectMatrix(eqx.Module):
         }
 
     @classmethod
+    def from_rig(cls, rig, dtype=None) -> "DirectMatrix":
+        """The direct matrix of a calibrated rig (report §4.3): ``M = K_p [R K_c⁻¹ | t]`` with
+        ``T_projector_camera = [R | t]``, and the projector's radial distortion ``k₁, k₂, k₃`` as the
+        radial term about its principal point, scaled by its focal length (the same mapping, exactly).
+
+        **Raises:** ``ValueError`` for what the direct model cannot represent: a depth camera with lens
+        distortion (undistort its depth image first, or fit the matrix to its data with
+        :func:`~diffprocam.fit.fit_direct_matrix`), a projector with tangential or rational distortion,
+        skew, or non-square pixels.
+        """
+        camera, projector = rig.camera, rig.projector
+        if np.any(np.asarray(camera.dist) != 0):
+            raise ValueError(
+                "rig: the direct model takes undistorted depth images, but this depth camera has lens "
+                f"distortion {np.asarray(camera.dist).tolist()}; undistort the depth first or fit the matrix "
+                "to its data (fit_direct_matrix)"
+            )
+        dist = np.zeros(8)
+        dist[: np.asarray(projector.dist).shape[0]] = np.asarray(projector.dist)
+        if np.any(dist[[2, 3, 5, 6, 7]] != 0) or float(projector.skew) != 0 or projector.fx != projector.fy:
+            raise ValueError(
+                "rig: the direct model's radial term has no tangential or rational distortion, skew or "
+                f"non-square pixels; this projector has fx={float(projector.fx)}, fy={float(projector.fy)}, "
+                f"skew={float(projector.skew)}, dist={np.asarray(projector.dist).tolist()}"
+            )
+        R, t = np.asarray(rig.T_projector_camera.R), np.asarray(rig.T_projector_camera.t)
+        M = np.asarray(projector.K) @ np.hstack([R @ np.linalg.inv(np.asarray(camera.K)), t[:, None]])
+        k = np.trim_zeros(dist[[0, 1, 4]], "b")  # k1 r² + k2 r⁴ + k3 r⁶
+        return cls(M / np.linalg.norm(M), projector.width, projector.height, (projector.cx, projector.cy),
+                   projector.fx, k, dtype=dtype)  # fmt: skip
+
+    @classmethod
     def from_distortion_dict(cls, M: ArrayLike, width: int, height: int, distortion: dict | None, dtype=None):
         """Inverse of :meth:`distortion_dict`: build from a file's ``M``, size and ``distortion`` entry."""
         if not distortion:
