@@ -125,7 +125,11 @@ class DirectMatrix(eqx.Module):
             )
         dist = np.zeros(8)
         dist[: np.asarray(projector.dist).shape[0]] = np.asarray(projector.dist)
-        if np.any(dist[[2, 3, 5, 6, 7]] != 0) or float(projector.skew) != 0 or projector.fx != projector.fy:
+        if (
+            np.any(dist[[2, 3, 5, 6, 7]] != 0)
+            or float(projector.skew) != 0
+            or float(projector.fx) != float(projector.fy)
+        ):
             raise ValueError(
                 "rig: the direct model's radial term has no tangential or rational distortion, skew or "
                 f"non-square pixels; this projector has fx={float(projector.fx)}, fy={float(projector.fy)}, "
