@@ -164,9 +164,12 @@ def test_direct_matrix_warps_like_the_rig_it_came_from(setup):
         pinhole.T_projector_camera,
     )
     depth = ws.render_depth(pinhole, scene)
-    direct = Warper(DirectCalibration.from_matrix(DirectMatrix.from_rig(pinhole)), camera_size=CAMERA)
+    matrix = DirectMatrix.from_rig(pinhole)
+    direct = Warper(DirectCalibration.from_matrix(matrix), camera_size=CAMERA)
     uv_a, lit_a = Warper(pinhole).lookup(depth)
     uv_b, lit_b = direct.lookup(depth)
+    for got, want in zip(Warper(matrix, camera_size=CAMERA).lookup(depth), (uv_b, lit_b), strict=True):
+        assert np.array_equal(got, want)  # the model itself warps as its file does
     assert direct.projector_size == PROJECTOR
     assert (lit_a != lit_b).mean() < 1e-3
     both = lit_a & lit_b

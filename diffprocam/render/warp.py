@@ -112,8 +112,9 @@ def camera_to_projector_mapping(calibration, camera_size=None, projector_size=No
     """The per-frame mapping of a calibration, in float32, and the projector size it renders.
 
     **Arguments:** ``calibration``: a ``diffprocam.io.Calibration`` with a projector, a
-    :class:`~diffprocam.models.ProcamRig`, or a ``diffprocam.io.DirectCalibration`` (anything with ``M``,
-    ``projector_width``, ``projector_height`` and optional ``distortion``); ``camera_size``: ``(w, h)`` of
+    :class:`~diffprocam.models.ProcamRig`, a ``diffprocam.io.DirectCalibration`` (anything with ``M``,
+    ``projector_width``, ``projector_height`` and optional ``distortion``) or a
+    :class:`~diffprocam.models.DirectMatrix`; ``camera_size``: ``(w, h)`` of
     the depth images (default: the calibrated camera's; required for a direct matrix); ``projector_size``:
     ``(W, H)`` of the output (default: the calibrated projector's). Sizes other than the calibrated ones
     rescale the intrinsics.
@@ -126,14 +127,14 @@ def camera_to_projector_mapping(calibration, camera_size=None, projector_size=No
             raise ValueError(
                 "camera_size=(w, h): required with a direct matrix, which does not know the depth image size"
             )
-        native = (int(calibration.projector_width), int(calibration.projector_height))
+        if isinstance(calibration, DirectMatrix):  # the model itself, e.g. a fit's
+            native, distortion = (calibration.width, calibration.height), calibration.distortion_dict()
+        else:
+            native = (int(calibration.projector_width), int(calibration.projector_height))
+            distortion = getattr(calibration, "distortion", None)
         out = tuple(int(s) for s in (projector_size or native))
         matrix = DirectMatrix.from_distortion_dict(
-            np.asarray(calibration.M),
-            native[0],
-            native[1],
-            getattr(calibration, "distortion", None),
-            dtype=jnp.float32,
+            np.asarray(calibration.M), *native, distortion, dtype=jnp.float32
         )
         w, h = (int(s) for s in camera_size)
         u, v = np.meshgrid(np.arange(w, dtype=np.float32), np.arange(h, dtype=np.float32))
@@ -410,7 +411,7 @@ class Warper:
 
     **Arguments:** ``calibration``: what ``diffprocam.load`` returns for a ``diffprocam.calibration/1``
     rig (a ``Calibration`` with a projector) or a ``diffprocam.direct/1`` file (a ``DirectCalibration``);
-    a :class:`~diffprocam.models.ProcamRig` works too. ``camera_size``: ``(w, h)`` of the depth images;
+    a :class:`~diffprocam.models.ProcamRig` or a :class:`~diffprocam.models.DirectMatrix` works too. ``camera_size``: ``(w, h)`` of the depth images;
     ``projector_size``: ``(W, H)`` of the output (default: the calibrated projector's).
     ``max_depth_jump``: relative depth range above which a quad of the depth mesh is taken to span an
     occlusion and dropped; by default that of a surface seen at ``max_grazing_deg`` (87°) from the
