@@ -23,7 +23,7 @@ import jax.numpy as jnp
 from jaxtyping import Array, Float, UInt8
 
 from ..models import Camera, ProcamRig, Projector, RigidTransform
-from .scene import Scene, cast_rays, occluded
+from .scene import Scene, cast_rays, dot3, occluded
 
 
 def cast_floats(tree, dtype):
@@ -190,8 +190,8 @@ def trace_geometry(
     p_proj = T_projector_world.apply(hit.point)
     centre = T_projector_world.inverse().t
     to_projector = jnp.broadcast_to(centre, hit.point.shape) - hit.point
-    distance = jnp.linalg.norm(to_projector, axis=-1)
-    cos_incidence = jnp.sum(hit.normal * to_projector, axis=-1) / distance
+    distance = jnp.sqrt(dot3(to_projector, to_projector))
+    cos_incidence = dot3(hit.normal, to_projector) / distance
     z = p_proj[..., 2]
     safe = jnp.where(z > 1e-6, z, 1.0)[..., None]
     xy = p_proj[..., :2] / safe

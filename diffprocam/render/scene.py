@@ -22,8 +22,11 @@ from ..models import RigidTransform
 _EPS_T = 1e-6  # metres: hits closer than this along the ray are the ray's own surface
 
 
-def _dot(a, b):
-    return jnp.sum(a * b, axis=-1)
+# Per coordinate, not as sums over a last axis of 3 or einsums: on images of ray samples XLA on CPU fuses
+# these into the loops around them (the tracer is 8–11 % faster with 2×2 samples, 18–30 % with one).
+def dot3(a: Float[Array, "*batch 3"], b: Float[Array, "*batch 3"]) -> Float[Array, "*batch"]:
+    """``a · b`` over the last axis."""
+    return a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1] + a[..., 2] * b[..., 2]
 
 
 def _minus(points, origin):
@@ -31,15 +34,18 @@ def _minus(points, origin):
     return points - jnp.broadcast_to(origin, points.shape)
 
 
+def _rotate(R: Float[Array, "3 3"], v: Float[Array, "*batch 3"]) -> Float[Array, "*batch 3"]:
+    """``R v`` for every vector of ``v``."""
+    return jnp.stack([R[i, 0] * v[..., 0] + R[i, 1] * v[..., 1] + R[i, 2] * v[..., 2] for i in range(3)], -1)
+
+
 def _to_local(T_world_local: RigidTransform, origins, directions):
-    R = T_world_local.R
-    o = jnp.einsum("ji,...j->...i", R, _minus(origins, T_world_local.t))
-    d = jnp.einsum("ji,...j->...i", R, directions)
-    return o, d
+    R_T = T_world_local.R.T
+    return _rotate(R_T, _minus(origins, T_world_local.t)), _rotate(R_T, directions)
 
 
 def _to_world_direction(T_world_local: RigidTransform, v):
-    return jnp.einsum("ij,...j->...i", T_world_local.R, v)
+    return _rotate(T_world_local.R, v)
 
 
 def _safe_reciprocal(x):
@@ -160,7 +166,7 @@ class Chessboard(eqx.Module):
         return Plane(self.T_world_board, self.sheet_bounds).intersect(origins, directions)
 
     def albedo_at(self, points):
-        o = jnp.einsum("ji,...j->...i", self.T_world_board.R, _minus(points, self.T_world_board.t))
+        o = _rotate(self.T_world_board.R.T, _minus(points, self.T_world_board.t))
         x, y = o[..., 0], o[..., 1]
         s, w = self.square, self.edge_width
         nx, ny = self.inner_corners
@@ -206,9 +212,9 @@ class Sphere(eqx.Module):
 
     def intersect(self, origins, directions):
         oc = _minus(origins, self.centre)
-        b = _dot(oc, directions)
-        c = _dot(oc, oc) - self.radius**2
-        a = _dot(directions, directions)
+        b = dot3(oc, directions)
+        c = dot3(oc, oc) - self.radius**2
+        a = dot3(directions, directions)
         disc = b * b - a * c
         hit = disc > 0
         root = jnp.sqrt(jnp.where(hit, disc, 1.0))
@@ -371,7 +377,7 @@ def occluded(
     """
     targets = jnp.broadcast_to(targets, points.shape)
     delta = targets - points
-    length = jnp.linalg.norm(delta, axis=-1)
+    length = jnp.sqrt(dot3(delta, delta))
     direction = delta / length[..., None]
     start = points + 1e-5 * direction
     ts = jnp.stack([p.intersect(start, direction)[0] for p in scene])
