@@ -146,6 +146,30 @@ def test_direct_defaults_and_model_rules(tmp_path):
         DirectCalibration(M, 640, 480, model="cubic")
 
 
+def test_fit_quality_fields_are_checked_where_records_are_made():
+    """A value in the wrong field (a distortion dict passed where ``rms_px`` goes) is an error at once,
+    not a file that fails to save or reads back wrong; numpy and JAX scalars are numbers."""
+    import jax.numpy as jnp
+
+    M = np.arange(12.0).reshape(3, 4) / 10
+    radial = {"center": [320.0, 240.0], "scale": 500.0, "k": [0.01]}
+    with pytest.raises(ValueError, match="rms_px"):
+        DirectCalibration(M, 640, 480, radial)
+    for bad in (-0.1, float("nan"), "0.4", True):
+        with pytest.raises(ValueError, match="rms_px"):
+            DirectCalibration(M, 640, 480, bad)
+    with pytest.raises(ValueError, match="inliers"):
+        DirectCalibration(M, 640, 480, 0.4, 2.5, 10)
+    with pytest.raises(ValueError, match="at most n"):
+        DirectCalibration(M, 640, 480, 0.4, 11, 10)
+    with pytest.raises(ValueError, match="'center', 'scale' and 'k'"):
+        DirectCalibration(M, 640, 480, model="direct+distortion", distortion={"k": [0.01]})
+    with pytest.raises(ValueError, match="n:"):
+        TrifocalCalibration(np.zeros((3, 3, 3)), np.zeros((3, 3, 4)), 0.1, 5, -1)
+    ok = DirectCalibration(M, 640, 480, jnp.float32(0.4), np.int64(9), 10, "direct+distortion", radial)
+    assert ok.rms_px == pytest.approx(0.4)
+
+
 def test_trifocal_round_trip(tmp_path):
     rng = np.random.default_rng(0)
     tri = TrifocalCalibration(
@@ -198,12 +222,14 @@ def test_capture_round_trip(tmp_path):
 
 
 def test_saving_nonfinite_values_writes_nothing(tmp_path):
-    path = tmp_path / "direct.json"
     with pytest.raises(ValueError):
         DirectCalibration(np.full((3, 4), np.nan), 640, 480)
-    direct = DirectCalibration(np.ones((3, 4)), 640, 480, rms_px=float("nan"))
+    with pytest.raises(ValueError, match="rms_px"):
+        DirectCalibration(np.ones((3, 4)), 640, 480, rms_px=float("nan"))
+    rig = rig_calibration()
+    rig.rms_px["camera"] = float("nan")
     with pytest.raises(ValueError, match="non-finite"):
-        save(direct, path)
+        save(rig, tmp_path / "rig.json")
     assert list(tmp_path.iterdir()) == []
 
 

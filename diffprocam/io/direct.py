@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .validate import Field, fit_counts_from_json, fit_counts_to_json
+from .validate import Field, check_fit_counts, fit_counts_from_json, fit_counts_to_json
 
 FORMAT = "diffprocam.direct/1"
 MODELS = ("direct", "affine", "direct+distortion")
@@ -54,6 +54,13 @@ class DirectCalibration:
             raise ValueError(f"model: expected one of {', '.join(MODELS)}, got {self.model!r}")
         if (self.model == "direct+distortion") != (self.distortion is not None):
             raise ValueError("distortion: required for model 'direct+distortion' and only for it")
+        if self.distortion is not None and not (
+            isinstance(self.distortion, dict) and {"center", "scale", "k"} <= set(self.distortion)
+        ):
+            raise ValueError(
+                f"distortion: expected a dict with 'center', 'scale' and 'k', got {self.distortion!r}"
+            )
+        check_fit_counts(self.rms_px, self.inliers, self.n)
 
 
 def _distortion_from_json(field: Field) -> dict:

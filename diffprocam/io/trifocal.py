@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .validate import Field, fit_counts_from_json, fit_counts_to_json
+from .validate import Field, check_fit_counts, fit_counts_from_json, fit_counts_to_json
 
 FORMAT = "diffprocam.trifocal/1"
 
@@ -35,6 +35,7 @@ class TrifocalCalibration:
                     f"{name}: expected a finite {'x'.join(map(str, shape))} array, got {value.shape}"
                 )
             object.__setattr__(self, name, value)
+        check_fit_counts(self.rms_px, self.inliers, self.n)
 
 
 def trifocal_from_json(root: Field) -> TrifocalCalibration:

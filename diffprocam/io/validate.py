@@ -204,6 +204,23 @@ def fit_counts_from_json(root: Field) -> tuple[float | None, int | None, int | N
     return rms, inliers, n
 
 
+def check_fit_counts(rms_px, inliers, n) -> None:
+    """A record's fit quality as its constructor gets it: ``rms_px`` a finite real number ≥ 0, ``inliers``
+    and ``n`` integers ≥ 0 with ``inliers ≤ n``, each optional (``ValueError`` naming the field otherwise).
+    numpy and JAX scalars count as numbers."""
+
+    def scalar_of(value, kinds: str) -> bool:  # a 0-d number of these numpy kinds (bools are not)
+        return hasattr(value, "__float__") and np.ndim(value) == 0 and np.asarray(value).dtype.kind in kinds
+
+    if rms_px is not None and not (scalar_of(rms_px, "iuf") and math.isfinite(float(rms_px)) and rms_px >= 0):
+        raise ValueError(f"rms_px: expected a finite number >= 0 (pixels) or None, got {rms_px!r}")
+    for name, value in (("inliers", inliers), ("n", n)):
+        if value is not None and not (scalar_of(value, "iu") and value >= 0):
+            raise ValueError(f"{name}: expected an integer >= 0 or None, got {value!r}")
+    if inliers is not None and n is not None and inliers > n:
+        raise ValueError(f"inliers: expected at most n = {n}, got {inliers}")
+
+
 def fit_counts_to_json(rms_px, inliers, n) -> dict:
     out = {}
     if rms_px is not None:
