@@ -15,7 +15,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from diffprocam.fit.procam_corners import projector_corners  # noqa: E402
-from diffprocam.render import decode_gray, gray_code_patterns  # noqa: E402
+from diffprocam.structured_light import decode_gray, gray_code_patterns  # noqa: E402
 
 from .timing import median_ms  # noqa: E402
 

@@ -7,8 +7,6 @@ gross outliers ≥ 30 px), the same arrays to both, OpenCV's defaults (threshold
 load with ``JAX_COMPILATION_CACHE_DIR``) is reported in the note.
 """
 
-import os
-import sys
 import time
 
 import cv2
@@ -51,8 +49,7 @@ def run() -> list[dict]:
                 "note": f"first call {first:.1f} s",
             }
         )
-    sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "tests"))
-    from direct_rig import sample
+    from tests.direct_rig import sample
 
     c = sample(400, seed=0)
     for model in ("direct", "direct+distortion"):

@@ -15,17 +15,17 @@ import jax.numpy as jnp
 import numpy as np
 
 from diffprocam.models import RigidTransform
-from diffprocam.render import (
+from diffprocam.sim import (
     Chessboard,
     ImagingModel,
     board_scene,
     camera_rays,
     capture,
     default_procam_rig,
-    gray_code_patterns,
     sample_board_poses,
     trace_procam_geometry,
 )
+from diffprocam.structured_light import gray_code_patterns
 
 from .timing import median_ms
 

@@ -7,13 +7,10 @@ jitted. No OpenCV equivalent (OpenCV has no trifocal tensor). Median of 7 after 
 warm-up (compile, or a cache load with ``JAX_COMPILATION_CACHE_DIR``) is reported in the note.
 """
 
-import pathlib
-import sys
 import time
 
 import jax
 
-sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent.parent))
 from diffprocam.fit import fit_trifocal  # noqa: E402
 from diffprocam.models.trifocal import transfer_point, trifocal_from_cameras  # noqa: E402
 from experiments.trifocal_scene import cube_scene  # noqa: E402

@@ -26,7 +26,8 @@ import numpy as np
 from bench.timing import interleaved_median_ms
 from diffprocam.io import DirectCalibration
 from diffprocam.models import Camera, DirectMatrix, ProcamRig, Projector, RigidTransform, so3_exp
-from diffprocam.render import Warper, kinect_depth_sigma
+from diffprocam.render import Warper
+from diffprocam.sim import kinect_depth_sigma
 
 
 def rig_and_frame(camera_size, projector_size):

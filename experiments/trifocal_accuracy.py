@@ -1,6 +1,6 @@
 """Trifocal calibration accuracy: the paper's table and a noise sweep against the maximum-likelihood bound.
 
-Run: ``.venv/bin/python experiments/trifocal_accuracy.py [--trials 100] [--out out/experiments/trifocal]``.
+Run: ``.venv/bin/python -m experiments.trifocal_accuracy [--trials 100] [--out out/experiments/trifocal]``.
 Writes ``table.md``, ``results.json`` and ``noise_sweep.png`` to the output folder; the committed
 ``experiments/trifocal_accuracy.md`` records one run.
 
@@ -23,7 +23,6 @@ import argparse
 import json
 import os
 import pathlib
-import sys
 import time
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
@@ -34,7 +33,6 @@ jax.config.update("jax_enable_x64", True)
 
 import numpy as np  # noqa: E402
 
-sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent.parent))
 from diffprocam.fit.trifocal import TRIFOCAL_METHODS, fit_trifocal, trifocal_reprojection_residuals  # noqa: E402
 from experiments.trifocal_scene import cube_scene, procam_rig_scene  # noqa: E402
 

@@ -1,6 +1,6 @@
 """Stereo pair + projector calibrated through the trifocal tensor, end to end on simulated images.
 
-Run: ``.venv/bin/python experiments/trifocal_rig_sim.py [--scale 1] [--planes 6] [--frames 5]
+Run: ``.venv/bin/python -m experiments.trifocal_rig_sim [--scale 1] [--planes 6] [--frames 5]
 [--out experiments]``. Writes ``trifocal_rig_sim.md`` and two PNGs (``trifocal_rig_sim_corners.png``,
 ``trifocal_rig_sim_spotlight.png``) to the output folder; the committed ``experiments/trifocal_rig_sim.md``
 records one run. ``tests/test_trifocal_rig_sim.py`` runs the same steps on half-size images.
@@ -42,22 +42,21 @@ import cv2  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
-sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent.parent))
 from diffprocam.fit.trifocal_rig import calibrate_trifocal_rig, fit_ellipse, spotlight_ellipse  # noqa: E402
 from diffprocam.models import RigidTransform  # noqa: E402
 from diffprocam.models.trifocal import transfer_point  # noqa: E402
-from diffprocam.render import (  # noqa: E402
+from diffprocam.sim import (  # noqa: E402
     ImagingModel,
     Plane,
     Sphere,
     capture_stereo,
-    checker_pattern,
     default_stereo_procam_rig,
     projector_points_on_plane,
     sample_plane_poses,
     stereo_camera_rays,
     trace_stereo_geometry,
 )
+from diffprocam.structured_light import checker_pattern  # noqa: E402
 
 INNER_CORNERS = (9, 6)
 # Room light for segmenting objects (flat ambient shading, no projector shadows), the projector's
@@ -387,7 +386,7 @@ def _report(args, rig, cal: dict, frames: list[dict], render_s: float) -> str:
     )
     return f"""# Stereo + projector rig through the trifocal tensor, on simulated images
 
-Recorded run of `experiments/trifocal_rig_sim.py --scale {args.scale} --planes {args.planes} --frames {args.frames}`
+Recorded run of `python -m experiments.trifocal_rig_sim --scale {args.scale} --planes {args.planes} --frames {args.frames}`
 ({datetime.date.today().isoformat()}, shared 2-core CPU). The method and the composition are in the script's
 docstring; `tests/test_trifocal_rig_sim.py` runs the same steps at half size.
 

@@ -27,13 +27,13 @@ import numpy as np
 
 import diffprocam
 from diffprocam.models import RigidTransform
-from diffprocam.render import (
+from diffprocam.render import Warper
+from diffprocam.sim import (
     Box,
     ImagingModel,
     Plane,
     RgbdRig,
     Sphere,
-    Warper,
     camera_rays,
     scale_camera,
     shade,

@@ -7,7 +7,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numba.core.errors import TypingError
 
-from diffprocam.render.box_rows import LANES, fill_box_row
+from diffprocam.render._box_rows import LANES, fill_box_row
 
 
 @numba.njit

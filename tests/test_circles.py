@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from diffprocam.render import circle_correspondences, circle_patterns, detect_circles
+from diffprocam.structured_light import circle_correspondences, circle_patterns, detect_circles
 
 PROJECTOR = (320, 240)
 CAMERA = (300, 220)

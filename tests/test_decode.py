@@ -10,8 +10,15 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from diffprocam.cli import main
-from diffprocam.io import CaptureManifest, PatternManifest, save
-from diffprocam.render import decode_gray, decode_quality, gray_code_patterns, separate_direct_global
+from diffprocam.io import save
+from diffprocam.structured_light import (
+    CaptureManifest,
+    PatternManifest,
+    decode_gray,
+    decode_quality,
+    gray_code_patterns,
+    separate_direct_global,
+)
 
 CAMERA = (320, 240)
 PROJECTOR = (256, 192)

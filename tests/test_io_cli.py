@@ -8,17 +8,9 @@ import numpy as np
 import pytest
 
 from diffprocam.cli import main
-from diffprocam.io import (
-    Calibration,
-    CaptureManifest,
-    DirectCalibration,
-    PatternImage,
-    PatternManifest,
-    TrifocalCalibration,
-    load,
-    save,
-)
+from diffprocam.io import Calibration, DirectCalibration, TrifocalCalibration, load, save
 from diffprocam.models import Camera, Projector, RigidTransform
+from diffprocam.structured_light import CaptureManifest, PatternImage, PatternManifest
 
 RVEC = np.array([0.05, -0.25, 0.02])
 T = np.array([0.2, -0.03, 0.01])

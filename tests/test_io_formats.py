@@ -10,18 +10,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from diffprocam.io import (
-    Calibration,
-    CaptureManifest,
-    DirectCalibration,
-    FileFormatError,
-    PatternImage,
-    PatternManifest,
-    TrifocalCalibration,
-    load,
-    save,
-)
+from diffprocam.io import Calibration, DirectCalibration, FileFormatError, TrifocalCalibration, load, save
 from diffprocam.models import Camera, ProcamRig, Projector, RigidTransform
+from diffprocam.structured_light import CaptureManifest, PatternImage, PatternManifest
 
 finite = st.floats(-1e3, 1e3, allow_nan=False, allow_infinity=False)
 small = st.floats(-0.5, 0.5, allow_nan=False, allow_infinity=False)

@@ -3,8 +3,13 @@
 import numpy as np
 import pytest
 
-from diffprocam.io import PatternManifest
-from diffprocam.render import decode_gray, gray_code_patterns, phase_shift_patterns, refine_with_phase
+from diffprocam.structured_light import (
+    PatternManifest,
+    decode_gray,
+    gray_code_patterns,
+    phase_shift_patterns,
+    refine_with_phase,
+)
 
 PROJECTOR = (200, 150)
 

@@ -25,18 +25,22 @@ from diffprocam.cli import main
 from diffprocam.cli.calibrate_procam import decode_view, detect_chessboard
 from diffprocam.fit.procam import ProcamOptions, WeakGeometryWarning, calibrate_procam
 from diffprocam.fit.procam_corners import projector_corners
-from diffprocam.io import CaptureManifest, PatternManifest, load, save
+from diffprocam.io import load, save
 from diffprocam.models import Camera, Projector, RigidTransform
-from diffprocam.render import (
+from diffprocam.sim import (
     Chessboard,
     ImagingModel,
     camera_rays,
     capture,
     default_procam_rig,
-    gray_code_patterns,
-    phase_shift_patterns,
     sample_board_poses,
     trace_procam_geometry,
+)
+from diffprocam.structured_light import (
+    CaptureManifest,
+    PatternManifest,
+    gray_code_patterns,
+    phase_shift_patterns,
 )
 
 BOARD = {"kind": "chessboard", "inner_corners": [9, 6], "square_m": 0.03, "margin_m": 0.02}

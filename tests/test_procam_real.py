@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 
 from diffprocam.cli.calibrate_procam import decode_view, detect_chessboard, read_grey
-from diffprocam.io import CaptureManifest, PatternImage, PatternManifest, save
-from diffprocam.render import decode_quality
+from diffprocam.io import save
+from diffprocam.structured_light import CaptureManifest, PatternImage, PatternManifest, decode_quality
 
 PROJECTOR = (1024, 768)
 INNER = (9, 7)

@@ -12,7 +12,7 @@ from diffprocam.fit.procam import calibrate_procam, cross_validate
 from diffprocam.fit.procam_dense import dense_board_points
 from diffprocam.fit.procam_xjunction import default_half_window, refine_chessboard_corners
 from diffprocam.models import RigidTransform
-from diffprocam.render import (
+from diffprocam.sim import (
     Chessboard,
     ImagingModel,
     camera_rays,

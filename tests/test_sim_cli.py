@@ -16,7 +16,7 @@ import pytest
 
 from diffprocam.cli import main
 from diffprocam.io import load
-from diffprocam.render import decode_gray
+from diffprocam.structured_light import decode_gray
 
 SUBPIX = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 100, 1e-5)
 

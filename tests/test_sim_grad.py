@@ -6,7 +6,7 @@ import numpy as np
 from jax.flatten_util import ravel_pytree
 
 from diffprocam.models import Camera, ProcamRig, RigidTransform
-from diffprocam.render import (
+from diffprocam.sim import (
     Chessboard,
     ImagingModel,
     camera_rays,

@@ -7,17 +7,16 @@ import numpy as np
 import pytest
 
 from diffprocam.models import RigidTransform
-from diffprocam.render import (
+from diffprocam.sim import (
     Chessboard,
     ImagingModel,
     camera_rays,
     capture,
-    decode_gray,
     default_procam_rig,
-    gray_code_patterns,
     sample_board_poses,
     trace_procam_geometry,
 )
+from diffprocam.structured_light import decode_gray, gray_code_patterns
 
 
 @pytest.fixture(scope="module")

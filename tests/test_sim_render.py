@@ -6,7 +6,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from diffprocam.models import RigidTransform
-from diffprocam.render import (
+from diffprocam.sim import (
     Chessboard,
     ImagingModel,
     Plane,

@@ -1,15 +1,11 @@
 """Trifocal estimation (diffprocam.fit.trifocal): exact recovery and the maximum-likelihood residual."""
 
-import pathlib
-import sys
 
 import numpy as np
 import pytest
 
 from diffprocam.fit import trifocal as tri
 from diffprocam.models.trifocal import transfer_point, trifocal_from_cameras
-
-sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent.parent))
 from experiments.trifocal_scene import cube_scene  # noqa: E402
 
 

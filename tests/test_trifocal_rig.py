@@ -1,15 +1,11 @@
 """Stereo pair + projector calibration through the trifocal tensor, and spotlighting (paper §III, §IV-C)."""
 
-import pathlib
-import sys
 
 import numpy as np
 import pytest
 
 from diffprocam.fit.trifocal_rig import Ellipse, calibrate_trifocal_rig, fit_ellipse, spotlight_ellipse
 from diffprocam.models.trifocal import transfer_point
-
-sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent.parent))
 from experiments.trifocal_scene import RIG_SIZES, board_points, procam_rig, project  # noqa: E402
 
 

@@ -8,8 +8,6 @@ measurements with a margin (measured in brackets).
 """
 
 import json
-import pathlib
-import sys
 
 import cv2
 import jax.numpy as jnp
@@ -19,9 +17,8 @@ import pytest
 from diffprocam.cli import main
 from diffprocam.fit import trifocal as tri
 from diffprocam.io import load
-from diffprocam.render import checker_pattern, default_stereo_procam_rig, projector_points_on_plane
-
-sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent.parent))
+from diffprocam.sim import default_stereo_procam_rig, projector_points_on_plane
+from diffprocam.structured_light import checker_pattern
 from experiments import trifocal_rig_sim as sim  # noqa: E402
 
 

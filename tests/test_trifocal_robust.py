@@ -1,8 +1,6 @@
 """Trifocal fits of matches with gross outliers, and the ``diffprocam fit trifocal`` command."""
 
 import json
-import pathlib
-import sys
 
 import numpy as np
 import pytest
@@ -11,8 +9,6 @@ from diffprocam.cli import main
 from diffprocam.fit import trifocal as tri
 from diffprocam.io import TrifocalCalibration, load
 from diffprocam.models.trifocal import transfer_point, trifocal_from_cameras
-
-sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent.parent))
 from experiments.trifocal_scene import cube_scene  # noqa: E402
 
 N, N_OUTLIERS = 60, 3  # 5 % gross outliers

@@ -10,7 +10,8 @@ import warp_scenes as ws
 
 from diffprocam.io import DirectCalibration, load
 from diffprocam.models import DirectMatrix, RigidTransform, so3_exp
-from diffprocam.render import Plane, Warper, rasterize_depth_mesh
+from diffprocam.render import Warper, rasterize_depth_mesh
+from diffprocam.sim import Plane
 
 ARTIFACTS = pathlib.Path(__file__).resolve().parent.parent / "out" / "test-artifacts" / "warp"
 CAMERA, PROJECTOR = (384, 318), (960, 600)  # Kinect v2 and a 1280×800 projector at 3/4 resolution

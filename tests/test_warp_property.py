@@ -10,7 +10,8 @@ from hypothesis import strategies as st
 
 from diffprocam.io import DirectCalibration
 from diffprocam.models import Camera, DirectMatrix, ProcamRig, Projector, RigidTransform, so3_exp
-from diffprocam.render import Plane, Warper
+from diffprocam.render import Warper
+from diffprocam.sim import Plane
 
 CAMERA, PROJECTOR = (192, 159), (480, 300)  # a Kinect v2 and a 1280×800 projector at 3/8 resolution
 

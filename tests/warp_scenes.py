@@ -11,7 +11,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from diffprocam.models import Camera, ProcamRig, Projector, RigidTransform, so3_exp
-from diffprocam.render.scene import Box, Plane, Sphere, cast_rays, occluded
+from diffprocam.sim._scene import Box, Plane, Sphere, cast_rays, occluded
 
 
 def make_rig(camera_size=(512, 424), projector_size=(1280, 800)) -> ProcamRig:

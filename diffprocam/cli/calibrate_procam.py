@@ -250,8 +250,9 @@ def run(args) -> int:
     from ..fit.procam_corners import projector_corners
     from ..fit.procam_dense import dense_board_points
     from ..fit.procam_xjunction import default_half_window, refine_chessboard_corners
-    from ..io import Calibration, CaptureManifest, load, save
+    from ..io import Calibration, load, save
     from ..models import Camera
+    from ..structured_light import CaptureManifest
 
     _START[0] = t_start = time.perf_counter()
     manifest = load(args.capture)

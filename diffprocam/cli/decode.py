@@ -105,7 +105,7 @@ def decode_images(stack: np.ndarray, patterns, min_contrast: float = 10.0, **opt
     """
     import jax.numpy as jnp
 
-    from ..render import decode_gray, refine_with_phase
+    from ..structured_light import decode_gray, refine_with_phase
 
     images = jnp.asarray(stack)
     decoding = decode_gray(images, patterns, min_contrast=min_contrast, **options)
@@ -145,9 +145,9 @@ def _write_view(out: pathlib.Path, decoding, u, v, valid, projector_size) -> Non
 
 
 def run(args) -> int:
-    from ..io import CaptureManifest, PatternManifest, load
+    from ..io import load
     from ..io.atomic import atomic_write_text
-    from ..render import decode_quality
+    from ..structured_light import CaptureManifest, PatternManifest, decode_quality
 
     manifest = load(args.capture)
     if isinstance(manifest, CaptureManifest):

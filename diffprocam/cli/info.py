@@ -8,15 +8,9 @@ from collections import Counter
 
 import numpy as np
 
-from ..io import (
-    Calibration,
-    CaptureManifest,
-    DirectCalibration,
-    PatternManifest,
-    TrifocalCalibration,
-    load,
-)
+from ..io import Calibration, DirectCalibration, TrifocalCalibration, load
 from ..io.opencv_storage import TRANSLATION_UNITS
+from ..structured_light import CaptureManifest, PatternManifest
 from . import CommandError
 from .arguments import image_size
 

@@ -50,7 +50,7 @@ def register(subparsers) -> None:
 
 
 def run_graycode(args) -> int:
-    from ..render import gray_code_patterns
+    from ..structured_light import gray_code_patterns
 
     width, height = args.projector
     images, manifest = gray_code_patterns(width, height, tuple(args.axes), args.complementary)

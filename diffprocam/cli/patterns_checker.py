@@ -47,7 +47,7 @@ def register_checker(kinds) -> None:
 
 
 def run_checker(args) -> int:
-    from ..render import checker_pattern
+    from ..structured_light import checker_pattern
 
     width, height = args.projector
     image, corners, manifest = checker_pattern(width, height, args.inner_corners, args.square)

@@ -10,7 +10,8 @@ import pathlib
 import cv2
 import numpy as np
 
-from ..io import PatternManifest, save
+from ..io import save
+from ..structured_light import PatternManifest
 from .arguments import image_size
 
 EXAMPLE = """\
@@ -42,7 +43,7 @@ def register_phase(kinds) -> None:
 
 
 def run_phase(args) -> int:
-    from ..render import gray_code_patterns, phase_shift_patterns
+    from ..structured_light import gray_code_patterns, phase_shift_patterns
 
     width, height = args.projector
     gray, gray_manifest = gray_code_patterns(width, height)

@@ -101,7 +101,8 @@ def _write(path: pathlib.Path, image) -> None:
 
 
 def _read_patterns(folder: pathlib.Path, width: int, height: int):
-    from ..io import PatternManifest, load
+    from ..io import load
+    from ..structured_light import PatternManifest
 
     manifest = load(folder / "patterns.json")
     if not isinstance(manifest, PatternManifest):
@@ -137,19 +138,19 @@ def run_procam(args) -> int:
     import jax
     import jax.numpy as jnp
 
-    from ..io import Calibration, CaptureManifest, save
+    from ..io import Calibration, save
     from ..models import RigidTransform
-    from ..render import (
+    from ..sim import (
         Chessboard,
         ImagingModel,
         board_scene,
         camera_rays,
         capture,
         default_procam_rig,
-        gray_code_patterns,
         sample_board_poses,
         trace_procam_geometry,
     )
+    from ..structured_light import CaptureManifest, gray_code_patterns
 
     _check(args)
     if args.views < 1:
@@ -218,7 +219,7 @@ def run_rgbd(args) -> int:
 
     from ..io import Calibration, save
     from ..io.calibration import device_to_json, transform_to_json
-    from ..render import (
+    from ..sim import (
         ROOM_LIGHT_MODEL,
         MovingScene,
         camera_rays,

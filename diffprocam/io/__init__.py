@@ -5,12 +5,9 @@ contents is a :class:`FileFormatError` that names the file, the field and what w
 """
 
 from .calibration import Calibration as Calibration
-from .capture import CaptureManifest as CaptureManifest
 from .direct import DirectCalibration as DirectCalibration
 from .errors import FileFormatError as FileFormatError
 from .opencv_storage import read_opencv as read_opencv
-from .patterns import PatternImage as PatternImage
-from .patterns import PatternManifest as PatternManifest
 from .registry import FORMATS as FORMATS
 from .registry import TARGETS as TARGETS
 from .registry import load as load

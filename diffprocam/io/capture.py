@@ -10,34 +10,14 @@ Each view folder holds the camera's image of every pattern in ``patterns.images`
 ``file`` name. The pattern set need not come from our generator: any manifest of this form decodes.
 """
 
-import pathlib
-from dataclasses import dataclass
-
+from ..structured_light import CaptureManifest
 from .patterns import FORMAT as PATTERNS_FORMAT
-from .patterns import PatternManifest, patterns_from_json, patterns_to_json, relative_name
+from .patterns import patterns_from_json, patterns_to_json, relative_name
 from .validate import Field
 
 FORMAT = "diffprocam.capture/1"
 FILE_NAME = "capture.json"
 MAX_VIEWS = 10_000
-
-
-@dataclass(frozen=True, eq=False)
-class CaptureManifest:
-    """A capture set. **Fields:** projector size; ``board``: the calibration target, e.g.
-    ``{"kind": "chessboard", "inner_corners": [9, 6], "square_m": 0.03}``; ``patterns``: what was
-    projected; ``views``: folder names, one per board pose; ``extra``: unknown keys, kept."""
-
-    projector_width: int
-    projector_height: int
-    board: dict
-    patterns: PatternManifest
-    views: list[str]
-    extra: dict | None = None
-
-    def image_path(self, capture_dir, view: str, image) -> pathlib.Path:
-        """Where the camera image of pattern ``image`` (a :class:`PatternImage`) in ``view`` lies."""
-        return pathlib.Path(capture_dir) / view / image.file
 
 
 def _board_from_json(field: Field) -> dict:

@@ -11,37 +11,13 @@ their ``axis`` (``x``: columns, ``y``: rows) and ``bit`` (0 = least significant,
 """
 
 import pathlib
-from dataclasses import dataclass
 
+from ..structured_light import PatternImage, PatternManifest
 from .validate import Field
 
 FORMAT = "diffprocam.patterns/1"
 MAX_IMAGES = 4096
 _ROLES_WITH_BITS = ("gray",)
-
-
-@dataclass(frozen=True, eq=False)
-class PatternImage:
-    """One pattern image. ``role``: white, black, gray, phase, circles, checker, …; ``axis``/``bit``: which
-    Gray-code bit it shows; ``inverted``: the complementary image; ``extra``: unknown keys, kept."""
-
-    file: str
-    role: str
-    axis: str | None = None
-    bit: int | None = None
-    inverted: bool = False
-    extra: dict | None = None
-
-
-@dataclass(frozen=True, eq=False)
-class PatternManifest:
-    """A pattern set: ``kind`` (graycode, …), the projector size it is drawn for, and its images in order."""
-
-    kind: str
-    projector_width: int
-    projector_height: int
-    images: list[PatternImage]
-    extra: dict | None = None
 
 
 def relative_name(field: Field) -> str:

@@ -4,19 +4,20 @@ import pathlib
 import re
 
 from ..models import Camera, ProcamRig
+from ..structured_light import CaptureManifest, PatternManifest
 from .atomic import atomic_write_text
 from .calibration import FORMAT as CALIBRATION_FORMAT
 from .calibration import Calibration, calibration_from_json, calibration_to_json
 from .capture import FILE_NAME as CAPTURE_FILE_NAME
 from .capture import FORMAT as CAPTURE_FORMAT
-from .capture import CaptureManifest, capture_from_json, capture_to_json
+from .capture import capture_from_json, capture_to_json
 from .direct import FORMAT as DIRECT_FORMAT
 from .direct import DirectCalibration, direct_from_json, direct_to_json
 from .errors import FileFormatError
 from .jsonfile import dumps_json, read_json_object
 from .opencv_storage import read_opencv, write_opencv
 from .patterns import FORMAT as PATTERNS_FORMAT
-from .patterns import PatternManifest, patterns_from_json, patterns_to_json
+from .patterns import patterns_from_json, patterns_to_json
 from .procam_camera_config import is_procam_camera_config, procam_camera_config_from_json
 from .roomalive import is_roomalive_ensemble, read_roomalive_ensemble
 from .ros_camera_info import read_ros_camera_info, write_ros_camera_info

@@ -1,79 +1,15 @@
-"""Rendering: the projector–camera simulator, structured-light patterns and their decoding.
+"""Rendering for the projector: the depth-driven forward warp (a hard, occlusion-aware mesh rasteriser
+and a differentiable soft splat) and keystone correction.
 
-Pure JAX, float32 by default; nothing here touches files (``diffprocam.cli`` writes the images).
+Pure functions over :mod:`diffprocam.models`; nothing here touches files or threads.
 """
 
-from .checker_patterns import checker_pattern as checker_pattern
-from .circles import CircleDetection as CircleDetection
-from .circles import circle_correspondences as circle_correspondences
-from .circles import circle_patterns as circle_patterns
-from .circles import detect_circles as detect_circles
-from .decode_quality import DecodeQuality as DecodeQuality
-from .decode_quality import decode_quality as decode_quality
-from .depth import ROOM_LIGHT_MODEL as ROOM_LIGHT_MODEL
-from .depth import DepthRender as DepthRender
-from .depth import KinectNoise as KinectNoise
-from .depth import RgbdFrame as RgbdFrame
-from .depth import depth_edges as depth_edges
-from .depth import depth_to_millimetres as depth_to_millimetres
-from .depth import kinect_depth_sigma as kinect_depth_sigma
-from .depth import render_depth as render_depth
-from .depth import render_rgbd_frame as render_rgbd_frame
-from .depth import simulate_depth_measurement as simulate_depth_measurement
-from .direct_global import classify_bits_robust as classify_bits_robust
-from .direct_global import separate_direct_global as separate_direct_global
-from .imaging import DEFAULT_MODEL as DEFAULT_MODEL
-from .imaging import ImagingModel as ImagingModel
-from .imaging import LitSurface as LitSurface
-from .imaging import ProcamGeometry as ProcamGeometry
-from .imaging import add_sensor_noise as add_sensor_noise
-from .imaging import bilinear_sample as bilinear_sample
-from .imaging import camera_rays as camera_rays
-from .imaging import capture as capture
-from .imaging import gaussian_blur as gaussian_blur
-from .imaging import quantize as quantize
-from .imaging import render_procam as render_procam
-from .imaging import shade as shade
-from .imaging import trace_geometry as trace_geometry
-from .imaging import trace_procam_geometry as trace_procam_geometry
-from .keystone import ProjectionArea as ProjectionArea
-from .keystone import find_projection_area as find_projection_area
-from .keystone import keystone_homography as keystone_homography
-from .keystone import keystone_warp as keystone_warp
-from .mesh_raster import rasterize_depth_mesh as rasterize_depth_mesh
-from .motion import MovingScene as MovingScene
-from .patterns import GrayDecoding as GrayDecoding
-from .patterns import decode_gray as decode_gray
-from .patterns import gray_code_bits as gray_code_bits
-from .patterns import gray_code_patterns as gray_code_patterns
-from .patterns import image_full_scale as image_full_scale
-from .phase_shift import phase_shift_patterns as phase_shift_patterns
-from .phase_shift import refine_with_phase as refine_with_phase
-from .rigs import RgbdRig as RgbdRig
-from .rigs import board_scene as board_scene
-from .rigs import default_procam_rig as default_procam_rig
-from .rigs import default_rgbd_rig as default_rgbd_rig
-from .rigs import sample_board_poses as sample_board_poses
-from .rigs import scale_camera as scale_camera
-from .scene import Box as Box
-from .scene import Chessboard as Chessboard
-from .scene import Cylinder as Cylinder
-from .scene import Plane as Plane
-from .scene import Scene as Scene
-from .scene import Sphere as Sphere
-from .scene import SurfaceHit as SurfaceHit
-from .scene import board_object_points as board_object_points
-from .scene import cast_rays as cast_rays
-from .scene import occluded as occluded
-from .soft_warp import soft_forward_warp as soft_forward_warp
-from .stereo_rigs import STEREO_ROOM_MODEL as STEREO_ROOM_MODEL
-from .stereo_rigs import StereoProcamRig as StereoProcamRig
-from .stereo_rigs import capture_stereo as capture_stereo
-from .stereo_rigs import default_stereo_procam_rig as default_stereo_procam_rig
-from .stereo_rigs import projector_points_on_plane as projector_points_on_plane
-from .stereo_rigs import sample_plane_poses as sample_plane_poses
-from .stereo_rigs import stereo_camera_rays as stereo_camera_rays
-from .stereo_rigs import trace_stereo_geometry as trace_stereo_geometry
-from .warp import Warper as Warper
-from .warp import camera_to_projector_mapping as camera_to_projector_mapping
-from .warp import forward_warp_lookup as forward_warp_lookup
+from ._keystone import ProjectionArea as ProjectionArea
+from ._keystone import find_projection_area as find_projection_area
+from ._keystone import keystone_homography as keystone_homography
+from ._keystone import keystone_warp as keystone_warp
+from ._mesh_raster import rasterize_depth_mesh as rasterize_depth_mesh
+from ._soft_warp import soft_forward_warp as soft_forward_warp
+from ._warp import Warper as Warper
+from ._warp import camera_to_projector_mapping as camera_to_projector_mapping
+from ._warp import forward_warp_lookup as forward_warp_lookup

@@ -29,7 +29,7 @@ def open_source(spec: str, fps: float | None = 30.0, depth_scale: float = 0.001,
     """
     kind, _, arg = spec.partition(":")
     if kind == "sim" and not arg:
-        from diffprocam.render import default_rgbd_rig
+        from diffprocam.sim import default_rgbd_rig
 
         return SimSource(rig=default_rgbd_rig(sim_scale), fps=fps, cycle=cycle, seed=seed)
     if kind == "dir" and arg:

@@ -13,7 +13,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from diffprocam.render import (
+from diffprocam.sim import (
     DepthRender,
     KinectNoise,
     MovingScene,
@@ -23,7 +23,7 @@ from diffprocam.render import (
     default_rgbd_rig,
     simulate_depth_measurement,
 )
-from diffprocam.render.imaging import cast_floats
+from diffprocam.sim._imaging import cast_floats
 
 from ..frames import Frame
 from .pacing import Pacer

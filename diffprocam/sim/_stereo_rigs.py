@@ -22,16 +22,9 @@ import numpy as np
 from jaxtyping import Array, Float, UInt8
 
 from ..models import Camera, Projector, RigidTransform, so3_exp
-from .imaging import (
-    ImagingModel,
-    ProcamGeometry,
-    camera_rays,
-    capture,
-    cast_floats,
-    trace_geometry,
-)
-from .rigs import _aim_projector, _look_at, _visible, scale_camera
-from .scene import Scene
+from ._imaging import ImagingModel, ProcamGeometry, camera_rays, capture, cast_floats, trace_geometry
+from ._rigs import _aim_projector, _look_at, _visible, scale_camera
+from ._scene import Scene
 
 STEREO_ROOM_MODEL = ImagingModel(reference_distance=1.8, ambient=0.05)
 """Image formation at room scale: the cameras' exposure is set for projector white on the wall 1.8 m

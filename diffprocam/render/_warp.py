@@ -44,7 +44,7 @@ import numpy as np
 from jaxtyping import Array, Float
 
 from ..models import Camera, DirectMatrix, Projector, RigidTransform
-from .mesh_raster import rasterize_depth_mesh
+from ._mesh_raster import rasterize_depth_mesh
 
 _XLA_ALIGNMENT = 64  # bytes: XLA on CPU reads numpy arrays aligned to this in place
 _INSIDE_EPS = 1e-4  # barycentric slack: neighbouring triangles share edges, so no pixel falls between

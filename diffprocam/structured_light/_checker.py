@@ -16,7 +16,7 @@ corners are numbered in OpenCV's order: ``k = j · nx + i``, rows top to bottom.
 import numpy as np
 from jaxtyping import Float, UInt8
 
-from ..io import PatternImage, PatternManifest
+from ._manifest import PatternImage, PatternManifest
 
 
 def checker_pattern(

@@ -10,7 +10,7 @@ import numpy as np
 from jaxtyping import Array, Float
 
 from ..models import RigidTransform, so3_exp
-from .scene import Box, Cylinder, Plane, Sphere
+from ._scene import Box, Cylinder, Plane, Sphere
 
 _FLOOR_Y = 1.0  # metres below the camera
 _WALL_Z = 3.0

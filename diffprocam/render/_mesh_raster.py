@@ -54,7 +54,7 @@ import math
 import numba
 import numpy as np
 
-from .box_rows import LANES, fill_box_row
+from ._box_rows import LANES, fill_box_row
 
 _EPS = 1e-4  # slack in pixels: pixel centres on a shared edge are taken by both triangles, never neither
 _MERGE_Z_TOL = 1e-3  # relative depth error a merged block may make (it only orders surfaces)

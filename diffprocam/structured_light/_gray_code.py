@@ -38,8 +38,8 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Bool, Float, UInt8
 
-from ..io import PatternImage, PatternManifest
-from .direct_global import classify_bits_robust, separate_direct_global
+from ._direct_global import classify_bits_robust, separate_direct_global
+from ._manifest import PatternImage, PatternManifest
 
 
 def gray_code_bits(size: int) -> int:

@@ -23,8 +23,8 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Bool, Float, UInt8
 
-from ..io import PatternImage, PatternManifest
-from .patterns import image_full_scale
+from ._gray_code import image_full_scale
+from ._manifest import PatternImage, PatternManifest
 
 
 def phase_shift_patterns(

@@ -13,7 +13,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..models import Camera, ProcamRig, Projector, RigidTransform, so3_exp
-from .scene import Chessboard, Plane
+from ._scene import Chessboard, Plane
 
 
 class RgbdRig(eqx.Module):

@@ -13,7 +13,7 @@ import jax.numpy as jnp
 from jaxtyping import Array, Bool, Float, UInt16
 
 from ..models import Camera
-from .imaging import (
+from ._imaging import (
     ImagingModel,
     ProcamGeometry,
     bilinear_sample,
@@ -23,8 +23,8 @@ from .imaging import (
     quantize,
     trace_geometry,
 )
-from .rigs import RgbdRig
-from .scene import Scene, cast_rays
+from ._rigs import RgbdRig
+from ._scene import Scene, cast_rays
 
 
 class KinectNoise(eqx.Module):

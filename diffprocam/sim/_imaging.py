@@ -23,7 +23,7 @@ import jax.numpy as jnp
 from jaxtyping import Array, Float, UInt8
 
 from ..models import Camera, ProcamRig, Projector, RigidTransform
-from .scene import Scene, cast_rays, dot3, occluded
+from ._scene import Scene, cast_rays, dot3, occluded
 
 
 def cast_floats(tree, dtype):

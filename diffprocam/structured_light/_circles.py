@@ -17,12 +17,11 @@ camera sees differently) are for the fit to reject: ``diffprocam fit direct`` ru
 
 from typing import NamedTuple
 
-import jax.numpy as jnp
+import cv2
 import numpy as np
 from jaxtyping import Float, UInt8
 
-from ..io import PatternImage, PatternManifest
-from .imaging import gaussian_blur
+from ._manifest import PatternImage, PatternManifest
 
 CHANNELS = ("red", "green", "blue")
 
@@ -97,7 +96,8 @@ def detect_circles(
     than ``4σ`` from the first must be below this fraction of it.
     """
     diff = np.clip(np.asarray(after, np.float32) - np.asarray(before, np.float32), 0.0, None)
-    blurred = np.asarray(gaussian_blur(jnp.asarray(diff), sigma))
+    radius = max(1, int(3.0 * sigma + 0.5))  # truncated at 3σ, edges replicated
+    blurred = cv2.GaussianBlur(diff, (2 * radius + 1, 2 * radius + 1), sigma, borderType=cv2.BORDER_REPLICATE)
     v, u = np.mgrid[0 : diff.shape[0], 0 : diff.shape[1]]
     uv, depths, contrasts, oks = [], [], [], []
     for c in range(3):
