@@ -11,10 +11,11 @@ export JAX_COMPILATION_CACHE_DIR ?= $(abspath .cache/jax)
 
 install: $(STAMP)
 
-$(STAMP): pyproject.toml
+# pyproject.toml states compatible ranges; constraints.txt pins the exact versions the tests run against.
+$(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[dev]'
+	$(PY) -m pip install --quiet -e '.[dev]' -c constraints.txt
 	touch $(STAMP)
 
 test: $(STAMP)
