@@ -1,6 +1,7 @@
 """Benchmarks (``make bench``). Importing the package sets the measurement environment once, before any
-benchmark module imports jax or numpy: single-threaded BLAS (LAPACK on 2 busy cores otherwise swings
-30×), passive OpenMP workers, float64 for the fitting paths, and the persistent compilation cache so compile time is paid once."""
+benchmark module imports jax or numpy: single-threaded BLAS (multi-threaded LAPACK on busy cores makes
+timings swing widely), passive OpenMP workers, float64 for the fitting paths, and the persistent
+compilation cache so compile time is paid once."""
 
 import os
 import pathlib

@@ -18,8 +18,8 @@ def median_ms(fn, repeats: int = 7, warmup: int = 1) -> float:
 
 def interleaved_median_ms(fns: dict, rounds: int = 5, block: int = 5, warmup_s: float = 1.0) -> dict:
     """Median wall time (ms) of each of ``fns`` (name → callable), timed in turns: ``rounds`` rounds
-    of ``block`` calls of each, so that all of them see the same machine (this project's virtual
-    machine changes speed by tens of percent within seconds, and speeds up under sustained load),
+    of ``block`` calls of each, so that all of them see the same machine (a shared virtual machine
+    can change speed by tens of percent within seconds, and under sustained load),
     while each call but a block's first finds its own data in the caches, as in a loop. First they
     run in turns for ``warmup_s`` seconds, untimed."""
     start = time.perf_counter()

@@ -6,7 +6,7 @@ fault; sources, sinks and contents are small objects that it composes (``runtime
 
 Importing the runtime makes OpenMP's idle workers sleep at once (``OMP_WAIT_POLICY=PASSIVE`` unless
 set): numba's rasteriser workers otherwise spin after each frame's parallel loop and take the cores
-from the OpenCV and XLA threads that run next (a Kinect frame's warp: 17 → 15 ms median on 2 cores).
+from the OpenCV and XLA threads that run next, which on a machine with few cores slows every frame.
 It must be set before numba starts its OpenMP pool, so import the runtime first.
 """
 

@@ -78,8 +78,8 @@ def nearest_blob(depth: np.ndarray, previous=None, margin_m: float = 0.15, min_a
     than ``margin_m``. Of its connected components of at least ``min_area`` pixels, the one nearest to
     ``previous`` ``(u, v)`` (a track keeps its object), else the largest. The components are found on
     every ``step``-th pixel each way, each standing for a ``step × step`` block (``step²`` times cheaper:
-    labelling a whole 512×424 frame took 0.7 ms of the live loop's budget); the centre is then exact to
-    within ``(step − 1) / 2`` pixels, and areas and boxes are in whole blocks.
+    labelling every pixel of a frame takes a noticeable share of the live loop's frame budget); the
+    centre is then exact to within ``(step − 1) / 2`` pixels, and areas and boxes are in whole blocks.
     """
     if step < 1:
         raise ValueError(f"step: expected a positive pixel step, got {step}")
@@ -88,7 +88,7 @@ def nearest_blob(depth: np.ndarray, previous=None, margin_m: float = 0.15, min_a
     if not valid.any():
         return None
     # Every other sampled pixel each way estimates the percentile as well as all of them. The order
-    # statistic by partial sorting: np.percentile's interpolation costs 10× as much.
+    # statistic by partial sorting: one np.partition, without np.percentile's interpolation machinery.
     sample = depth[::2, ::2][valid[::2, ::2]]
     sample = sample if sample.size else depth[valid]
     rank = int(0.9 * (sample.size - 1))
