@@ -19,7 +19,7 @@ ALLOWED = {
     "diffprocam.fit": {"diffprocam.models"},
     "diffprocam.render": {"diffprocam.models"},
     "diffprocam.structured_light": {"diffprocam.models"},
-    "diffprocam.sim": {"diffprocam.models"},
+    "diffprocam.sim": {"diffprocam.models", "diffprocam.boards"},
     "diffprocam.boards": {"diffprocam.models"},
     "diffprocam.io": {"diffprocam.models", "diffprocam.structured_light"},
 }

@@ -4,7 +4,7 @@ import cv2
 import numpy as np
 import pytest
 
-from diffprocam.cli.calibrate_procam import detect_chessboard, orient_chessboard
+from diffprocam.boards import detect_chessboard, orient_chessboard
 
 INNER = (9, 6)  # 10 × 7 squares: an odd total, so the two ends of the board differ in colour
 

@@ -21,12 +21,14 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+import diffprocam
+from diffprocam.boards import detect_chessboard
 from diffprocam.cli import main
-from diffprocam.cli.calibrate_procam import decode_view, detect_chessboard
 from diffprocam.fit.procam import ProcamOptions, WeakGeometryWarning, calibrate_procam
 from diffprocam.fit.procam_corners import projector_corners
 from diffprocam.io import load, save
 from diffprocam.models import Camera, Projector, RigidTransform
+from diffprocam.pipelines import decode_view
 from diffprocam.sim import (
     Chessboard,
     ImagingModel,
@@ -143,8 +145,9 @@ def decoded_views(procam_capture):
     return views
 
 
-def _opencv_moreno_taubin(views, half_window=12):
-    """The OpenCV pipeline users run today, on the same decoded maps and camera corners."""
+def _opencv_moreno_taubin(views, half_window=12, flags=0):
+    """The OpenCV pipeline users run today, on the same decoded maps and camera corners; ``flags`` go to
+    both ``cv2.calibrateCamera`` calls (``cv2.CALIB_FIX_K3``: the peer at its best setting)."""
     nx, ny = BOARD["inner_corners"]
     k = np.arange(nx * ny)
     obj = np.stack([(k % nx) * BOARD["square_m"], (k // nx) * BOARD["square_m"], np.zeros(nx * ny)], 1)
@@ -169,8 +172,8 @@ def _opencv_moreno_taubin(views, half_window=12):
         projs.append(np.array(pp, np.float32))
     rig = default_procam_rig(0.5)
     cam, proj = rig.camera, rig.projector
-    _, K1, d1, _, _ = cv2.calibrateCamera(objs, cams, cam.size, None, None)
-    _, K2, d2, _, _ = cv2.calibrateCamera(objs, projs, proj.size, None, None)
+    _, K1, d1, _, _ = cv2.calibrateCamera(objs, cams, cam.size, None, None, flags=flags)
+    _, K2, d2, _, _ = cv2.calibrateCamera(objs, projs, proj.size, None, None, flags=flags)
     _, K1, d1, K2, d2, R, T, _, _ = cv2.stereoCalibrate(
         objs, cams, projs, K1, d1, K2, d2, None, flags=cv2.CALIB_FIX_INTRINSIC
     )
@@ -203,20 +206,41 @@ def test_calibrate_procam_cli_against_truth_and_opencv(procam_capture, decoded_v
     ours = _mapping_error(calibration.camera, calibration.projector, calibration.T_projector_camera, points)
     window = calibration.extra["options"]["window_px"]  # the peer gets the same windows
     peer = _mapping_error(*_opencv_moreno_taubin(decoded_views, window), points)
+    peer_k3 = _mapping_error(*_opencv_moreno_taubin(decoded_views, window, cv2.CALIB_FIX_K3), points)
     print(
         f"\nmapping error camera px + depth -> projector px (mean, 95th pct): ours {ours[0]:.3f} / {ours[1]:.3f},"
-        f" OpenCV Moreno-Taubin {peer[0]:.3f} / {peer[1]:.3f}; held-out projector corners {cross:.3f} px"
+        f" OpenCV Moreno-Taubin {peer[0]:.3f} / {peer[1]:.3f} (default flags),"
+        f" {peer_k3[0]:.3f} / {peer_k3[1]:.3f} (CALIB_FIX_K3); held-out projector corners {cross:.3f} px"
     )
-    # Measured (2026-12-15): ours 0.066 / 0.192, OpenCV 0.449 / 2.193 (session 1, cornerSubPix corners
-    # only: ours 0.108 / 0.274). The camera corners dominate the error: cornerSubPix is off by 0.063 px
-    # RMS on these images, the X-junction fit by 0.025 px; with the true camera corners the same fit
-    # gives 0.023 / 0.072. The issue's targets: 0.08 / 0.25.
+    # The camera corners dominate the error: cornerSubPix is biased on these images, the X-junction fit
+    # much less. Both devices keep k3 = 0 by default here, so the peer with CALIB_FIX_K3 is the like-for-
+    # like comparison; its default flags fit a k3 the views cannot determine.
     assert ours[0] <= 0.08 and ours[1] <= 0.25
     assert ours[0] <= 0.3 * peer[0] and ours[1] <= 0.2 * peer[1]
+    assert ours[0] <= 0.7 * peer_k3[0] and ours[1] <= 0.7 * peer_k3[1]
+    assert peer_k3[0] < peer[0]
     # The projector's principal point is far below the image centre (lens shift); it must be found.
     assert abs(float(calibration.projector.cy) - float(rig.projector.cy)) < 5.0
     std = calibration.std["parameters"]
     assert 0 < std["projector.cy"] < 5.0 and std["camera.k3"] == 0.0
+
+    # The library function is the command: the same calibration, to rounding.
+    library = diffprocam.calibrate_procam(capture_dir, cross_validation=True)
+    for device in ("camera", "projector"):
+        ours_device, cli_device = getattr(library, device), getattr(calibration, device)
+        np.testing.assert_allclose(np.asarray(ours_device.K), np.asarray(cli_device.K), rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose(
+            np.asarray(ours_device.dist), np.asarray(cli_device.dist), rtol=1e-9, atol=1e-12
+        )
+    np.testing.assert_allclose(
+        np.asarray(library.T_projector_camera.matrix()),
+        np.asarray(calibration.T_projector_camera.matrix()),
+        atol=1e-9,
+    )
+    np.testing.assert_allclose(
+        library.extra["covariance"], calibration.extra["covariance"], rtol=1e-6, atol=1e-15
+    )
+    assert library.extra["parameter_names"] == calibration.extra["parameter_names"]
 
 
 @pytest.mark.slow
@@ -232,7 +256,7 @@ def test_calibrate_procam_cli_phase_capture_fits_dense_points(procam_phase_captu
     ours = _mapping_error(calibration.camera, calibration.projector, calibration.T_projector_camera,
                           _scene_points(rig))  # fmt: skip
     print(f"\nphase capture, dense board points: mapping error {ours[0]:.3f} / {ours[1]:.3f} px")
-    # Measured (2026-12-15): 0.041 / 0.109 (0.075 / 0.171 with --no-dense-points).
+    # Sub-pixel codes: the dense points carry information the integer Gray codes cannot.
     assert ours[0] <= 0.08 and ours[1] <= 0.25
 
 

@@ -12,8 +12,9 @@ import cv2
 import numpy as np
 import pytest
 
-from diffprocam.cli.calibrate_procam import decode_view, detect_chessboard, read_grey
+from diffprocam.boards import detect_chessboard
 from diffprocam.io import save
+from diffprocam.pipelines import decode_view, read_grey
 from diffprocam.structured_light import CaptureManifest, PatternImage, PatternManifest, decode_quality
 
 PROJECTOR = (1024, 768)

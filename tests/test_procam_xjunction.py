@@ -7,7 +7,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from diffprocam.cli.calibrate_procam import detect_chessboard
+from diffprocam.boards import detect_chessboard
 from diffprocam.fit.procam import calibrate_procam, cross_validate
 from diffprocam.fit.procam_dense import dense_board_points
 from diffprocam.fit.procam_xjunction import default_half_window, refine_chessboard_corners

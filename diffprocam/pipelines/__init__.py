@@ -5,3 +5,17 @@ and the experiments call: it reads the inputs, composes the layers below (struct
 fitting, the simulator, file formats) and returns the object that :func:`diffprocam.save` writes. Long
 pipelines report progress through an optional ``progress(text)`` callback; they never print.
 """
+from ._calibrate_camera import BoardImagesError as BoardImagesError
+from ._calibrate_camera import calibrate_camera as calibrate_camera
+from ._calibrate_procam import auto_window as auto_window
+from ._calibrate_procam import calibrate_procam as calibrate_procam
+from ._decode import CaptureError as CaptureError
+from ._decode import ViewDecoding as ViewDecoding
+from ._decode import decode_capture as decode_capture
+from ._decode import decode_view as decode_view
+from ._decode import decode_view_images as decode_view_images
+from ._images import CaptureImageError as CaptureImageError
+from ._images import read_grey as read_grey
+from ._images import read_view_images as read_view_images
+from ._procam_figures import procam_figure_paths as procam_figure_paths
+from ._procam_figures import write_procam_figures as write_procam_figures

@@ -44,7 +44,6 @@ from ._scene import Plane as Plane
 from ._scene import Scene as Scene
 from ._scene import Sphere as Sphere
 from ._scene import SurfaceHit as SurfaceHit
-from ._scene import board_object_points as board_object_points
 from ._scene import cast_rays as cast_rays
 from ._scene import occluded as occluded
 from ._stereo_rigs import STEREO_ROOM_MODEL as STEREO_ROOM_MODEL

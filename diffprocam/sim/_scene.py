@@ -17,6 +17,7 @@ import equinox as eqx
 import jax.numpy as jnp
 from jaxtyping import Array, Bool, Float, Int
 
+from ..boards import chessboard_object_points
 from ..models import RigidTransform
 
 _EPS_T = 1e-6  # metres: hits closer than this along the ray are the ray's own surface
@@ -160,7 +161,7 @@ class Chessboard(eqx.Module):
 
     def corners(self) -> Float[Array, "N 3"]:
         """Inner corners in the board frame, OpenCV order: ``(k % nx, k // nx, 0) · square``."""
-        return board_object_points(self.inner_corners, self.square)
+        return chessboard_object_points(self.inner_corners, self.square)
 
     def intersect(self, origins, directions):
         return Plane(self.T_world_board, self.sheet_bounds).intersect(origins, directions)
@@ -188,14 +189,6 @@ class Chessboard(eqx.Module):
         black_fraction = inside(x, nx) * inside(y, ny) * 0.5 * (1.0 + axis_sign(x) * axis_sign(y))
         value = self.white + (self.black - self.white) * black_fraction
         return jnp.broadcast_to(value[..., None], points.shape).astype(points.dtype)
-
-
-def board_object_points(inner_corners: tuple[int, int], square) -> Float[Array, "N 3"]:
-    """OpenCV's chessboard object points ``(k % nx, k // nx, 0) · square`` for ``k < nx · ny``."""
-    nx, ny = inner_corners
-    k = jnp.arange(nx * ny)
-    square = jnp.asarray(square, dtype=float)
-    return jnp.stack([(k % nx) * square, (k // nx) * square, jnp.zeros_like(square) * k], axis=-1)
 
 
 class Sphere(eqx.Module):
