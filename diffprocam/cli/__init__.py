@@ -43,13 +43,15 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _enable_compilation_cache() -> None:
     """Reuse compiled XLA programs across runs (first calls compile for seconds); opt out with
-    ``JAX_COMPILATION_CACHE_DIR=""``."""
+    ``JAX_COMPILATION_CACHE_DIR=""``. Every program is cached, not only those that took over a second to
+    compile (JAX's default): a calibration traces many small ones, and together they dominate a run."""
     cache_home = pathlib.Path(os.environ.get("XDG_CACHE_HOME", pathlib.Path.home() / ".cache"))
     path = os.environ.get("JAX_COMPILATION_CACHE_DIR", str(cache_home / "diffprocam" / "jax"))
     if path:
         import jax
 
         jax.config.update("jax_compilation_cache_dir", path)
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
 
 
 def main(argv: list[str] | None = None) -> int:
