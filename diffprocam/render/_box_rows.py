@@ -11,9 +11,9 @@ last column.
 one-at-a-time loads of the z-buffer. LLVM's loop vectoriser leaves a loop of a few centres scalar, and
 numba builds with its straight-line (SLP) vectoriser off, since that miscompiled (numba PR #8852). So the
 row is written here in LLVM's vector instructions, through numba's ``@intrinsic``. The arithmetic is the
-scalar loop's, in float64 on every lane, so the result is bit-identical: on Kinect-sized frames the
-rasteriser is 13–22 % faster with it alone, and 25–30 % with the lazily initialised rows of the
-rasteriser's bands.
+scalar loop's, in float64 on every lane, so the result is bit-identical, without the branches and the
+one-at-a-time loads; the lazily initialised rows of the rasteriser's bands keep the z-buffer rows these
+loads read in cache.
 
 *Editing this file:* numba's on-disk cache of the rasteriser (``cache=True``) is keyed on
 ``mesh_raster.py`` alone, so delete ``diffprocam/render/__pycache__/mesh_raster*.nb*`` after a change

@@ -15,19 +15,18 @@ geometry shader): quads with a vertex without depth, quads whose depth range exc
 
 *Half-pixel rule.* Each depth pixel stands for the surface within half a pixel of its centre. Where a
 quad is dropped, the mesh would stop at the last pixel centre and leave a band of half a depth pixel
-unlit along every occlusion edge and the image border (≈ 1 % of a Kinect-sized frame with a few
-objects). So each valid corner of a dropped quad also rasterises its quarter of the quad, the
-``½ × ½`` camera square next to it, through the affine model of its own surface (the finite
-differences to its continuous neighbours): surfaces reach halfway across the gap, and at an occlusion
-the z-test keeps the front one.
+unlit along every occlusion edge and the image border (a visible seam around every object). So each
+valid corner of a dropped quad also rasterises its quarter of the quad, the ``½ × ½`` camera square
+next to it, through the affine model of its own surface (the finite differences to its continuous
+neighbours): surfaces reach halfway across the gap, and at an occlusion the z-test keeps the front one.
 
 *Two ways to fill.* A quad or corner square whose bounding box holds at most 64 pixel centres (a
 Kinect pixel covers a few projector pixels) tests each centre against its two triangles, with
-barycentric weights stepped along the row; larger polygons are scan-converted row by row. Testing costs a few operations per
-centre and no set-up, and beat scan conversion by 17–24 % on 512×424 → 1280×800 frames: with a
-quad 3–4 pixels across, edge and span set-up and the mispredicted ends of 2-pixel runs cost more
-than the centres a box wastes. Boxes four or more centres wide are tested a row at a time in vector
-code (:mod:`~diffprocam.render.box_rows`).
+barycentric weights stepped along the row; larger polygons are scan-converted row by row. Testing costs
+a few operations per centre and no set-up, and is the faster of the two for a Kinect's depth mesh on a
+projector: with a quad 3–4 pixels across, edge and span set-up and the mispredicted ends of 2-pixel runs
+cost more than the centres a box wastes. Boxes four or more centres wide are tested a row at a time in
+vector code (:mod:`~diffprocam.render.box_rows`).
 
 *Merged blocks.* A quad costs its set-up more than its pixels, so where the surface is
 smooth a 2×2 block of quads is drawn as one quad through its four corners: when every inner vertex
@@ -40,11 +39,11 @@ merged block and a neighbouring quad or smaller block share their edge exactly (
 cracks). On a noise-free or filtered depth image almost every block merges; raw sensor noise (a
 millimetre moves a Kinect's mesh by about a tenth of a projector pixel) keeps the quads.
 
-*Why numba, not XLA.* XLA's CPU backend runs scatters serially at ~40 ns an element, and a hole-free
-z-buffer needs about three fragments per projector pixel (3 M for 1280×800): far over a frame budget.
-A compiled loop does a fragment in a few nanoseconds. The rows of the projector are split into bands,
-one thread each; a band visits only the depth rows whose triangles can reach it, and owns its pixels,
-so there are no races and the result does not depend on the number of threads (ties in depth keep
+*Why numba, not XLA.* XLA's CPU backend runs scatters serially, an element at a time, and a hole-free
+z-buffer needs about three fragments per projector pixel (millions a frame): far over a frame budget.
+A compiled loop spends only a few instructions on a fragment. The rows of the projector are split into
+bands, one thread each; a band visits only the depth rows whose triangles can reach it, and owns its
+pixels, so there are no races and the result does not depend on the number of threads (ties in depth keep
 the first triangle in mesh order). On an accelerator, :func:`~diffprocam.render.forward_warp_lookup`
 does the same job in JAX.
 """
@@ -391,7 +390,7 @@ def _vertex4(pu, pv, pz, merged4, levels, i, j):
     return pu[i, j], pv[i, j], pz[i, j]
 
 
-@numba.njit(error_model="numpy", _nrt=False)  # not inlined: its seven call sites tripled the compile time
+@numba.njit(error_model="numpy", _nrt=False)  # not inlined: at its seven call sites it made compiling slow
 def _snapped_vertex(pu, pv, pz, merged, merged4, levels, i, j):
     """Vertex ``(i, j)`` moved onto the edge of the merged block it lies inside (see :func:`_vertex`)."""
     if levels == 4 and _block_edge(merged4, 4, i, j):
@@ -413,8 +412,8 @@ def _vertex(pu, pv, pz, merged, merged4, levels, i, j):
     would be a T-junction, and the sliver between the merged edge and the neighbour's two edges a crack
     of unlit pixel centres; on the straight edge, both sides share it exactly. A 4×4 block's corners
     never move; a 2×2 block's may lie inside a 4×4 block's edge, and its edges run between its corners
-    as drawn. Worked out per vertex drawn, not in a copy of the mesh: the copy cost 15 % of the
-    rasteriser at 1920×1080.
+    as drawn. Worked out per vertex drawn, not in a copy of the mesh: writing and re-reading a copy of
+    every vertex costs more than moving the few that lie inside merged edges.
     """
     if levels >= 2 and ((levels == 4 and _block_edge(merged4, 4, i, j)) or _block_edge(merged, 2, i, j)):
         return _snapped_vertex(pu, pv, pz, merged, merged4, levels, i, j)
@@ -423,8 +422,8 @@ def _vertex(pu, pv, pz, merged, merged4, levels, i, j):
 
 # Without numba's reference counting (_nrt=False: these functions allocate nothing): a call otherwise
 # increments and decrements the count of each of its ten array arguments, atomically, and the two bands'
-# threads share those counts: 64 % of the dropped quads' time (profiled alone), a tenth of the rasteriser's
-# on sensor depth.
+# threads share those counts, so the updates contend between cores: on sensor depth, where many quads are
+# dropped, they would take most of the dropped quads' time.
 @numba.njit(error_model="numpy", _nrt=False)
 def _dropped_quad(
     r, c, pu, pv, pz, merged, merged4, levels, depth, ok, jump, orientation, W, y_lo, y_hi, max_extent, sx, sy,
@@ -518,7 +517,7 @@ def _fill_box(
         row = row0 + np.uint64(j)
         # The weights at the row's first centre, then stepped along the row. The step is a floating-point
         # induction: LLVM then leaves this loop of a few centres scalar (vectorised 8-wide, its per-quad
-        # broadcasts and spills cost 20 % of the raster on sensor depth).
+        # broadcasts and spills cost more than the few centres of a sensor-depth quad gain).
         wb, wc = b0 + bx * x0 + by * y, c0 + cx * x0 + cy * y
         we, wf = e0 + ex * x0 + ey * y, f0 + fx * x0 + fy * y
         for i in range(right - left + 1):
@@ -628,8 +627,8 @@ def _valid_row(r, pu, pv, pz, depth, W, H, margin, ok, row_lo, row_hi, col_lo, c
     pixels reach (rounded out to whole rows). Culling the rest skips most of a depth camera's wider field.
     """
     w = depth.shape[1]
-    # Branch-free with 32-bit integer reductions, which the compiler vectorises (2.7× faster at 1920×1080
-    # than float min/max with branches): the near pixels' rows are rounded out to whole rows.
+    # Branch-free with 32-bit integer reductions, which the compiler vectorises (float min/max with
+    # branches stays scalar): the near pixels' rows are rounded out to whole rows.
     big, none = np.int32(1 << 30), np.int32(-1)
     lo, hi, first, last = big, -big, np.int32(w), none
     row = np.uint64(r)  # unsigned: no wrap-around test per access
@@ -637,7 +636,7 @@ def _valid_row(r, pu, pv, pz, depth, W, H, margin, ok, row_lo, row_hi, col_lo, c
         col = np.uint64(c)
         d, x, y, z = depth[row, col], pu[row, col], pv[row, col], pz[row, col]
         # Finite: t − t is 0 (NaN for ±inf and NaN). Plain float compares, where abs(t) < inf compiles to
-        # bit tests of the float's class (a fifth of the rasteriser's time at 1920×1080).
+        # bit tests of the float's class, slow in a loop over every depth pixel of every frame.
         good = (d > 0.0) & (d - d == 0.0) & (z > 0.0) & (x - x == 0.0) & (y - y == 0.0)
         ok[row, col] = good
         near = good & (x >= -margin) & (x <= W - 1 + margin) & (y >= -margin) & (y <= H - 1 + margin)
@@ -679,7 +678,7 @@ def _rasterize_band(
     polys = np.empty((8, _RECORD))
     # Rows are initialised just before the first quad row that can reach them, not all at the start: a
     # band's 6 MB of z-buffer and maps would leave the core's L2 cache before they are drawn, and every
-    # first touch would wait on memory (with vector rows, 10 % of the rasteriser on Kinect frames).
+    # first touch would wait on memory.
     ready = np.zeros(y_hi - y_lo, np.bool_)
     for r in range(-1, h):  # quad row r: depth rows r and r + 1; −1 and h − 1: the border's half pixel
         # A quad that lights a pixel spans at most max_extent, so its vertices are near pixels: it lies

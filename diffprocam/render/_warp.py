@@ -71,7 +71,7 @@ class RigMapping(eqx.Module):
         x, y = self.rays_x * depth, self.rays_y * depth
         xp, yp, zp = (R[i, 0] * x + R[i, 1] * y + R[i, 2] * depth + t[i] for i in range(3))
         # One reciprocal, not two divisions: XLA keeps divisions out of shared fusions, so two quotients
-        # became three loops over the image (each re-reading it); this is one (a quarter faster at 1920×1080).
+        # would be three loops over the image, each re-reading it; one reciprocal and two products are one.
         inverse_z = 1.0 / zp
         uv = self.projector.pixel_from_normalized(jnp.stack([xp * inverse_z, yp * inverse_z], axis=-1))
         return uv[..., 0], uv[..., 1], zp
@@ -432,7 +432,8 @@ class Warper:
     :meth:`prepare` (the lookup maps) then :meth:`finish` (the colour); a warper reuses the maps of
     finished frames, so prepare one frame at a time per warper. In a real-time process of your own, set
     ``OMP_WAIT_POLICY=PASSIVE`` before the first warp (``runtime`` does): numba's idle OpenMP workers
-    otherwise spin on the cores that OpenCV and XLA need next (about 15 % of a frame on 2 cores).
+    otherwise spin on the cores that OpenCV and XLA need next, which slows every frame on a machine with
+    few cores.
     """
 
     def __init__(
@@ -525,8 +526,9 @@ class Warper:
     def finish(self, prepared: "PreparedWarp") -> np.ndarray:
         """The projector image of a :meth:`prepare` d frame (its maps go back to the warper for reuse)."""
         # Unlit pixels carry −10⁴: far outside, so the constant (black) border fills them. OpenCV's
-        # remap is 1.5–2.5× faster on four channels than on three; the padding costs a tenth of that.
-        # The four-channel images are reused from frame to frame: fresh ones cost 3–8 % of this step.
+        # remap has a much faster path for four channels than for three, and the padding costs far less
+        # than it saves. The four-channel images are reused from frame to frame: fresh ones would be
+        # allocated and paged in again every frame.
         content = self._borrow_rgba(prepared.image.shape[:2])
         sampled = self._borrow_rgba(prepared.map_u.shape)
         try:
@@ -583,8 +585,8 @@ class Warper:
 
     def _readable_in_place(self, depth: np.ndarray) -> np.ndarray:
         """``depth`` as XLA on CPU reads it without a copy of its own: 64-byte aligned and contiguous, else
-        copied into the warper's buffer (XLA's copy of a misaligned image, numpy's usual alignment for
-        large arrays, costs 2–3× as much as this one)."""
+        copied into the warper's buffer (numpy's usual alignment for large arrays is not XLA's, and XLA's
+        own copy of a misaligned image is slower than this one)."""
         if depth.ctypes.data % _XLA_ALIGNMENT == 0 and depth.flags.c_contiguous:
             return depth
         np.copyto(self._depth_in_place, depth)

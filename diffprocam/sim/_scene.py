@@ -24,7 +24,7 @@ _EPS_T = 1e-6  # metres: hits closer than this along the ray are the ray's own s
 
 
 # Per coordinate, not as sums over a last axis of 3 or einsums: on images of ray samples XLA on CPU fuses
-# these into the loops around them (the tracer is 8–11 % faster with 2×2 samples, 18–30 % with one).
+# these into the loops around them, where a reduction or an einsum would be a loop over the image of its own.
 def dot3(a: Float[Array, "*batch 3"], b: Float[Array, "*batch 3"]) -> Float[Array, "*batch"]:
     """``a · b`` over the last axis."""
     return a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1] + a[..., 2] * b[..., 2]
