@@ -1,6 +1,5 @@
 """Trifocal estimation (diffprocam.fit.trifocal): exact recovery and the maximum-likelihood residual."""
 
-
 import numpy as np
 import pytest
 

@@ -1,6 +1,5 @@
 """Stereo pair + projector calibration through the trifocal tensor, and spotlighting (paper §III, §IV-C)."""
 
-
 import numpy as np
 import pytest
 

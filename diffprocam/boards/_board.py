@@ -50,10 +50,14 @@ class Board:
                     "a ChArUco board needs the marker side in metres (--marker), smaller than the square"
                 )
             if not hasattr(cv2.aruco, self.dictionary.upper()):
-                raise BoardSpecError(f"dictionary: unknown ArUco dictionary {self.dictionary!r} (e.g. DICT_5X5_100)")
+                raise BoardSpecError(
+                    f"dictionary: unknown ArUco dictionary {self.dictionary!r} (e.g. DICT_5X5_100)"
+                )
 
     @classmethod
-    def parse(cls, text: str, square_m: float, marker_m: float | None = None, dictionary: str = "DICT_5X5_100"):
+    def parse(
+        cls, text: str, square_m: float, marker_m: float | None = None, dictionary: str = "DICT_5X5_100"
+    ):
         """``"9x6"`` → a chessboard of 9 × 6 inner corners; ``"charuco:5x7"`` → a ChArUco board of 5 × 7
         squares (:func:`parse_board_size`)."""
         kind, cols, rows = parse_board_size(text)

@@ -24,6 +24,7 @@ outlier when its RMS exceeds 3x the median view RMS: check that image (motion bl
 wrong detection) and drop it.
 """
 
+
 def board_spec(text: str) -> str:
     """``--board``: checked here so that a typo is a usage error before any image is read."""
     from ..boards import BoardSpecError, parse_board_size
@@ -86,7 +87,11 @@ def run(args) -> int:
         fix_principal_point=args.fix_principal_point,
     )
     calibration = calibrate_camera(
-        args.images, board, options, plot=args.plot, progress=lambda text: print(text, file=sys.stderr, flush=True)
+        args.images,
+        board,
+        options,
+        plot=args.plot,
+        progress=lambda text: print(text, file=sys.stderr, flush=True),
     )
     solver = calibration.extra["calibration"]["solver"]
     if not solver["converged"]:

@@ -80,7 +80,9 @@ def run(args) -> int:
     started = time.perf_counter()
 
     def progress(text: str) -> None:
-        print(f"calibrate procam: [{time.perf_counter() - started:5.1f} s] {text}", file=sys.stderr, flush=True)
+        print(
+            f"calibrate procam: [{time.perf_counter() - started:5.1f} s] {text}", file=sys.stderr, flush=True
+        )
 
     figures = args.out.with_suffix("")
     args.out.parent.mkdir(parents=True, exist_ok=True)

@@ -19,7 +19,6 @@ from ..fit import CameraModelOptions
 from ..fit import calibrate_camera as fit_camera
 from ..io import Calibration
 
-
 _SUBPIX_WINDOW = 11
 """cornerSubPix's half-window, OpenCV's calibration tutorial setting: the same corners as a cv2 script."""
 
@@ -80,7 +79,10 @@ def calibrate_camera(
                 f"{path}: image is {grey.shape[1]}x{grey.shape[0]} but earlier images are {size[0]}x{size[1]}"
             )
         found = board.detect(grey, window=_SUBPIX_WINDOW)
-        say(f"[{index}/{len(paths)}] {path}: " + ("board not found, skipped" if found is None else f"{len(found[0])} corners"))
+        say(
+            f"[{index}/{len(paths)}] {path}: "
+            + ("board not found, skipped" if found is None else f"{len(found[0])} corners")
+        )
         if found is not None:
             image_points.append(found[0])
             object_points.append(found[1])
@@ -107,7 +109,9 @@ def calibrate_camera(
     }
     if plot is not None:
         plot_coverage(plot, fit, image_points, size)
-    return Calibration(fit.camera, rms_px={"camera": fit.rms}, std=fit.std, views=views, extra={"calibration": model})
+    return Calibration(
+        fit.camera, rms_px={"camera": fit.rms}, std=fit.std, views=views, extra={"calibration": model}
+    )
 
 
 def plot_coverage(path: str | pathlib.Path, fit, images, size) -> None:

@@ -114,7 +114,9 @@ def calibrate_procam(
     capture = pathlib.Path(capture)
     manifest = load(capture)
     if not isinstance(manifest, CaptureManifest):
-        raise CaptureError(f"{capture}: expected a diffprocam.capture/1 folder, got {type(manifest).__name__}")
+        raise CaptureError(
+            f"{capture}: expected a diffprocam.capture/1 folder, got {type(manifest).__name__}"
+        )
     inner, square = _board(manifest)
     nx, ny = inner
     board_points = np.asarray(chessboard_object_points(inner, square), np.float64)
@@ -190,7 +192,10 @@ def calibrate_procam(
     for entry in views:
         if entry["used"]:
             i = next(used)
-            entry["rms_px"] = {"camera": float(result.view_rms[i, 0]), "projector": float(result.view_rms[i, 1])}
+            entry["rms_px"] = {
+                "camera": float(result.view_rms[i, 0]),
+                "projector": float(result.view_rms[i, 1]),
+            }
             entry["T_camera_board"] = {"rvec": result.T_camera_board[i, :3].tolist(),
                                        "tvec": result.T_camera_board[i, 3:].tolist()}  # fmt: skip
             if cv_errors is not None:

@@ -60,7 +60,13 @@ def decode_view_images(stack: np.ndarray, patterns: PatternManifest, min_contras
     u, v, valid = decoding.u, decoding.v, decoding.valid
     if any(entry.role == "phase" for entry in patterns.images):
         u, v, valid, _ = refine_with_phase(
-            images, patterns, u, v, valid, min_amplitude=_PHASE_MIN_AMPLITUDE, full_scale=options.get("full_scale")
+            images,
+            patterns,
+            u,
+            v,
+            valid,
+            min_amplitude=_PHASE_MIN_AMPLITUDE,
+            full_scale=options.get("full_scale"),
         )
     return ViewDecoding(decoding, np.asarray(u), np.asarray(v), np.asarray(valid))
 
@@ -71,7 +77,9 @@ def decode_view(capture_dir: pathlib.Path, manifest: CaptureManifest, view: str,
     patterns = manifest.patterns
     white_index = next((i for i, e in enumerate(patterns.images) if e.role == "white"), None)
     if white_index is None:
-        raise CaptureError("capture.json: the pattern set has no white image (role 'white') to find the board in")
+        raise CaptureError(
+            "capture.json: the pattern set has no white image (role 'white') to find the board in"
+        )
     stack = read_view_images(pathlib.Path(capture_dir) / view, patterns)
     _, u, v, valid = decode_view_images(stack, patterns, min_contrast)
     return stack[white_index], np.stack([u, v], axis=-1).astype(np.float64), valid
