@@ -6,13 +6,8 @@ import pathlib
 import sys
 import warnings
 
-import jax
-import numpy as np
-
 from . import CommandError
 from .arguments import image_size
-
-COLUMNS = ("x_c", "y_c", "d_c", "x_p", "y_p")
 
 EXAMPLE = """\
 example:
@@ -54,70 +49,29 @@ def register(subparsers) -> None:
     parser.set_defaults(handler=run)
 
 
-def read_correspondences(path: pathlib.Path) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
-    """``(uv_c (n, 2), depth (n,), uv_p (n, 2), skipped)`` from the CSV; rows without depth are skipped.
-
-    Errors name the file and line.
-    """
-    from ..io.csv_columns import read_csv_columns
-
-    data, lines = read_csv_columns(path, COLUMNS)
-    bad_pixel = ~np.all(np.isfinite(data[:, [0, 1, 3, 4]]), axis=1)
-    if bad_pixel.any():
-        raise CommandError(f"{path}: line {lines[bad_pixel][0]}: non-finite pixel coordinate")
-    has_depth = np.isfinite(data[:, 2]) & (data[:, 2] > 0)  # DESIGN §1: 0, NaN and inf mean "no measurement"
-    skipped = int(np.sum(~has_depth))
-    if not has_depth.any():
-        raise CommandError(f"{path}: no correspondences with a valid depth ({skipped} rows without one)")
-    data = data[has_depth]
-    return data[:, 0:2], data[:, 2], data[:, 3:5], skipped
-
-
 def run(args) -> int:
-    jax.config.update("jax_enable_x64", True)
-    from ..fit import fit_direct_matrix
-    from ..io import DirectCalibration, save
+    from ..io import save
+    from ..pipelines import SettingError, fit_direct
 
-    if not args.threshold > 0:
-        raise CommandError(f"--threshold: expected a positive number of pixels, got {args.threshold}")
-    uv_c, depth, uv_p, skipped = read_correspondences(args.csv)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        fit = fit_direct_matrix(
-            uv_c, depth, uv_p, args.projector, model=args.model, threshold_px=args.threshold,
-            robust=args.robust, seed=args.seed,
-        )  # fmt: skip
+        try:
+            calibration = fit_direct(
+                args.csv, args.projector, model=args.model, threshold_px=args.threshold, robust=args.robust,
+                seed=args.seed,
+            )  # fmt: skip
+        except SettingError as error:
+            raise CommandError(f"--threshold: {error.reason}") from None
     for warning in caught:
         print(f"diffprocam fit direct: warning: {warning.message}", file=sys.stderr)
-    n, inliers = len(depth), int(fit.inliers.sum())
-    extra = {
-        "mean_px": fit.mean_px,
-        "threshold_px": fit.threshold_px,
-        "ransac": bool(args.robust),
-        "ransac_iterations": fit.ransac_iterations,
-        "lm_iterations": fit.lm_iterations,
-        "converged": fit.converged,
-        "rows_without_depth": skipped,
-    }
-    width, height = args.projector
-    calibration = DirectCalibration(
-        np.asarray(fit.model.M),
-        width,
-        height,
-        fit.rms_px,
-        inliers,
-        n,
-        args.model,
-        fit.model.distortion_dict(),
-        extra,
-    )
     save(calibration, args.out)
+    c, extra = calibration, calibration.extra
     if args.json:
-        print(json.dumps({"out": str(args.out), "model": args.model, "rms_px": fit.rms_px, "inliers": inliers,
-                          "n": n, **extra}))  # fmt: skip
+        print(json.dumps({"out": str(args.out), "model": c.model, "rms_px": c.rms_px, "inliers": c.inliers,
+                          "n": c.n, **extra}))  # fmt: skip
     else:
         print(
-            f"direct {args.model}: rms {fit.rms_px:.3f} px (mean {fit.mean_px:.3f}) over {inliers}/{n} "
+            f"direct {c.model}: rms {c.rms_px:.3f} px (mean {extra['mean_px']:.3f}) over {c.inliers}/{c.n} "
             f"correspondences -> {args.out}"
         )
     return 0

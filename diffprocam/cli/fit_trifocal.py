@@ -4,12 +4,7 @@ import argparse
 import json
 import pathlib
 
-import jax
-import numpy as np
-
 from . import CommandError
-
-COLUMNS = ("x1", "y1", "x2", "y2", "x3", "y3")
 
 EXAMPLE = """\
 example:
@@ -56,53 +51,31 @@ def register(subparsers) -> None:
     parser.set_defaults(handler=run, robust=None)
 
 
-def read_triplets(path: pathlib.Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The columns ``x1 … y3`` of a CSV file as three ``(n, 2)`` arrays; errors name the file and line."""
-    from ..io.csv_columns import read_csv_columns
-
-    data, lines = read_csv_columns(path, COLUMNS)
-    non_finite = ~np.all(np.isfinite(data), axis=1)
-    if non_finite.any():
-        raise CommandError(f"{path}: line {lines[non_finite][0]}: non-finite value")
-    if len(data) < 7:
-        raise CommandError(f"{path}: the trifocal tensor needs at least 7 correspondences, got {len(data)}")
-    return data[:, 0:2], data[:, 2:4], data[:, 4:6]
-
-
 def run(args) -> int:
-    jax.config.update("jax_enable_x64", True)
-    from ..fit.trifocal import fit_trifocal
-    from ..io import TrifocalCalibration, save
+    from ..io import save
+    from ..pipelines import SettingError, fit_trifocal
 
-    if not args.threshold > 0:
-        raise CommandError(f"--threshold: expected a positive number of pixels, got {args.threshold}")
-    x1, x2, x3 = read_triplets(args.csv)
-    fit = fit_trifocal(
-        x1, x2, x3, method=args.method, robust=args.robust, threshold_px=args.threshold, seed=args.seed
-    )
-    n, inliers = len(x1), int(np.sum(np.asarray(fit.inliers)))
-    calibration = TrifocalCalibration(
-        np.asarray(fit.T),
-        np.asarray(fit.P),
-        float(fit.rms_px),
-        inliers,
-        n,
-        {"method": args.method, "robust": fit.robust},
-    )
+    try:
+        calibration = fit_trifocal(
+            args.csv, method=args.method, robust=args.robust, threshold_px=args.threshold, seed=args.seed
+        )
+    except SettingError as error:
+        raise CommandError(f"--threshold: {error.reason}") from None
     save(calibration, args.out)
+    c, robust = calibration, calibration.extra["robust"]
     summary = {
         "out": str(args.out),
         "method": args.method,
-        "robust": fit.robust,
-        "rms_px": float(fit.rms_px),
-        "inliers": inliers,
-        "n": n,
+        "robust": robust,
+        "rms_px": c.rms_px,
+        "inliers": c.inliers,
+        "n": c.n,
     }
     if args.json:
         print(json.dumps(summary))
     else:
-        robust = " (RANSAC)" if fit.robust else ""
         print(
-            f"trifocal {args.method}{robust}: rms {fit.rms_px:.4f} px over {inliers}/{n} triplets -> {args.out}"
+            f"trifocal {args.method}{' (RANSAC)' if robust else ''}: rms {c.rms_px:.4f} px over "
+            f"{c.inliers}/{c.n} triplets -> {args.out}"
         )
     return 0

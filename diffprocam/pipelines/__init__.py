@@ -14,8 +14,13 @@ from ._decode import ViewDecoding as ViewDecoding
 from ._decode import decode_capture as decode_capture
 from ._decode import decode_view as decode_view
 from ._decode import decode_view_images as decode_view_images
+from ._fit_direct import SettingError as SettingError
+from ._fit_direct import fit_direct as fit_direct
+from ._fit_trifocal import fit_trifocal as fit_trifocal
 from ._images import CaptureImageError as CaptureImageError
 from ._images import read_grey as read_grey
 from ._images import read_view_images as read_view_images
 from ._procam_figures import procam_figure_paths as procam_figure_paths
 from ._procam_figures import write_procam_figures as write_procam_figures
+from ._simulate import simulate_procam_capture as simulate_procam_capture
+from ._simulate import simulate_rgbd_sequence as simulate_rgbd_sequence
