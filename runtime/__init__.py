@@ -2,7 +2,8 @@
 
 :class:`LiveLoop` runs capture → content → warp → sink with latest-frame hand-over and counts every
 fault; sources, sinks and contents are small objects that it composes (``runtime.sources``,
-``runtime.sinks``, ``runtime.content``); :class:`FaultInjector` makes any source misbehave on purpose.
+``runtime.sinks``, ``runtime.content``), typed by the Protocols :class:`Source`, :class:`Sink` and
+:class:`ThreadBoundSink`; :class:`FaultInjector` makes any source misbehave on purpose.
 
 Importing the runtime makes OpenMP's idle workers sleep at once (``OMP_WAIT_POLICY=PASSIVE`` unless
 set): numba's rasteriser workers otherwise spin after each frame's parallel loop and take the cores
@@ -28,5 +29,8 @@ from .loop import DropPolicy as DropPolicy
 from .loop import LiveLoop as LiveLoop
 from .loop import LoopResult as LoopResult
 from .mailbox import Mailbox as Mailbox
+from .protocols import Sink as Sink
+from .protocols import Source as Source
+from .protocols import ThreadBoundSink as ThreadBoundSink
 from .sinks import open_sink as open_sink
 from .sources import open_source as open_source

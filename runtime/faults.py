@@ -65,7 +65,11 @@ class FaultInjector:
         self._repeat: Frame | None = None
         self.injected = dict.fromkeys((*KINDS, "disconnects"), 0)
 
-    def __getattr__(self, name):  # camera size, rig, ... of the wrapped source
+    @property
+    def camera_size(self) -> tuple[int, int]:
+        return self.source.camera_size
+
+    def __getattr__(self, name):  # rig, frames, ... of the wrapped source
         return getattr(self.source, name)
 
     def _pick(self) -> str | None:

@@ -27,6 +27,7 @@ from .errors import SourceDisconnected, SourceExhausted
 from .frames import Frame, invalid_depth_fraction
 from .health import Health
 from .mailbox import Mailbox, MailboxClosed
+from .protocols import Sink, Source, ThreadBoundSink
 
 _POLL_S = 0.05  # how often blocked stages look at the stop flag
 
@@ -89,25 +90,25 @@ class LoopResult:
 class LiveLoop:
     """Capture → content → warp → sink, with latest-frame hand-over, fault counting and clean shutdown.
 
-    **Arguments:** ``source``: anything with ``read() -> Frame | None`` (``None``: no frame in time),
-    raising :class:`SourceDisconnected` while the device is gone and :class:`SourceExhausted` at the end
-    of a finite recording, and ``close()``; ``content``: ``frame -> uint8 (h, w, 3)`` camera-space image
-    to project; ``warper``: ``(depth_m, image) -> uint8 (Hp, Wp, 3)`` (a
-    :class:`diffprocam.render.Warper`); ``sink``: ``write(image)``, ``close()`` and optionally
-    ``open()``, which the output thread calls before its first write (for sinks bound to the thread
-    that uses them); ``policy``: a :class:`DropPolicy`; ``log``: called with a progress line every
-    ``log_every_s`` seconds (``None``: quiet); ``warmup``: process one frame before timing starts (JIT
-    compilation is not a frame time).
+    **Arguments:** ``source``: a :class:`~runtime.Source` (``read() -> Frame | None``, ``None``: no
+    frame in time, raising :class:`SourceDisconnected` while the device is gone and
+    :class:`SourceExhausted` at the end of a finite recording); ``content``: ``frame -> uint8 (h, w, 3)``
+    camera-space image to project; ``warper``: ``(depth_m, image) -> uint8 (Hp, Wp, 3)`` (a
+    :class:`diffprocam.render.Warper`); ``sink``: a :class:`~runtime.Sink` (``write(image)``), whose
+    ``open()`` the output thread calls before its first write when it is a
+    :class:`~runtime.ThreadBoundSink`; ``policy``: a :class:`DropPolicy`; ``log``: called with a
+    progress line every ``log_every_s`` seconds (``None``: quiet); ``warmup``: process one frame before
+    timing starts (JIT compilation is not a frame time).
 
     The processing stage runs in the thread that calls :meth:`run`; a loop runs once.
     """
 
     def __init__(
         self,
-        source,
+        source: Source,
         content: Callable[[Frame], np.ndarray],
         warper: Callable[[np.ndarray, np.ndarray], np.ndarray],
-        sink,
+        sink: Sink,
         policy: DropPolicy = DropPolicy(),
         log: Callable[[str], None] | None = None,
         log_every_s: float = 2.0,
@@ -205,10 +206,9 @@ class LiveLoop:
     # --- output ----------------------------------------------------------------------------------------
 
     def _output(self) -> None:
-        opener = getattr(self.sink, "open", None)  # sinks bound to the thread that uses them (SDL windows)
-        if opener is not None:
+        if isinstance(self.sink, ThreadBoundSink):
             try:
-                opener()
+                self.sink.open()
             except Exception as error:
                 self.health.count("sink_errors")
                 if self.log:
