@@ -26,6 +26,10 @@ _LAZY = {
     "calibrate_camera": "diffprocam.pipelines",
     "calibrate_procam": "diffprocam.pipelines",
     "decode_capture": "diffprocam.pipelines",
+    "fit_direct": "diffprocam.pipelines",
+    "fit_trifocal": "diffprocam.pipelines",
+    "simulate_procam_capture": "diffprocam.pipelines",
+    "simulate_rgbd_sequence": "diffprocam.pipelines",
 }
 
 

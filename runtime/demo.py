@@ -27,6 +27,7 @@ import numpy as np
 
 import diffprocam
 from diffprocam.models import RigidTransform
+from diffprocam.pipelines import calibrate_procam, decode_view, simulate_procam_capture
 from diffprocam.render import Warper
 from diffprocam.sim import (
     Box,
@@ -59,15 +60,6 @@ def demo_scene(t):
     )
     ball = Sphere(ball_centre, 0.09, albedo=(0.85, 0.5, 0.4))
     return (wall, box, ball)
-
-
-def _run_command(argv: list[str], log) -> None:
-    from diffprocam.cli import main
-
-    log("$ diffprocam " + " ".join(argv))
-    code = main(argv)
-    if code != 0:
-        raise RuntimeError(f"diffprocam {' '.join(argv)} failed with exit code {code}")
 
 
 def mapping_errors(truth, estimate, uv, depth) -> np.ndarray:
@@ -129,8 +121,6 @@ def _save_png(path: pathlib.Path, image: np.ndarray) -> None:
 
 def _decode_picture(capture: pathlib.Path, view: str) -> np.ndarray:
     """False-colour projector column (left) and row (right) decoded at every camera pixel of one view."""
-    from diffprocam.cli.calibrate_procam import decode_view
-
     manifest = diffprocam.load(capture)
     _, projector_map, valid = decode_view(capture, manifest, view, min_contrast=10.0)
     maps = []
@@ -156,10 +146,16 @@ def run_demo(out: pathlib.Path, views: int = 9, frames: int = 150, seed: int = 0
     capture, rig_path = out / "capture", out / "rig.json"
     started = time.perf_counter()
 
-    _run_command(["simulate", "procam", "--out", str(capture), "--views", str(views), "--seed", str(seed),
-                  "--scale", str(scale)], log)  # fmt: skip
-    _run_command(["calibrate", "procam", str(capture), "--out", str(rig_path)], log)
-    truth, estimate = diffprocam.load(capture / "truth.json"), diffprocam.load(rig_path)
+    log(f"demo: simulating {views} views of a chessboard under Gray-code patterns into {capture}")
+    simulate_procam_capture(capture, views=views, seed=seed, scale=scale, progress=log)
+    log(f"demo: calibrating the rig from {capture}")
+    estimate = calibrate_procam(
+        capture, figures=rig_path.with_suffix(""), progress=lambda text: log(f"calibrate procam: {text}")
+    )
+    diffprocam.save(estimate, rig_path)
+    for note in estimate.extra["warnings"]:
+        log(f"demo: calibration warning: {note}")
+    truth = diffprocam.load(capture / "truth.json")
 
     uv, depth = _visible_random_points(truth, 20000, seed)
     errors = mapping_errors(truth, estimate, uv, depth)

@@ -5,6 +5,7 @@ and the experiments call: it reads the inputs, composes the layers below (struct
 fitting, the simulator, file formats) and returns the object that :func:`diffprocam.save` writes. Long
 pipelines report progress through an optional ``progress(text)`` callback; they never print.
 """
+
 from ._calibrate_camera import BoardImagesError as BoardImagesError
 from ._calibrate_camera import calibrate_camera as calibrate_camera
 from ._calibrate_procam import auto_window as auto_window
@@ -14,7 +15,7 @@ from ._decode import ViewDecoding as ViewDecoding
 from ._decode import decode_capture as decode_capture
 from ._decode import decode_view as decode_view
 from ._decode import decode_view_images as decode_view_images
-from ._fit_direct import SettingError as SettingError
+from ._errors import SettingError as SettingError
 from ._fit_direct import fit_direct as fit_direct
 from ._fit_trifocal import fit_trifocal as fit_trifocal
 from ._images import CaptureImageError as CaptureImageError

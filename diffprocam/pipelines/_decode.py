@@ -11,7 +11,6 @@ import math
 import pathlib
 from typing import NamedTuple
 
-import cv2
 import numpy as np
 
 from ..io import load
@@ -24,7 +23,7 @@ from ..structured_light import (
     decode_quality,
     refine_with_phase,
 )
-from ._images import read_view_images
+from ._images import read_view_images, write_image
 
 DECODE_FORMAT = "diffprocam.decode/1"
 _PHASE_MIN_AMPLITUDE = 4.0
@@ -89,11 +88,6 @@ def _finite_or_none(x: float):
     return float(x) if math.isfinite(float(x)) else None
 
 
-def _write_png(path: pathlib.Path, image: np.ndarray) -> None:
-    if not cv2.imwrite(str(path), image):
-        raise OSError(f"could not write {path}")
-
-
 def write_view_decoding(out: pathlib.Path, view: ViewDecoding, projector_size: tuple[int, int]) -> None:
     """``map.npy``, ``confidence.npy``, ``valid.png``, ``confidence.png``, ``map.png`` (and with robust
     decoding ``direct.npy``, ``global.npy``) of one view into ``out``."""
@@ -104,12 +98,12 @@ def write_view_decoding(out: pathlib.Path, view: ViewDecoding, projector_size: t
     confidence = np.asarray(decoding.confidence, np.float32)
     np.save(out / "confidence.npy", confidence, allow_pickle=False)
     shadow = np.asarray(decoding.shadow)
-    _write_png(out / "valid.png", np.where(valid, 255, np.where(shadow, 0, 128)).astype(np.uint8))
-    _write_png(out / "confidence.png", np.round(255 * np.clip(confidence, 0, 1)).astype(np.uint8))
+    write_image(out / "valid.png", np.where(valid, 255, np.where(shadow, 0, 128)).astype(np.uint8))
+    write_image(out / "confidence.png", np.round(255 * np.clip(confidence, 0, 1)).astype(np.uint8))
     colour = np.zeros(valid.shape + (3,), np.uint8)  # BGR
     for channel, m, size in ((2, u, projector_size[0]), (1, v, projector_size[1])):
         colour[..., channel] = np.where(valid, np.clip(np.nan_to_num(m) / max(size - 1, 1), 0, 1) * 255, 0)
-    _write_png(out / "map.png", colour)
+    write_image(out / "map.png", colour)
     if decoding.direct_light is not None:
         np.save(out / "direct.npy", np.asarray(decoding.direct_light, np.float32), allow_pickle=False)
         np.save(out / "global.npy", np.asarray(decoding.global_light, np.float32), allow_pickle=False)

@@ -15,22 +15,11 @@ from jaxtyping import ArrayLike, Float
 from ..fit import NonFiniteInputError, ShapeMismatchError, TooFewPointsError, fit_direct_matrix
 from ..io import DirectCalibration, FileFormatError
 from ..io.csv_columns import read_csv_columns
+from ._errors import SettingError
 
 _COLUMNS = ("x_c", "y_c", "d_c", "x_p", "y_p")
 
 DirectCorrespondences = tuple[Float[ArrayLike, "n 2"], Float[ArrayLike, " n"], Float[ArrayLike, "n 2"]]
-
-
-class SettingError(ValueError):
-    """A pipeline setting outside its range.
-
-    **Attributes:** ``parameter``: the argument's name (``"threshold_px"``, ``"scale"``, …); ``reason``:
-    what was expected and what was given. The message is ``"<parameter>: <reason>"``.
-    """
-
-    def __init__(self, parameter: str, reason: str):
-        self.parameter, self.reason = parameter, reason
-        super().__init__(f"{parameter}: {reason}")
 
 
 def _table(correspondences: str | pathlib.Path | DirectCorrespondences) -> tuple[np.ndarray, list[str]]:

@@ -14,7 +14,7 @@ from ..fit import NonFiniteInputError
 from ..fit import fit_trifocal as fit_trifocal_tensor
 from ..io import FileFormatError, TrifocalCalibration
 from ..io.csv_columns import read_csv_columns
-from ._fit_direct import SettingError
+from ._errors import SettingError
 
 _COLUMNS = ("x1", "y1", "x2", "y2", "x3", "y3")
 _MIN_TRIPLETS = 7  # the linear solver's 26 unknowns, four equations per triplet

@@ -34,3 +34,9 @@ def read_view_images(folder: pathlib.Path, patterns) -> np.ndarray:
     if len(dtypes) != 1:
         raise CaptureImageError(f"{folder}: images of different bit depths {sorted(dtypes)}")
     return np.stack(images)
+
+
+def write_image(path: pathlib.Path, image) -> None:
+    """Write ``image`` (OpenCV's channel order) to ``path``, or raise ``OSError`` naming the file."""
+    if not cv2.imwrite(str(path), np.asarray(image)):
+        raise OSError(f"could not write {path}")

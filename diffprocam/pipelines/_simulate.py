@@ -36,7 +36,8 @@ from ..sim import (
     trace_procam_geometry,
 )
 from ..structured_light import CaptureManifest, PatternManifest, gray_code_patterns
-from ._fit_direct import SettingError
+from ._errors import SettingError
+from ._images import write_image
 
 # The board every simulated capture holds, as capture.json and truth.json describe it.
 _BOARD = {"kind": "chessboard", "inner_corners": [9, 6], "square_m": 0.03, "margin_m": 0.02}
@@ -49,11 +50,6 @@ def _check_settings(scale: float, supersample: int, noise: float) -> None:
         raise SettingError("supersample", f"expected 1 to 8, got {supersample}")
     if noise < 0:
         raise SettingError("noise", f"expected a sigma >= 0, got {noise}")
-
-
-def _write(path: pathlib.Path, image) -> None:
-    if not cv2.imwrite(str(path), np.asarray(image)):
-        raise OSError(f"could not write {path}")
 
 
 def _read_patterns(folder: pathlib.Path, width: int, height: int) -> tuple[np.ndarray, PatternManifest]:
@@ -147,7 +143,7 @@ def simulate_procam_capture(
         geometry = trace_procam_geometry(board_scene(_board_at(pose)), rig, rays, model).grey()
         for j, entry in enumerate(manifest.images):
             image = capture(geometry, images[j], jax.random.fold_in(jax.random.fold_in(key, i), j), model)
-            _write(out / name / entry.file, image)
+            write_image(out / name / entry.file, image)
         T = np.asarray(pose.matrix(), np.float64)
         centre = np.asarray(pose.apply(jnp.mean(board.sheet_corners(), axis=0)))
         tilt = np.degrees(np.arccos(np.clip(T[:3, 2] @ centre / np.linalg.norm(centre), -1, 1)))
@@ -221,9 +217,9 @@ def simulate_rgbd_sequence(
             colour_rays=colour_rays,
             depth_rays=depth_rays,
         )
-        _write(folders["depth"] / f"{i:06d}.png", depth_to_millimetres(frame.depth))
-        _write(folders["colour"] / f"{i:06d}.png", np.asarray(frame.colour)[..., ::-1])
-        _write(folders["registered"] / f"{i:06d}.png", np.asarray(frame.registered_colour)[..., ::-1])
+        write_image(folders["depth"] / f"{i:06d}.png", depth_to_millimetres(frame.depth))
+        write_image(folders["colour"] / f"{i:06d}.png", np.asarray(frame.colour)[..., ::-1])
+        write_image(folders["registered"] / f"{i:06d}.png", np.asarray(frame.registered_colour)[..., ::-1])
         valid = float(np.mean(np.asarray(frame.depth) > 0))
         say(f"frame {i:06d}: t = {t:.3f} s, {100 * valid:.0f}% valid depth")
     extra = {
