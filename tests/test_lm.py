@@ -1,5 +1,6 @@
 """Block Levenberg–Marquardt: every loss on every problem, Jacobians against finite differences,
-masks, priors, padding, covariance and the stopping reason."""
+masks, priors, padding, covariance and the stopping reason; the Schur step and covariance against a
+dense solve of the same equations; pytree parameters."""
 
 import os
 
@@ -9,11 +10,14 @@ os.environ.setdefault(
 
 import equinox as eqx
 import jax
+import jax.flatten_util
 import jax.numpy as jnp
 import numpy as np
+import optimistix as optx
 import pytest
 
 from diffprocam.fit import (
+    BlockDampedNewtonDescent,
     CauchyLoss,
     HuberLoss,
     TrivialLoss,
@@ -65,7 +69,7 @@ def make_exp(rng, outliers=False):
     if outliers:
         y[:, ::7] += 3.0
     truth = (np.array([2.0, -1.3]), c)
-    return (jnp.asarray(x), jnp.asarray(y)), 2, 1, np.array([1.0, -0.5]), np.zeros((6, 1)), truth
+    return (jnp.asarray(x), jnp.asarray(y)), np.array([1.0, -0.5]), np.zeros((6, 1)), truth
 
 
 def make_circle(rng, outliers=False):
@@ -76,7 +80,7 @@ def make_circle(rng, outliers=False):
         obs[::5] += 2.0
     truth = (np.array([1.0, -2.0, 3.0]), theta[:, None])
     y0 = np.array([0.8, -1.7, 2.5]), (theta + 0.1 * rng.normal(size=theta.shape))[:, None]
-    return (jnp.asarray(obs[:, None, :]),), 3, 1, y0[0], y0[1], truth
+    return (jnp.asarray(obs[:, None, :]),), y0[0], y0[1], truth
 
 
 def make_rational(rng, outliers=False):
@@ -87,8 +91,6 @@ def make_rational(rng, outliers=False):
     truth = (np.array([1.0, 2.0, 0.5]), np.zeros((1, 0)))
     return (
         (jnp.asarray(x[None]), jnp.asarray(y[None])),
-        3,
-        0,
         np.array([0.5, 1.0, 0.1]),
         np.zeros((1, 0)),
         truth,
@@ -105,7 +107,7 @@ def make_pose_only(rng, outliers=False):
     if outliers:
         dst[:, ::5] += 1.5
     y0 = params + 0.1 * rng.normal(size=params.shape)
-    return (jnp.asarray(src), jnp.asarray(dst)), 0, 4, np.zeros(0), y0, (np.zeros(0), params)
+    return (jnp.asarray(src), jnp.asarray(dst)), np.zeros(0), y0, (np.zeros(0), params)
 
 
 def _np_similarity(p, src):
@@ -124,8 +126,8 @@ LOSSES = {"trivial": TrivialLoss(), "huber": HuberLoss(0.05), "cauchy": CauchyLo
 
 def build(name, loss=None, outliers=False, seed=0, **kwargs):
     fn, maker = PROBLEMS[name]
-    data, p, k, shared0, blocks0, truth = maker(np.random.default_rng(seed), outliers)
-    problem = make_block_problem(fn, data, p, k, loss=loss, **kwargs)
+    data, shared0, blocks0, truth = maker(np.random.default_rng(seed), outliers)
+    problem = make_block_problem(fn, data, shared0, blocks0, loss=loss, **kwargs)
     return problem, jnp.asarray(shared0, jnp.float64), jnp.asarray(blocks0, jnp.float64), truth
 
 
@@ -263,7 +265,12 @@ def test_padding_blocks_and_points_change_nothing():
     mask = np.zeros((8, 30))
     mask[:6, :25] = 1.0
     padded = make_block_problem(
-        _exp_offsets, (pad_x, pad_y), 2, 1, point_mask=mask, block_mask=np.r_[np.ones(6), np.zeros(2)]
+        _exp_offsets,
+        (pad_x, pad_y),
+        shared0,
+        jnp.concatenate([blocks0, blocks0[:2]]),
+        point_mask=mask,
+        block_mask=np.r_[np.ones(6), np.zeros(2)],
     )
     a = solve_block_least_squares(problem, shared0, blocks0)
     b = solve_block_least_squares(padded, shared0, jnp.concatenate([blocks0, blocks0[:2]]))
@@ -298,3 +305,143 @@ def test_covariance_of_padded_blocks_is_zero():
     problem, shared0, blocks0, _ = build("exp_offsets", block_mask=np.r_[np.ones(5), 0.0])
     _, block_var = eqx.filter_jit(covariance)(problem, (shared0, blocks0), 1.0)
     assert float(block_var[5, 0]) == 0.0
+
+
+# --- the block-Schur step and covariance against a dense solve of the same damped normal equations ---
+
+
+def _affine_points(shared, block, data):
+    """Pytree parameters: a shared upper-triangular map ``{aspect, scale, shear}``, and per block a rotation
+    angle and a translation ``{angle, t (2,)}``: ``R(angle) A x + t`` against 2-D observations."""
+    src, dst = data
+    A = jnp.array([[shared["scale"], shared["shear"]], [0.0, shared["scale"] * shared["aspect"]]])
+    c, s = jnp.cos(block["angle"]), jnp.sin(block["angle"])
+    R = jnp.array([[c, -s], [s, c]])
+    return src @ (R @ A).T + block["t"][None, :] - dst
+
+
+def masked_affine_problem(loss):
+    """Six blocks of 12 points, two of them padding, the last three points of every block padding; aspect
+    fixed, one translation axis fixed, a prior on the scale (ravel order: aspect, scale, shear), and
+    gross outliers for the robust losses. Returns the problem and a point away from the optimum."""
+    rng = np.random.default_rng(4)
+    src = rng.normal(size=(6, 12, 2))
+    angle, t = rng.uniform(-1, 1, 6), rng.normal(size=(6, 2))
+    A = np.array([[1.3, 0.2], [0.0, 1.3 * 0.9]])
+    R = np.stack([[np.cos(angle), -np.sin(angle)], [np.sin(angle), np.cos(angle)]]).transpose(2, 0, 1)
+    dst = np.einsum("mij,jk,mnk->mni", R, A, src) + t[:, None] + 0.01 * rng.normal(size=src.shape)
+    dst[:, ::4] += 0.5  # outliers (on real points too)
+    shared = {"aspect": jnp.asarray(0.9), "scale": jnp.asarray(1.1), "shear": jnp.asarray(0.1)}
+    blocks = {"angle": jnp.asarray(angle + 0.05), "t": jnp.asarray(t - 0.1)}
+    point_mask = np.ones((6, 12))
+    point_mask[:, 9:] = 0.0
+    problem = make_block_problem(
+        _affine_points,
+        (jnp.asarray(src), jnp.asarray(dst)),
+        shared,
+        blocks,
+        point_mask=point_mask,
+        block_mask=np.r_[np.ones(4), np.zeros(2)],
+        shared_free={"aspect": False, "scale": True, "shear": True},
+        block_free={"angle": True, "t": np.array([True, False])},
+        prior_mean=np.array([0.0, 1.25, 0.0]),
+        prior_std=np.array([np.inf, 0.05, np.inf]),
+        loss=loss,
+    )
+    return problem, (shared, blocks)
+
+
+def _dense_normal_equations(problem, y):
+    """``JᵀWJ`` and ``JᵀWr`` over all parameters at once, from :func:`dense_jacobian` (whose rows are
+    ``sqrt(ρ')·∂r``, masked, then the prior's) and the raw residuals; fixed parameters masked and padding
+    blocks given a unit diagonal as in :func:`normal_equations`."""
+    J = np.asarray(eqx.filter_jit(dense_jacobian)(problem, y))
+    raw = np.asarray(eqx.filter_jit(lambda pr, y: pr.observation_residuals(y))(problem, y))
+    w = np.asarray(problem.loss.derivative(jnp.asarray(np.sum(raw**2, axis=-1))))
+    prior = np.asarray(eqx.filter_jit(lambda pr, s: pr.prior_residuals(s))(problem, y[0]))
+    r = np.r_[np.ravel(raw * np.sqrt(w)[..., None]), prior]
+    m, k = len(problem.block_mask), len(problem.block_free)
+    free = np.r_[problem.shared_free, np.tile(problem.block_free, m)]
+    padding = np.r_[np.zeros(len(problem.shared_free)), np.repeat(1.0 - np.asarray(problem.block_mask), k)]
+    H = (J.T @ J) * np.outer(free, free) + np.diag(1.0 - free + padding)
+    return H, (J.T @ r) * free, free
+
+
+def _step_cases():
+    cases = [("masked_affine", loss) for loss in LOSSES]
+    return cases + [("exp_offsets", "huber"), ("circle_points", "cauchy")]
+
+
+def _step_problem(name, loss):
+    if name == "masked_affine":
+        return masked_affine_problem(LOSSES[loss])
+    p = {"exp_offsets": 2, "circle_points": 3}[name]
+    prior = {"prior_mean": np.ones(p), "prior_std": np.full(p, 0.5)}
+    problem, shared0, blocks0, _ = build(name, LOSSES[loss], outliers=True, **prior)
+    return problem, (shared0, blocks0)
+
+
+@pytest.mark.parametrize("step_size", [1.0, 1e-3])
+@pytest.mark.parametrize("name, loss", _step_cases())
+def test_block_schur_step_equals_dense_damped_solve(name, loss, step_size):
+    """The descent's step solves ``(JᵀWJ + λ D) δ = −JᵀWr`` (``λ = λ₀/step_size``, ``D = diag(JᵀWJ)``):
+    the same δ as a dense solve, with masks, padding, a prior and a robust loss in the system."""
+    problem, y = _step_problem(name, loss)
+    descent = BlockDampedNewtonDescent(problem)
+
+    @eqx.filter_jit
+    def step(descent, y, step_size):
+        state = descent.query(y, None, descent.init(y, None))
+        return descent.step(step_size, state)
+
+    (d_shared, d_blocks), result = step(descent, y, jnp.asarray(step_size))
+    assert result == optx.RESULTS.successful
+    H, g, free = _dense_normal_equations(problem, y)
+    lam = descent.lambda_0 / step_size
+    expected = np.linalg.solve(H + lam * np.diag(np.diag(H)), -g)
+    ours = np.asarray(flat_point(problem, (d_shared, d_blocks)))
+    np.testing.assert_allclose(ours, expected, rtol=1e-8, atol=1e-12 * np.abs(expected).max())
+    assert np.all(ours[free == 0] == 0.0)
+    assert np.abs(expected).max() > 1e-3  # a real step, not a trivial zero
+
+
+@pytest.mark.parametrize("loss", LOSSES)
+def test_covariance_equals_dense_inverse_with_masks_padding_prior_and_loss(loss):
+    problem, y = masked_affine_problem(LOSSES[loss])
+    H, _, free = _dense_normal_equations(problem, y)
+    dense = 2.5 * np.linalg.inv(H) * np.outer(free, free)
+    shared_cov, block_var = eqx.filter_jit(covariance)(problem, y, 2.5)
+    p = len(problem.shared_free)
+    real = np.repeat(np.asarray(problem.block_mask), len(problem.block_free))
+    np.testing.assert_allclose(shared_cov, dense[:p, :p], rtol=1e-9, atol=1e-15)
+    np.testing.assert_allclose(np.ravel(block_var), np.diag(dense)[p:] * real, rtol=1e-9, atol=1e-15)
+    assert float(shared_cov[0, 0]) == 0.0 and np.all(np.asarray(block_var)[:, 2] == 0.0)
+
+
+def flat_point(problem, y):
+    """A point ``(shared, blocks)`` of pytrees in the solver's flat order (that of dense_jacobian)."""
+    shared = jax.flatten_util.ravel_pytree(y[0])[0]
+    blocks = jax.vmap(lambda b: jax.flatten_util.ravel_pytree(b)[0])(y[1])
+    return jnp.concatenate([shared, jnp.ravel(blocks)])
+
+
+def test_pytree_parameters_solve_as_their_flat_vectors():
+    """Parameters as pytrees (dicts here, models in the calibrations) and as the flat vectors they ravel
+    to give one solution, masks and prior included; results come back shaped as the start."""
+    problem, y = masked_affine_problem(TrivialLoss())
+    result = solve_block_least_squares(problem, *y)
+    assert bool(result.converged), result.reason
+    assert set(result.shared) == {"aspect", "scale", "shear"} and result.blocks["t"].shape == (6, 2)
+    assert float(result.shared["aspect"]) == 0.9 and float(result.shared_std["aspect"]) == 0.0
+    np.testing.assert_array_equal(result.blocks["t"][:, 1], y[1]["t"][:, 1])
+
+    def flat_residuals(shared, block, data):
+        tree = {"aspect": shared[0], "scale": shared[1], "shear": shared[2]}
+        return _affine_points(tree, {"angle": block[0], "t": block[1:]}, data)
+
+    flat_y = np.asarray(flat_point(problem, y))
+    flat_problem = eqx.tree_at(lambda pr: pr.residual_fn, problem, flat_residuals)
+    flat = solve_block_least_squares(flat_problem, flat_y[:3], flat_y[3:].reshape(6, 3))
+    np.testing.assert_allclose(flat_point(problem, (result.shared, result.blocks)),
+                               np.r_[flat.shared, np.ravel(flat.blocks)], rtol=1e-12)  # fmt: skip
+    np.testing.assert_allclose(result.shared_cov, flat.shared_cov, rtol=1e-10)

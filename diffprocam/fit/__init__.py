@@ -33,6 +33,8 @@ from .lm import NormalEquations as NormalEquations
 from .lm import make_block_problem as make_block_problem
 from .lm import normal_equations as normal_equations
 from .lm import solve_block_least_squares as solve_block_least_squares
+from .parameters import PoseParameters as PoseParameters
+from .parameters import parameter_names as parameter_names
 from .procam import PARAMETER_NAMES as PARAMETER_NAMES
 from .procam import ProcamCalibration as ProcamCalibration
 from .procam import ProcamOptions as ProcamOptions

@@ -12,27 +12,50 @@ Given, per view, the detected corners ``(n, 2)`` in pixels and their board coord
 minimising the reprojection error, the same objective as ``cv2.calibrateCamera``. Uncertainty is
 ``σ² (JᵀJ)⁻¹`` with ``σ²`` the residual variance, as in ``cv2.calibrateCameraExtended``.
 
-The shared parameter vector is always ``(fx, fy, cx, cy, k1, k2, p1, p2, k3, k4, k5, k6)``; model options
-only fix entries (at zero, or at their initial value), so every option and every view count within a
-size bucket runs the same compiled solver. Views are padded to the bucket with copies of view 0 and
-masked out.
+The shared parameters are the :class:`~diffprocam.models.Camera` itself, always with 8 distortion
+coefficients (``fx, fy, cx, cy, k1, k2, p1, p2, k3, k4, k5, k6``: :data:`INTRINSIC_NAMES`; the skew is a
+constant), the blocks the board poses as :class:`~diffprocam.fit.parameters.PoseParameters`. Model
+options only mask entries (fixed at zero, or at their initial value), so every option and every view
+count within a size bucket (:mod:`diffprocam.fit.view_padding`) runs the same compiled solver.
 """
 
 import dataclasses
+import functools
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Float
 
-from ..models import Camera, RigidTransform, distort_normalized, so3_exp, so3_log
+from ..models import Camera, RigidTransform, so3_log
 from .linear import apply_homogeneous, hartley_normalization, homography_design
 from .lm import LeastSquaresResult, make_block_problem, solve_block_least_squares
+from .parameters import PoseParameters, parameter_names, split_skew
 from .robust import AbstractLoss
+from .view_padding import pad_blocks, pad_views
 from .zhang import intrinsics_from_homographies, pose_from_homography
 
-INTRINSIC_NAMES = ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6")
-_VIEW_BUCKETS = (4, 8, 12, 16, 24, 32, 48, 64, 96, 128, 192, 256, 384, 512)
+
+@functools.cache
+def _camera_structure(width: int, height: int):
+    """The tree structures of the fit's camera parameters and constants (:func:`split_skew`) at this
+    image size, found once per size: a Camera's constructor validates its values on the host, which
+    takes longer than the rest of a small calibration's set-up."""
+    parameters, constants = split_skew(Camera(1.0, 1.0, 0.0, 0.0, width, height, dist=np.zeros(8)))
+    return jax.tree_util.tree_structure(parameters), jax.tree_util.tree_structure(constants)
+
+
+def _fitted_camera(fx, fy, cx, cy, width: int, height: int) -> tuple[Camera, Camera]:
+    """The fit's camera parameters (leaves in field order), distortion zero, and its constant skew 0."""
+    parameters, constants = _camera_structure(width, height)
+    return (
+        jax.tree_util.tree_unflatten(parameters, [fx, fy, cx, cy, np.zeros(8)]),
+        jax.tree_util.tree_unflatten(constants, [np.zeros(())]),
+    )
+
+
+INTRINSIC_NAMES = parameter_names(_fitted_camera(1.0, 1.0, 0.0, 0.0, 1, 1)[0])
 
 
 @dataclasses.dataclass(frozen=True)
@@ -55,20 +78,16 @@ class CameraModelOptions:
     aspect_ratio: float = 1.0
     fix_principal_point: bool = False
 
-    def free_mask(self) -> np.ndarray:
-        """``(12,)`` 1 where the parameter of :data:`INTRINSIC_NAMES` is estimated."""
-        free = np.ones(len(INTRINSIC_NAMES))
-        if self.fix_aspect:
-            free[1] = 0
-        if self.fix_principal_point:
-            free[2:4] = 0
-        if self.zero_tangent:
-            free[6:8] = 0
-        if self.fix_k3:
-            free[8] = 0
-        if not self.rational:
-            free[9:12] = 0
-        return free
+    def free_mask(self, camera: Camera) -> Camera:
+        """Which of the fit's ``camera`` parameters (8 coefficients, the skew split off) are estimated:
+        a pytree shaped as ``camera``, a boolean per intrinsic and per ``dist`` element."""
+        dist = np.ones(8, bool)
+        dist[2:4] = not self.zero_tangent
+        dist[4] = not self.fix_k3
+        dist[5:] = self.rational
+        centre = not self.fix_principal_point
+        leaves = [True, not self.fix_aspect, centre, centre, dist]  # in field order, as _fitted_camera's
+        return jax.tree_util.tree_unflatten(jax.tree_util.tree_structure(camera), leaves)
 
     @property
     def n_dist(self) -> int:
@@ -76,17 +95,15 @@ class CameraModelOptions:
 
 
 _rvecs = jax.jit(so3_log)
-_rotations = jax.jit(so3_exp)
+_transforms = jax.jit(PoseParameters.transform)
 
 
-def _corner_residuals(theta, pose, data):
-    """Pixel error of one view's corners: project ``T_camera_board · X`` and subtract the detection."""
+def _corner_residuals(camera: Camera, pose: PoseParameters, data):
+    """Pixel error of one view's corners: ``camera.project(T_camera_board · X)`` minus the detection.
+    With a fixed aspect ratio (``inv_aspect > 0``) the camera's ``fy`` is ``fx · inv_aspect``."""
     board, image, inv_aspect = data
-    points = board @ so3_exp(pose[:3]).T + pose[None, 3:]
-    xd = distort_normalized(points[:, :2] / points[:, 2:3], theta[4:12])
-    fy = jnp.where(inv_aspect > 0, theta[0] * inv_aspect, theta[1])
-    uv = jnp.stack([theta[0] * xd[:, 0] + theta[2], fy * xd[:, 1] + theta[3]], axis=-1)
-    return uv - image
+    camera = eqx.tree_at(lambda c: c.fy, camera, jnp.where(inv_aspect > 0, camera.fx * inv_aspect, camera.fy))
+    return camera.project(pose.transform().apply(board)) - image
 
 
 @dataclasses.dataclass(frozen=True)
@@ -116,10 +133,6 @@ class CameraCalibration:
     residuals: np.ndarray
     solver: LeastSquaresResult
     options: CameraModelOptions
-
-
-def _bucket(m: int) -> int:
-    return next((b for b in _VIEW_BUCKETS if b >= m), m)
 
 
 def _check_views(image_points, object_points):
@@ -214,37 +227,24 @@ def calibrate_camera(
     width, height = int(image_size[0]), int(image_size[1])
     K, poses = initial_estimate(images, boards, width, height, options)
 
-    m, n = len(images), max(len(uv) for uv in images)
-    m_pad = _bucket(m)
-    image_arr = np.zeros((m_pad, n, 2))
-    board_arr = np.zeros((m_pad, n, 3))
-    point_mask = np.zeros((m_pad, n))
-    pose_arr = np.repeat(poses[:1], m_pad, axis=0)
-    pose_arr[:m] = poses
-    for i in range(m_pad):
-        # Padding repeats real corners (of this view, or of view 0) so that every residual stays finite.
-        uv, xyz = (images[i], boards[i]) if i < m else (images[0], boards[0])
-        fill = np.arange(n) % len(uv)
-        image_arr[i], board_arr[i] = uv[fill], xyz[fill]
-        if i < m:
-            point_mask[i, : len(uv)] = 1.0
+    views = pad_views(list(zip(boards, images, strict=True)))
+    m_pad = len(views.block_mask)
     inv_aspect = np.full(m_pad, 1.0 / options.aspect_ratio if options.fix_aspect else 0.0)
-    block_mask = (np.arange(m_pad) < m).astype(np.float64)
-
-    theta0 = np.zeros(len(INTRINSIC_NAMES))
-    theta0[:4] = K[0, 0], K[1, 1], K[0, 2], K[1, 2]
+    camera, constants = _fitted_camera(K[0, 0], K[1, 1], K[0, 2], K[1, 2], width, height)
+    poses = pad_blocks(PoseParameters.from_vector(poses), m_pad)
     problem = make_block_problem(
         _corner_residuals,
-        (board_arr, image_arr, inv_aspect),
-        len(INTRINSIC_NAMES),
-        6,
-        point_mask=point_mask,
-        block_mask=block_mask,
-        shared_free=options.free_mask(),
+        (*views.arrays, inv_aspect),
+        camera,
+        poses,
+        point_mask=views.point_mask,
+        block_mask=views.block_mask,
+        shared_free=options.free_mask(camera),
         loss=loss,
+        constants=constants,
     )
-    result = solve_block_least_squares(problem, theta0, pose_arr, max_steps=max_steps)
-    return _package(result, m, width, height, options)
+    result = solve_block_least_squares(problem, camera, poses, max_steps=max_steps)
+    return _package(result, views.m, width, height, options)
 
 
 def _package(result: LeastSquaresResult, m: int, width: int, height: int, options: CameraModelOptions):
@@ -259,27 +259,27 @@ def _package(result: LeastSquaresResult, m: int, width: int, height: int, option
             result.rms,
         )
     )
-    theta, std, blocks, block_rms, block_std, residuals, rms = host
-    fy, fy_std = theta[1], std[1]
+    fit, std, poses, block_rms, pose_std, residuals, rms = host
+    fy, fy_std = fit.fy, std.fy
     if options.fix_aspect:
-        fy, fy_std = theta[0] / options.aspect_ratio, std[0] / options.aspect_ratio
+        fy, fy_std = fit.fx / options.aspect_ratio, std.fx / options.aspect_ratio
     nd = options.n_dist
-    camera = Camera(theta[0], fy, theta[2], theta[3], width, height, dist=theta[4 : 4 + nd])
-    poses, view_rms = blocks[:m], block_rms[:m]
+    camera = Camera(fit.fx, fy, fit.cx, fit.cy, width, height, dist=fit.dist[:nd])
+    view_rms = block_rms[:m]
     outliers = [int(i) for i in np.flatnonzero(view_rms > 3.0 * np.median(view_rms))]
     return CameraCalibration(
         camera=camera,
-        T_camera_board=RigidTransform(_rotations(poses[:, :3]), poses[:, 3:]),
+        T_camera_board=_transforms(jax.tree_util.tree_map(lambda x: x[:m], poses)),
         rms=float(rms),
         view_rms=view_rms,
         std={
-            "fx": float(std[0]),
+            "fx": float(std.fx),
             "fy": float(fy_std),
-            "cx": float(std[2]),
-            "cy": float(std[3]),
-            "dist": [float(s) for s in std[4 : 4 + nd]],
+            "cx": float(std.cx),
+            "cy": float(std.cy),
+            "dist": [float(s) for s in std.dist[:nd]],
         },
-        pose_std=block_std[:m],
+        pose_std=pose_std.vector()[:m],
         outlier_views=outliers,
         residuals=residuals[:m],
         solver=result,

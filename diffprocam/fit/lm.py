@@ -19,6 +19,14 @@ so a step costs O(m (k³ + p k²) + p³) instead of the O((p + m k)³) of a dens
 calibration that is the difference between milliseconds and seconds. The per-block Jacobians come from
 ``jax.jacfwd`` of the caller's residual function, vmapped over blocks; callers write only that function.
 
+The parameters are pytrees: the shared ones a pytree of models (a camera, a projector and the pose
+between them), each block one pytree with a leading axis ``m`` over the blocks (a batched pose). The
+solver ravels them (``jax.flatten_util.ravel_pytree``, per block for the blocks) and does its algebra
+on the flat vectors, so ``p`` and ``k`` count the elements of all leaves, in ravel order; the residual
+function is called with the pytrees. Parts of the shared pytree that are never estimated (a camera's
+skew, say) are split off with ``eqx.partition`` and passed as the problem's ``constants``, which are
+combined back (``eqx.combine``) before every call.
+
 The optimistix pieces: :class:`BlockDampedNewtonDescent` forms the blocks at each accepted point and
 solves the damped system ``(JᵀJ + λ D) δ = −Jᵀr`` with Marquardt's scaling ``D = diag(JᵀJ)`` (which
 makes the step invariant to the units of each parameter: focal lengths in pixels, rotations in radians);
@@ -29,9 +37,10 @@ with the covariance of the estimate. With a robust loss (:mod:`diffprocam.fit.ro
 iteratively reweighted least squares: ``JᵀWJ`` with ``W = ρ'(‖rᵢ‖²)`` and the exact gradient.
 
 Fixed parameters are masked, not removed, so that one compiled solver serves every model variant: their
-Jacobian columns are zeroed and their diagonal set to one, which makes their step exactly zero. Padding
-blocks and padding observations (``block_mask``, ``point_mask``) let problems of different sizes share a
-compiled solver. A Gaussian prior ``N(μ, σ²)`` on a shared parameter adds the residual ``(θ − μ)/σ``.
+Jacobian columns are zeroed and their diagonal set to one, which makes their step exactly zero. The masks
+are pytrees of the parameters' structure with a boolean per leaf (or per element), ravelled like them.
+Padding blocks and padding observations (``block_mask``, ``point_mask``) let problems of different sizes
+share a compiled solver. A Gaussian prior ``N(μ, σ²)`` on a shared parameter adds the residual ``(θ − μ)/σ``.
 """
 
 import equinox as eqx
@@ -45,7 +54,23 @@ from jaxtyping import Array, Bool, Float, Int, PyTree, Scalar
 
 from .robust import AbstractLoss, TrivialLoss
 
-Params = tuple[Float[Array, " p"], Float[Array, "m k"]]
+Params = tuple[PyTree, PyTree]
+
+
+def _ravel_point(y: Params):
+    """Flat coordinates of ``y = (shared, blocks)``: ``shared (p,)``, ``blocks (m, k)``, and the maps
+    back from a flat shared vector and from one flat block."""
+    shared, blocks = y
+    flat_shared, unravel_shared = jax.flatten_util.ravel_pytree(shared)
+    _, unravel_block = jax.flatten_util.ravel_pytree(jax.tree_util.tree_map(lambda x: x[0], blocks))
+    flat_blocks = jax.vmap(lambda block: jax.flatten_util.ravel_pytree(block)[0])(blocks)
+    return flat_shared, flat_blocks, unravel_shared, unravel_block
+
+
+def _unravel_point(y: Params, flat_shared: Float[Array, " p"], flat_blocks: Float[Array, "m k"]) -> Params:
+    """Flat ``(shared (p,), blocks (m, k))`` back to pytrees shaped as ``y``."""
+    _, _, unravel_shared, unravel_block = _ravel_point(y)
+    return unravel_shared(flat_shared), jax.vmap(unravel_block)(flat_blocks)
 
 
 @eqx.filter_custom_jvp
@@ -68,17 +93,20 @@ class BlockProblem(eqx.Module):
 
     **Fields:**
     - ``residual_fn(shared, block, data) -> (n, d)``: the residuals of one block — ``n`` observations of
-      dimension ``d`` (a corner's pixel error: ``d = 2``) — from the shared parameters ``(p,)``, this
-      block's parameters ``(k,)`` and this block's slice of ``data``. Pass a module-level function:
-      it is part of the compiled program's identity.
+      dimension ``d`` (a corner's pixel error: ``d = 2``) — from the shared parameters (a pytree, with
+      ``constants`` combined in), this block's parameters (a pytree, one slice of the blocks) and this
+      block's slice of ``data``. Pass a module-level function: it is part of the compiled program's
+      identity.
     - ``data``: a pytree of arrays with leading axis ``m`` (one slice per block).
     - ``point_mask``: ``(m, n)``, 1 for real observations and 0 for padding.
     - ``block_mask``: ``(m,)``, 1 for real blocks and 0 for padding blocks.
     - ``loss``: robust loss on each observation's squared norm (default: plain least squares).
     - ``shared_free``, ``block_free``: ``(p,)``, ``(k,)``; 1 where a parameter is estimated, 0 where it
-      stays at its initial value.
+      stays at its initial value (in ravel order; :func:`make_block_problem` ravels pytree masks).
     - ``prior_mean``, ``prior_inv_std``: ``(p,)`` Gaussian prior on the shared parameters; an inverse
       standard deviation of 0 means no prior.
+    - ``constants``: the never-estimated part of the shared pytree (``eqx.partition``'s second half),
+      or ``None`` when the shared parameters are the whole of it.
     """
 
     residual_fn: object
@@ -90,6 +118,13 @@ class BlockProblem(eqx.Module):
     prior_mean: Float[Array, " p"]
     prior_inv_std: Float[Array, " p"]
     loss: AbstractLoss = TrivialLoss()
+    constants: PyTree = None
+
+    def residual(self, shared, block, data):
+        """``residual_fn`` with the constants combined into the shared parameters."""
+        if self.constants is not None:
+            shared = eqx.combine(shared, self.constants)
+        return self.residual_fn(shared, block, data)
 
     def block_residuals(self, shared, block, data, point_mask, block_mask):
         """Robustly weighted, masked residuals of one block, flattened to ``(n·d,)``.
@@ -98,11 +133,11 @@ class BlockProblem(eqx.Module):
         IRLS one, ``sqrt(ρ'(s))·∂r`` (a custom JVP), so that optimistix's trust region predicts the
         reduction with the same Hessian model as :func:`normal_equations`.
         """
-        raw = self.residual_fn(shared, block, data)
+        raw = self.residual(shared, block, data)
         return jnp.ravel(_robust_residuals(self.loss, raw) * (point_mask * block_mask)[:, None])
 
-    def prior_residuals(self, shared: Float[Array, " p"]) -> Float[Array, " p"]:
-        return (shared - self.prior_mean) * self.prior_inv_std
+    def prior_residuals(self, shared: PyTree) -> Float[Array, " p"]:
+        return (jax.flatten_util.ravel_pytree(shared)[0] - self.prior_mean) * self.prior_inv_std
 
     def residuals(self, y: Params, args=None):
         """All residuals as the pytree optimistix minimises: ``((m, n·d), (p,))``."""
@@ -116,7 +151,7 @@ class BlockProblem(eqx.Module):
     def observation_residuals(self, y: Params) -> Float[Array, "m n d"]:
         """Unweighted residuals of every observation, zero at padding."""
         shared, blocks = y
-        raw = jax.vmap(self.residual_fn, in_axes=(None, 0, 0))(shared, blocks, self.data)
+        raw = jax.vmap(self.residual, in_axes=(None, 0, 0))(shared, blocks, self.data)
         return raw * (self.point_mask * self.block_mask[:, None])[..., None]
 
 
@@ -140,11 +175,15 @@ def normal_equations(problem: BlockProblem, y: Params) -> NormalEquations:
     With observation weights ``wᵢ = ρ'(‖rᵢ‖²)`` (1 without a robust loss, 0 at padding):
     ``JᵀJ = Σ wᵢ Jᵢᵀ Jᵢ`` and ``Jᵀr = Σ wᵢ Jᵢᵀ rᵢ``, the exact gradient of the robust cost.
     """
-    shared, blocks = y
-    jac_fn = jax.jacfwd(problem.residual_fn, argnums=(0, 1))
+    shared, blocks, unravel_shared, unravel_block = _ravel_point(y)
+
+    def flat_residual(shared, block, data):
+        return problem.residual(unravel_shared(shared), unravel_block(block), data)
+
+    jac_fn = jax.jacfwd(flat_residual, argnums=(0, 1))
 
     def one_block(block, data, point_mask, block_mask):
-        raw = problem.residual_fn(shared, block, data)
+        raw = flat_residual(shared, block, data)
         J_s, J_b = jac_fn(shared, block, data)  # (n, d, p), (n, d, k)
         w = problem.loss.derivative(jnp.sum(raw * raw, axis=-1)) * point_mask * block_mask
         sqrt_w = jnp.sqrt(w)
@@ -154,7 +193,7 @@ def normal_equations(problem: BlockProblem, y: Params) -> NormalEquations:
         return J_s.T @ J_s, J_s.T @ J_b, J_b.T @ J_b, J_s.T @ r, J_b.T @ r
 
     AA, B, C, gs, gb = jax.vmap(one_block)(blocks, problem.data, problem.point_mask, problem.block_mask)
-    prior = problem.prior_residuals(shared)
+    prior = (shared - problem.prior_mean) * problem.prior_inv_std
     A = jnp.sum(AA, axis=0) + jnp.diag(problem.prior_inv_std**2)
     g_shared = jnp.sum(gs, axis=0) + problem.prior_inv_std * prior
 
@@ -202,6 +241,7 @@ def _damped_diagonal(H_diag):
 
 class _BlockDescentState(eqx.Module):
     equations: NormalEquations
+    y: Params  # the point the equations were formed at; the step takes its structure
 
 
 class BlockDampedNewtonDescent(optx.AbstractDescent):
@@ -218,7 +258,7 @@ class BlockDampedNewtonDescent(optx.AbstractDescent):
     lambda_0: float = 1e-5
 
     def init(self, y, f_info_struct):
-        shared, blocks = y
+        shared, blocks, _, _ = _ravel_point(y)
         p, (m, k) = shared.shape[0], blocks.shape
         dtype = shared.dtype
         zeros = NormalEquations(
@@ -228,11 +268,11 @@ class BlockDampedNewtonDescent(optx.AbstractDescent):
             jnp.zeros((p,), dtype),
             jnp.zeros((m, k), dtype),
         )
-        return _BlockDescentState(zeros)
+        return _BlockDescentState(zeros, y)
 
     def query(self, y, f_info, state):
         del f_info, state
-        return _BlockDescentState(normal_equations(self.problem, y))
+        return _BlockDescentState(normal_equations(self.problem, y), y)
 
     def step(self, step_size: Scalar, state: _BlockDescentState):
         eq = state.equations
@@ -248,7 +288,7 @@ class BlockDampedNewtonDescent(optx.AbstractDescent):
         result = optx.RESULTS.where(finite, optx.RESULTS.successful, optx.RESULTS.nonfinite)
         d_shared = jnp.where(finite, d_shared, 0.0)
         d_blocks = jnp.where(finite, d_blocks, 0.0)
-        return (d_shared, d_blocks), result
+        return _unravel_point(state.y, d_shared, d_blocks), result
 
 
 class BlockLevenbergMarquardt(optx.AbstractGaussNewton):
@@ -306,7 +346,7 @@ class LeastSquaresResult(eqx.Module):
     """The outcome of :func:`solve_block_least_squares`.
 
     **Fields:**
-    - ``shared`` ``(p,)``, ``blocks`` ``(m, k)``: the estimate.
+    - ``shared``, ``blocks``: the estimate, pytrees shaped as the starting point.
     - ``converged``: True when the tolerance test was met (``result`` says why not otherwise).
     - ``result``: optimistix's ``RESULTS`` item; :attr:`reason` renders it.
     - ``iterations``: number of solver steps (accepted and rejected).
@@ -315,12 +355,13 @@ class LeastSquaresResult(eqx.Module):
     - ``block_rms`` ``(m,)``: the same per block (0 for padding).
     - ``residuals`` ``(m, n, d)``: unweighted residual of every observation (0 at padding).
     - ``sigma2``: residual variance ``Σ r² / (N·d − free parameters)``.
-    - ``shared_cov`` ``(p, p)``: covariance ``σ² [(JᵀJ)⁻¹]_shared`` (0 for fixed parameters).
-    - ``shared_std`` ``(p,)``, ``block_std`` ``(m, k)``: standard deviations.
+    - ``shared_cov`` ``(p, p)``: covariance ``σ² [(JᵀJ)⁻¹]_shared`` (0 for fixed parameters), rows and
+      columns in the ravel order of ``shared``.
+    - ``shared_std``, ``block_std``: standard deviations, pytrees shaped as ``shared`` and ``blocks``.
     """
 
-    shared: Float[Array, " p"]
-    blocks: Float[Array, "m k"]
+    shared: PyTree
+    blocks: PyTree
     converged: Bool[Array, ""]
     result: optx.RESULTS
     iterations: Int[Array, ""]
@@ -330,8 +371,8 @@ class LeastSquaresResult(eqx.Module):
     residuals: Float[Array, "m n d"]
     sigma2: Float[Array, ""]
     shared_cov: Float[Array, "p p"]
-    shared_std: Float[Array, " p"]
-    block_std: Float[Array, "m k"]
+    shared_std: PyTree
+    block_std: PyTree
 
     @property
     def reason(self) -> str:
@@ -348,7 +389,7 @@ def covariance(problem: BlockProblem, y: Params, sigma2, equations: NormalEquati
     ``σ² (Cᵢ⁻¹ + Cᵢ⁻¹ Bᵢᵀ S⁻¹ Bᵢ Cᵢ⁻¹)``. Fixed parameters get zero variance. ``equations``: the normal
     equations at ``y`` if already formed (the solver's final state holds them).
 
-    **Returns:** ``(shared_cov (p, p), block_var (m, k))``.
+    **Returns:** ``(shared_cov (p, p), block_var (m, k))``, in the ravel order of ``y``.
     """
     eq = normal_equations(problem, y) if equations is None else equations
     _, _, S_chol, C_inv = _schur_solve(eq, eq.A, eq.C)
@@ -373,10 +414,27 @@ def _as_float64(x):
     return x.astype(jnp.float64) if isinstance(x, jax.Array) else np.asarray(x, dtype=np.float64)
 
 
+class _FlatResidual(eqx.Module):
+    """A problem's residuals as a function of the flat ``(p,)`` shared and ``(k,)`` block vectors."""
+
+    residual: object  # BlockProblem.residual, bound
+    unravel_shared: object
+    unravel_block: object
+
+    def __call__(self, shared, block, data):
+        return self.residual(self.unravel_shared(shared), self.unravel_block(block), data)
+
+
 @eqx.filter_jit
 def _solve(problem: BlockProblem, y0: Params, rtol, atol, max_steps: int):
+    # The solver iterates on the flat vectors, so that the trust region's arithmetic on y is one operation
+    # per array, not one per leaf (a camera is a dozen scalars).
+    shared0, blocks0, unravel_shared, unravel_block = _ravel_point(y0)
+    residual_fn = _FlatResidual(problem.residual, unravel_shared, unravel_block)
+    problem = eqx.tree_at(lambda pr: (pr.residual_fn, pr.constants), problem, (residual_fn, None),
+                          is_leaf=lambda x: x is None)  # fmt: skip
     solver = BlockLevenbergMarquardt(problem, rtol=rtol, atol=atol)
-    sol = optx.least_squares(problem.residuals, solver, y0, max_steps=max_steps, throw=False)
+    sol = optx.least_squares(problem.residuals, solver, (shared0, blocks0), max_steps=max_steps, throw=False)
     y = sol.value
     weighted, prior = problem.residuals(y)
     cost = 0.5 * (jnp.sum(weighted**2) + jnp.sum(prior**2))
@@ -391,9 +449,11 @@ def _solve(problem: BlockProblem, y0: Params, rtol, atol, max_steps: int):
     sigma2 = jnp.sum(weighted**2) / jnp.maximum(dof, 1.0)
     # The descent state holds the normal equations at the last accepted point, which is sol.value.
     shared_cov, block_var = covariance(problem, y, sigma2, sol.state.descent_state.equations)
+    shared, blocks = _unravel_point(y0, *y)
+    shared_std, block_std = _unravel_point(y0, jnp.sqrt(jnp.diag(shared_cov)), jnp.sqrt(block_var))
     return LeastSquaresResult(
-        shared=y[0],
-        blocks=y[1],
+        shared=shared,
+        blocks=blocks,
         converged=sol.result == optx.RESULTS.successful,
         result=sol.result,
         iterations=sol.stats["num_steps"],
@@ -403,15 +463,15 @@ def _solve(problem: BlockProblem, y0: Params, rtol, atol, max_steps: int):
         residuals=raw,
         sigma2=sigma2,
         shared_cov=shared_cov,
-        shared_std=jnp.sqrt(jnp.diag(shared_cov)),
-        block_std=jnp.sqrt(block_var),
+        shared_std=shared_std,
+        block_std=block_std,
     )
 
 
 def solve_block_least_squares(
     problem: BlockProblem,
-    shared0: Float[Array, " p"],
-    blocks0: Float[Array, "m k"],
+    shared0: PyTree,
+    blocks0: PyTree,
     *,
     rtol: float = 1e-10,
     atol: float = 1e-12,
@@ -419,8 +479,9 @@ def solve_block_least_squares(
 ) -> LeastSquaresResult:
     """Minimise a :class:`BlockProblem` from ``(shared0, blocks0)`` with block Levenberg–Marquardt.
 
-    **Arguments:** ``problem``; ``shared0`` ``(p,)`` and ``blocks0`` ``(m, k)``: the starting point (fixed
-    parameters keep these values); ``rtol``, ``atol``: termination tolerances; ``max_steps``: the most
+    **Arguments:** ``problem``; ``shared0`` (a pytree: a ``(p,)`` vector, or models) and ``blocks0`` (a
+    pytree with leading axis ``m``: an ``(m, k)`` array, or batched poses): the starting point, with the
+    structure of the problem's masks (fixed parameters keep these values); ``rtol``, ``atol``: termination tolerances; ``max_steps``: the most
     solver steps before giving up (``converged`` is then False).
 
     **Returns:** a :class:`LeastSquaresResult`. Jitted: problems with the same shapes, residual function
@@ -430,36 +491,68 @@ def solve_block_least_squares(
         raise RuntimeError(
             "fitting needs float64: call jax.config.update('jax_enable_x64', True) before fitting"
         )
-    y0 = (_as_float64(shared0), _as_float64(blocks0))
+    y0 = jax.tree_util.tree_map(_as_float64, (shared0, blocks0))
     return _solve(problem, y0, np.float64(rtol), np.float64(atol), max_steps)
+
+
+def _ravel_mask(mask: PyTree, shapes: list[tuple[int, ...]], name: str):
+    """A mask pytree (a boolean or 0/1 per leaf, or per element) as a flat 0/1 vector in ravel order.
+
+    ``shapes``: those of the parameters' leaves (of one block, for block masks). NumPy stays NumPy;
+    JAX arrays (tracers included) make a JAX vector.
+    """
+    leaves = jax.tree_util.tree_leaves(mask)
+    if len(leaves) != len(shapes):
+        raise ValueError(
+            f"{name}: expected a pytree shaped as the parameters ({len(shapes)} leaves), got {mask}"
+        )
+    xp = jnp if any(isinstance(leaf, jax.Array) for leaf in leaves) else np
+    parts = [
+        xp.ravel(xp.broadcast_to(xp.asarray(m, np.float64), shape))
+        for m, shape in zip(leaves, shapes, strict=True)
+    ]
+    return xp.concatenate([xp.zeros(0), *parts])
 
 
 def make_block_problem(
     residual_fn,
     data: PyTree,
-    n_shared: int,
-    n_block: int,
+    shared: PyTree,
+    blocks: PyTree,
     *,
     point_mask=None,
     block_mask=None,
-    shared_free=None,
-    block_free=None,
+    shared_free: PyTree = None,
+    block_free: PyTree = None,
     prior_mean=None,
     prior_std=None,
     loss: AbstractLoss | None = None,
+    constants: PyTree = None,
 ) -> BlockProblem:
     """Build a :class:`BlockProblem` with defaults: everything free, no padding, no prior, plain loss.
 
+    **Arguments:** ``residual_fn``, ``data``, ``loss``, ``constants``: as the fields of
+    :class:`BlockProblem`; ``shared``, ``blocks``: the parameters' pytrees (the starting point, say; only
+    their structure and shapes are read); ``shared_free``: a mask shaped as ``shared`` (a boolean per
+    leaf, or an array of them per element); ``block_free``: one shaped as one block (``blocks`` without
+    its leading axis); ``prior_mean``, ``prior_std``: ``(p,)`` in ravel order of ``shared``, ``inf``
+    for "no prior" on a parameter; ``point_mask``, ``block_mask``: padding.
+
     ``point_mask`` defaults to the observation count of ``residual_fn`` on the first block (found by
-    ``jax.eval_shape``); ``prior_std`` uses ``inf`` for "no prior" on a parameter. NumPy masks stay NumPy
-    (the jitted solver takes them as inputs without an eager device copy each); JAX arrays, tracers
-    included, stay JAX arrays, so problems can be built inside ``jit``/``vmap``.
+    ``jax.eval_shape``). NumPy masks stay NumPy (the jitted solver takes them as inputs without an
+    eager device copy each); JAX arrays, tracers included, stay JAX arrays, so problems can be built
+    inside ``jit``/``vmap``.
     """
     m = jax.tree_util.tree_leaves(data)[0].shape[0]
     f64 = np.float64
+    shared_shapes = [np.shape(x) for x in jax.tree_util.tree_leaves(shared)]
+    block_shapes = [np.shape(x)[1:] for x in jax.tree_util.tree_leaves(blocks)]
+    n_shared = sum(int(np.prod(shape)) for shape in shared_shapes)
+    n_block = sum(int(np.prod(shape)) for shape in block_shapes)
     if point_mask is None:
-        first = jax.tree_util.tree_map(lambda a: a[0], data)
-        out = jax.eval_shape(residual_fn, jnp.zeros(n_shared, f64), jnp.zeros(n_block, f64), first)
+        first = jax.tree_util.tree_map(lambda a: a[0], (blocks, data))
+        full = shared if constants is None else eqx.combine(shared, constants)
+        out = jax.eval_shape(residual_fn, full, *first)
         point_mask = np.ones((m, out.shape[0]), f64)
     ones = lambda n: np.ones(n, f64)  # noqa: E731
     if prior_std is None:
@@ -471,16 +564,27 @@ def make_block_problem(
         data=data,
         point_mask=_as_float64(point_mask),
         block_mask=ones(m) if block_mask is None else _as_float64(block_mask),
-        shared_free=ones(n_shared) if shared_free is None else _as_float64(shared_free),
-        block_free=ones(n_block) if block_free is None else _as_float64(block_free),
+        shared_free=ones(n_shared)
+        if shared_free is None
+        else _ravel_mask(shared_free, shared_shapes, "shared_free"),
+        block_free=ones(n_block)
+        if block_free is None
+        else _ravel_mask(block_free, block_shapes, "block_free"),
         prior_mean=np.zeros(n_shared, f64) if prior_mean is None else _as_float64(prior_mean),
         prior_inv_std=prior_inv_std,
         loss=TrivialLoss() if loss is None else loss,
+        constants=constants,
     )
 
 
 def dense_jacobian(problem: BlockProblem, y: Params) -> Float[Array, "N P"]:
-    """The full Jacobian of :meth:`BlockProblem.residuals` as one matrix (columns: shared, then blocks)."""
-    flat, unravel = jax.flatten_util.ravel_pytree(y)
-    fn = lambda v: jax.flatten_util.ravel_pytree(problem.residuals(unravel(v)))[0]  # noqa: E731
-    return lx.JacobianLinearOperator(lambda v, _: fn(v), flat).as_matrix()
+    """The full Jacobian of :meth:`BlockProblem.residuals` as one matrix; columns in the solver's flat
+    order: the ``p`` shared parameters, then block 0's ``k``, block 1's, …"""
+    shared, blocks, _, _ = _ravel_point(y)
+    p = shared.shape[0]
+
+    def fn(v, _):
+        point = _unravel_point(y, v[:p], v[p:].reshape(blocks.shape))
+        return jax.flatten_util.ravel_pytree(problem.residuals(point))[0]
+
+    return lx.JacobianLinearOperator(fn, jnp.concatenate([shared, jnp.ravel(blocks)])).as_matrix()

@@ -6,9 +6,11 @@ corners ``c_ij`` and "seen" by the projector at ``p_ij`` (from decoded structure
 
     c_ij ≈ π_c(T_i X_j),        p_ij ≈ π_p(T_projector_camera · T_i X_j),
 
-``π`` each device's pinhole + Brown–Conrady projection. Shared parameters (the LM's shared block):
-camera ``(fx, fy, cx, cy, k1, k2, p1, p2, k3)``, projector the same, ``T_projector_camera`` as
-``(rvec, t)``; per-view blocks: the board poses, eliminated by the Schur complement of
+``π`` each device's pinhole + Brown–Conrady projection (:meth:`~diffprocam.models.Camera.project`).
+Shared parameters (the LM's shared block): the :class:`~diffprocam.models.Camera` ``(fx, fy, cx, cy, k1,
+k2, p1, p2, k3)``, the :class:`~diffprocam.models.Projector` the same, ``T_projector_camera`` as
+:class:`~diffprocam.fit.parameters.PoseParameters` ``(rvec, t)`` (:data:`PARAMETER_NAMES`, from the
+pytree paths); per-view blocks: the board poses, eliminated by the Schur complement of
 :mod:`diffprocam.fit.lm`. OpenCV's usual pipeline instead calibrates each device alone and then runs
 ``stereoCalibrate`` with the intrinsics fixed: the projector's intrinsics are then fitted to its own
 noisy corners without the constraint that every board pose is *the same* for both devices, which is
@@ -38,32 +40,46 @@ estimate and fitted with a Huber loss, together with both devices' corners.
 import dataclasses
 import warnings
 
+import equinox as eqx
 import jax
+import jax.flatten_util
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Float
 
-from ..models import (
-    Camera,
-    Projector,
-    RigidTransform,
-    distort_normalized,
-    so3_exp,
-    so3_log,
-    undistort_normalized,
-)
+from ..models import Camera, Projector, RigidTransform, so3_exp, so3_log
 from .camera_calibration import CameraModelOptions, initial_estimate
 from .lm import LeastSquaresResult, make_block_problem, solve_block_least_squares
+from .parameters import PoseParameters, parameter_names, split_skew
 from .robust import HuberLoss
+from .view_padding import pad_blocks, pad_views
 
-DEVICE_NAMES = ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3")
-PARAMETER_NAMES = (
-    tuple(f"camera.{n}" for n in DEVICE_NAMES)
-    + tuple(f"projector.{n}" for n in DEVICE_NAMES)
-    + ("T.rx", "T.ry", "T.rz", "T.tx", "T.ty", "T.tz")
-)
-_VIEW_BUCKETS = (4, 8, 12, 16, 24, 32, 48, 64, 128, 256)
 _DENSE_BUCKET = 256
+
+
+class _RigParameters(eqx.Module):
+    """The shared parameters of the fit: both devices (5 distortion coefficients each) and ``T``, the
+    pose ``T_projector_camera``; its field names are the prefixes of :data:`PARAMETER_NAMES`."""
+
+    camera: Camera
+    projector: Projector
+    T: PoseParameters
+
+
+def _rig_parameters(camera: Camera, projector: Projector, T: PoseParameters):
+    """The fit's shared parameters and its constants, the devices' skews (:func:`split_skew`)."""
+    return split_skew(_RigParameters(camera, projector, T))
+
+
+PARAMETER_NAMES = parameter_names(
+    jax.eval_shape(
+        lambda: _rig_parameters(
+            Camera(1.0, 1.0, 0.0, 0.0, 1, 1),
+            Projector(1.0, 1.0, 0.0, 0.0, 1, 1),
+            PoseParameters(jnp.zeros(3), jnp.zeros(3)),
+        )[0]
+    )
+)
 
 
 class WeakGeometryWarning(UserWarning):
@@ -100,15 +116,21 @@ class ProcamOptions:
     dense_gate_px: float = 2.0
     dense_huber: float = 3.0
 
-    def free_mask(self) -> np.ndarray:
-        device = np.ones(len(DEVICE_NAMES))
-        if self.fix_k3:
-            device[8] = 0
-        if self.zero_tangent:
-            device[6:8] = 0
-        cam = np.zeros_like(device) if self.fix_camera else device
-        proj = np.zeros_like(device) if self.fix_projector else device
-        return np.concatenate([cam, proj, np.ones(6)])
+    def free_mask(self, rig: _RigParameters) -> _RigParameters:
+        """Which of the fit's parameters ``rig`` are estimated: a pytree shaped as ``rig``, a boolean per
+        intrinsic and per ``dist`` element."""
+        dist = np.ones(5, bool)
+        dist[2:4] = not self.zero_tangent
+        dist[4] = not self.fix_k3
+
+        def device(model, fixed):
+            free = jax.tree_util.tree_map(lambda _: not fixed, model)
+            return eqx.tree_at(lambda c: c.dist, free, dist & (not fixed))
+
+        T = jax.tree_util.tree_map(lambda _: True, rig.T)
+        return _RigParameters(
+            device(rig.camera, self.fix_camera), device(rig.projector, self.fix_projector), T
+        )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -150,46 +172,34 @@ class ProcamCalibration:
     rms_dense_px: float = float("nan")
 
 
-def _project(theta, points):
-    xd = distort_normalized(points[:, :2] / points[:, 2:3], theta[4:9])
-    return jnp.stack([theta[0] * xd[:, 0] + theta[2], theta[1] * xd[:, 1] + theta[3]], axis=-1)
-
-
-def _procam_residuals(shared, pose, data):
+def _procam_residuals(rig: _RigParameters, pose: PoseParameters, data):
     """Both devices' corner errors of one view, ``(2n, 2)``: camera rows, then projector rows, each
     scaled by its device weight."""
     board, cam_uv, proj_uv, weight = data
-    points = board @ so3_exp(pose[:3]).T + pose[None, 3:]
-    in_projector = points @ so3_exp(shared[18:21]).T + shared[None, 21:24]
-    r_cam = (_project(shared[0:9], points) - cam_uv) * weight[0]
-    r_proj = (_project(shared[9:18], in_projector) - proj_uv) * weight[1]
+    points = pose.transform().apply(board)
+    r_cam = (rig.camera.project(points) - cam_uv) * weight[0]
+    r_proj = (rig.projector.project(rig.T.transform().apply(points)) - proj_uv) * weight[1]
     return jnp.concatenate([r_cam, r_proj], axis=0)
 
 
-def _dense_errors(shared, pose, cam_uv, proj_uv):
+def _dense_errors(rig: _RigParameters, pose: PoseParameters, cam_uv, proj_uv):
     """Projector errors ``(k, 2)`` of dense points: camera pixel ray ∩ board plane, into the projector."""
-    theta = shared[0:9]
-    xy = jnp.stack([(cam_uv[:, 0] - theta[2]) / theta[0], (cam_uv[:, 1] - theta[3]) / theta[1]], axis=-1)
-    xy = undistort_normalized(xy, theta[4:9])
+    xy = rig.camera.normalized_from_pixel(cam_uv)
     rays = jnp.concatenate([jnp.where(jnp.isfinite(xy), xy, 0.0), jnp.ones_like(xy[:, :1])], axis=1)
-    R = so3_exp(pose[:3])
-    points = rays * (jnp.dot(R[:, 2], pose[3:]) / (rays @ R[:, 2]))[:, None]
-    in_projector = points @ so3_exp(shared[18:21]).T + shared[None, 21:24]
-    return _project(shared[9:18], in_projector) - proj_uv
+    T_camera_board = pose.transform()
+    normal = T_camera_board.R[:, 2]
+    points = rays * (jnp.dot(normal, T_camera_board.t) / (rays @ normal))[:, None]
+    return rig.projector.project(rig.T.transform().apply(points)) - proj_uv
 
 
-def _procam_dense_residuals(shared, pose, data):
+def _procam_dense_residuals(rig: _RigParameters, pose: PoseParameters, data):
     """:func:`_procam_residuals` followed by the view's dense points' rows, ``(2n + k, 2)``."""
     board, cam_uv, proj_uv, weight, dense_cam, dense_proj = data
-    corners = _procam_residuals(shared, pose, (board, cam_uv, proj_uv, weight))
-    return jnp.concatenate([corners, _dense_errors(shared, pose, dense_cam, dense_proj) * weight[2]], axis=0)
+    corners = _procam_residuals(rig, pose, (board, cam_uv, proj_uv, weight))
+    return jnp.concatenate([corners, _dense_errors(rig, pose, dense_cam, dense_proj) * weight[2]], axis=0)
 
 
 _all_dense_errors = jax.jit(jax.vmap(_dense_errors, in_axes=(None, 0, 0, 0)))
-
-
-def _bucket(m: int) -> int:
-    return next((b for b in _VIEW_BUCKETS if b >= m), m)
 
 
 def _average_pose(Rs: np.ndarray, ts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -199,60 +209,49 @@ def _average_pose(Rs: np.ndarray, ts: np.ndarray) -> tuple[np.ndarray, np.ndarra
     return U @ D @ Vt, ts.mean(axis=0)
 
 
-def _device_theta(camera: Camera) -> np.ndarray:
-    dist = np.zeros(5)
-    d = np.asarray(camera.dist, np.float64)[:5]
-    dist[: len(d)] = d
-    return np.concatenate([[float(camera.fx), float(camera.fy), float(camera.cx), float(camera.cy)], dist])
+def _camera_start(camera: Camera, size: tuple[int, int]) -> Camera:
+    """A calibrated camera as the fit's start: its first five coefficients, on the fit's skew-free model."""
+    return Camera(camera.fx, camera.fy, camera.cx, camera.cy, *size, dist=np.asarray(camera.dist)[:5])
+
+
+def _calibrated_rig(calibration: "ProcamCalibration") -> tuple[_RigParameters, _RigParameters]:
+    """The fit's shared parameters at ``calibration.params``, and its constants."""
+    pose = PoseParameters(np.zeros(3), np.zeros(3))
+    template, constants = _rig_parameters(calibration.camera, calibration.projector, pose)
+    unravel = jax.flatten_util.ravel_pytree(template)[1]
+    return unravel(jnp.asarray(calibration.params)), constants
 
 
 class _Observations:
-    """Views packed for the solver: ``(m_pad, n, ...)`` arrays with masks."""
+    """Views packed for the solver (:func:`~diffprocam.fit.view_padding.pad_views`): ``(m_pad, n, ...)``
+    arrays with masks; a projector corner that did not decode is masked out (its camera corner fills
+    in, so that the residual stays finite)."""
 
     def __init__(self, boards, cam_corners, proj_corners, proj_ok, dense=None):
-        self.m = len(boards)
-        self.n = max(len(b) for b in boards)
-        self.m_pad = _bucket(self.m)
-        m_pad, n = self.m_pad, self.n
-        self.board = np.zeros((m_pad, n, 3))
-        self.cam = np.zeros((m_pad, n, 2))
-        self.proj = np.zeros((m_pad, n, 2))
-        self.cam_mask = np.zeros((m_pad, n))
-        self.proj_mask = np.zeros((m_pad, n))
-        for i in range(m_pad):
-            j = i if i < self.m else 0
-            fill = np.arange(n) % len(boards[j])
-            self.board[i] = boards[j][fill]
-            self.cam[i] = cam_corners[j][fill]
-            ok = proj_ok[j][fill]
-            self.proj[i] = np.where(ok[:, None], proj_corners[j][fill], cam_corners[j][fill])
-            if i < self.m:
-                self.cam_mask[i, : len(boards[j])] = 1.0
-                self.proj_mask[i, : len(boards[j])] = proj_ok[j].astype(float)
-        self.block_mask = (np.arange(m_pad) < self.m).astype(float)
+        views = pad_views([(b, c, np.where(ok[:, None], p, c), ok)
+                           for b, c, p, ok in zip(boards, cam_corners, proj_corners, proj_ok, strict=True)])  # fmt: skip
+        self.m, self.m_pad, self.n = views.m, len(views.block_mask), views.point_mask.shape[1]
+        self.board, self.cam, self.proj, ok = views.arrays
+        self.cam_mask = views.point_mask
+        self.proj_mask = views.point_mask * ok
+        self.block_mask = views.block_mask
         self.dense_cam = self.dense_proj = self.dense_mask = None
         if dense is not None:
-            counts = [len(np.asarray(d[0]).reshape(-1, 2)) for d in dense]
-            k = max(-(-max(counts) // _DENSE_BUCKET) * _DENSE_BUCKET, _DENSE_BUCKET)
-            self.dense_cam = np.zeros((m_pad, k, 2))
-            self.dense_proj = np.zeros((m_pad, k, 2))
-            self.dense_mask = np.zeros((m_pad, k))
-            for i in range(self.m):
-                cam_uv = np.asarray(dense[i][0], np.float64).reshape(-1, 2)
-                proj_uv = np.asarray(dense[i][1], np.float64).reshape(-1, 2)
-                if len(cam_uv) == 0:  # padding repeats a corner: finite, and masked out
-                    cam_uv, proj_uv = self.cam[i, :1], self.cam[i, :1]
-                fill = np.arange(k) % len(cam_uv)
-                self.dense_cam[i], self.dense_proj[i] = cam_uv[fill], proj_uv[fill]
-                self.dense_mask[i, : counts[i]] = 1.0
-            self.dense_cam[self.m :], self.dense_proj[self.m :] = self.dense_cam[0], self.dense_proj[0]
+            pairs = [tuple(np.asarray(a, np.float64).reshape(-1, 2) for a in d[:2]) for d in dense]
+            k = max(-(-max(len(c) for c, _ in pairs) // _DENSE_BUCKET) * _DENSE_BUCKET, _DENSE_BUCKET)
+            # A view without dense points repeats one of its corners: finite, and masked out.
+            packed = pad_views([(c, p, np.ones(len(c))) if len(c) else (corners[:1], corners[:1], np.zeros(1))
+                                for (c, p), corners in zip(pairs, cam_corners, strict=True)], n=k)  # fmt: skip
+            self.dense_cam, self.dense_proj, real = packed.arrays
+            self.dense_mask = packed.point_mask * real
 
 
 def _solve(
     obs: _Observations,
-    shared0,
-    poses0,
-    free,
+    shared0: _RigParameters,
+    constants: _RigParameters,
+    poses0: PoseParameters,
+    free: _RigParameters,
     weights,
     priors,
     *,
@@ -263,12 +262,13 @@ def _solve(
     huber=3.0,
     max_steps=100,
 ) -> LeastSquaresResult:
-    """One bundle adjustment. ``weights``: ``(2,)`` or ``(3,)`` per-axis inverse noise of camera
-    corners, projector corners and dense points; the dense points enter when ``obs`` has them and
-    ``dense_mask`` (default: all of them) is given or defaults, with a Huber loss at ``huber`` σ."""
+    """One bundle adjustment from ``(shared0, poses0)``, estimating what ``free`` marks
+    (:meth:`ProcamOptions.free_mask`). ``weights``: ``(2,)`` or ``(3,)`` per-axis inverse noise of camera corners, projector corners and
+    dense points; the dense points enter when ``obs`` has them and ``weights`` has three entries,
+    ``dense_mask`` (default: all of them) selecting them, with a Huber loss at ``huber`` σ."""
     cam_mask = obs.cam_mask if cam_mask is None else cam_mask
     proj_mask = obs.proj_mask if proj_mask is None else proj_mask
-    prior_mean = np.array(shared0, dtype=float)
+    prior_mean = np.zeros(len(PARAMETER_NAMES))
     prior_std = np.full(len(PARAMETER_NAMES), np.inf)
     for name, (mean, std) in priors.items():
         if name not in PARAMETER_NAMES:
@@ -287,14 +287,15 @@ def _solve(
     problem = make_block_problem(
         residual_fn,
         data,
-        len(PARAMETER_NAMES),
-        6,
+        shared0,
+        poses0,
         point_mask=np.concatenate(masks, axis=1),
         block_mask=obs.block_mask if block_mask is None else block_mask,
         shared_free=free,
         prior_mean=prior_mean,
         prior_std=prior_std,
         loss=loss,
+        constants=constants,
     )
     return solve_block_least_squares(problem, shared0, poses0, max_steps=max_steps)
 
@@ -342,9 +343,10 @@ def _initial(boards, cam_corners, proj_corners, proj_ok, camera_size, projector_
     would only cost compile time."""
     options = CameraModelOptions()
     K_c, poses_c = initial_estimate(cam_corners, boards, *camera_size, options)
-    cam_theta = np.concatenate([[K_c[0, 0], K_c[1, 1], K_c[0, 2], K_c[1, 2]], np.zeros(5)])
-    if camera is not None:
-        cam_theta = _device_theta(camera)  # the poses from Zhang's K are close enough to start from
+    if camera is None:
+        camera = Camera(K_c[0, 0], K_c[1, 1], K_c[0, 2], K_c[1, 2], *camera_size)
+    else:  # the poses from Zhang's K are close enough to start from
+        camera = _camera_start(camera, camera_size)
     usable = [i for i in range(len(boards)) if proj_ok[i].sum() >= 6]
     if len(usable) < 2:
         raise ValueError(
@@ -359,9 +361,11 @@ def _initial(boards, cam_corners, proj_corners, proj_ok, camera_size, projector_
     R_pc = np.einsum("mij,mkj->mik", R_p, R_c)  # R_p R_cᵀ
     t_pc = t_p - np.einsum("mij,mj->mi", R_pc, t_c)
     R, t = _average_pose(R_pc, t_pc)
-    proj_theta = np.concatenate([[K_p[0, 0], K_p[1, 1], K_p[0, 2], K_p[1, 2]], np.zeros(5)])
-    shared = np.concatenate([cam_theta, proj_theta, np.asarray(so3_log(jnp.asarray(R))), t])
-    return shared, poses_c
+    projector = Projector(K_p[0, 0], K_p[1, 1], K_p[0, 2], K_p[1, 2], *projector_size)
+    shared, constants = _rig_parameters(
+        camera, projector, PoseParameters(np.asarray(so3_log(jnp.asarray(R))), t)
+    )
+    return shared, constants, PoseParameters.from_vector(poses_c)
 
 
 def calibrate_procam(
@@ -399,15 +403,14 @@ def calibrate_procam(
     cam_corners = [np.asarray(c, np.float64).reshape(-1, 2) for c in camera_corners]
     proj_corners = [np.asarray(p, np.float64).reshape(-1, 2) for p in projector_corners]
     proj_ok = [np.all(np.isfinite(p), axis=1) for p in proj_corners]
-    shared0, poses0 = _initial(
+    shared0, constants, poses0 = _initial(
         boards, cam_corners, proj_corners, proj_ok, camera_size, projector_size, camera
     )
     obs = _Observations(boards, cam_corners, proj_corners, proj_ok)
-    poses_pad = np.repeat(poses0[:1], obs.m_pad, axis=0)
-    poses_pad[: obs.m] = poses0
-    free = options.free_mask()
+    poses0 = pad_blocks(poses0, obs.m_pad)
+    free = options.free_mask(shared0)
     weights = np.ones(2)
-    result = _solve(obs, shared0, poses_pad, free, weights, options.priors, max_steps=max_steps)
+    result = _solve(obs, shared0, constants, poses0, free, weights, options.priors, max_steps=max_steps)
     r_cam, r_proj = _split_residuals(result, obs, weights)
     sigma = {"camera": float(_rms(r_cam)), "projector": float(_rms(r_proj))}
     dense_used, rms_dense, dense_mask = None, float("nan"), None
@@ -415,7 +418,9 @@ def calibrate_procam(
         if len(dense) != obs.m:
             raise ValueError(f"dense: expected one entry per view ({obs.m}), got {len(dense)}")
         obs = _Observations(boards, cam_corners, proj_corners, proj_ok, dense)
-        dense_mask, sigma["dense"] = _dense_gate(obs, result.shared, result.blocks, options)
+        dense_mask, sigma["dense"] = _dense_gate(
+            obs, eqx.combine(result.shared, constants), result.blocks, options
+        )
     if options.reweight or dense is not None:
         keys = ("camera", "projector", "dense") if dense is not None else ("camera", "projector")
         if not options.reweight:
@@ -423,30 +428,29 @@ def calibrate_procam(
         else:
             sigma_w = np.array([sigma[k] for k in keys]) / np.sqrt(2.0)
         weights = 1.0 / np.maximum(sigma_w, 1e-6)
-        result = _solve(obs, np.asarray(result.shared), np.asarray(result.blocks), free, weights, options.priors,
-                        dense_mask=dense_mask, huber=options.dense_huber,
-                        max_steps=max_steps)  # fmt: skip
+        result = _solve(obs, result.shared, constants, result.blocks, free, weights, options.priors,
+                        dense_mask=dense_mask, huber=options.dense_huber, max_steps=max_steps)  # fmt: skip
         r_cam, r_proj = _split_residuals(result, obs, weights)
     if dense is not None:
-        errors = np.asarray(_all_dense_errors(result.shared, result.blocks, obs.dense_cam, obs.dense_proj))
+        rig = eqx.combine(result.shared, constants)
+        errors = np.asarray(_all_dense_errors(rig, result.blocks, obs.dense_cam, obs.dense_proj))
         used = dense_mask[: obs.m] > 0
         dense_used = used.sum(axis=1).astype(int)
         rms_dense = (
             float(np.sqrt(np.mean(np.sum(errors[: obs.m][used] ** 2, axis=-1)))) if used.any() else np.nan
         )
-    calibration = _package(result, obs, r_cam, r_proj, sigma, camera_size, projector_size, options)
+    calibration = _package(result, constants, obs, r_cam, r_proj, sigma, options)
     if dense is None:
         return calibration
     return dataclasses.replace(calibration, dense_used=dense_used, rms_dense_px=rms_dense)
 
 
-def _dense_gate(obs: _Observations, shared, poses, options: ProcamOptions):
+def _dense_gate(obs: _Observations, rig: _RigParameters, poses: PoseParameters, options: ProcamOptions):
     """Dense points that agree with the corners-only fit: ``(mask (m_pad, k), σ)``, σ the RMS error
     of the kept points. Decoding errors are hundreds of pixels off, the fit's own error a tenth of a
     pixel, so one gate at ``max(dense_gate_px, 4 σ)`` (σ from the points inside the fixed gate first)
     separates them."""
-    errors = np.asarray(_all_dense_errors(jnp.asarray(shared), jnp.asarray(poses), obs.dense_cam,
-                                          obs.dense_proj))  # fmt: skip
+    errors = np.asarray(_all_dense_errors(rig, poses, obs.dense_cam, obs.dense_proj))
     norm = np.linalg.norm(errors, axis=-1)
     norm = np.where(np.isfinite(norm), norm, np.inf)
     live = obs.dense_mask > 0
@@ -457,21 +461,19 @@ def _dense_gate(obs: _Observations, shared, poses, options: ProcamOptions):
     return keep.astype(float), sigma
 
 
-def _package(result, obs, r_cam, r_proj, sigma, camera_size, projector_size, options) -> ProcamCalibration:
-    theta = np.asarray(result.shared)
+def _package(result, constants, obs, r_cam, r_proj, sigma, options) -> ProcamCalibration:
+    theta = np.asarray(jax.flatten_util.ravel_pytree(result.shared)[0])
     cov = np.asarray(result.shared_cov)
     std = {
         name: float(s)
         for name, s in zip(PARAMETER_NAMES, np.sqrt(np.maximum(np.diag(cov), 0.0)), strict=True)
     }
-    cam = Camera(*theta[0:4], *camera_size, dist=theta[4:9])
-    proj = Projector(*theta[9:13], *projector_size, dist=theta[13:18])
-    T = RigidTransform(so3_exp(jnp.asarray(theta[18:21])), jnp.asarray(theta[21:24]))
-    poses = np.asarray(result.blocks[: obs.m])
+    rig = eqx.combine(result.shared, constants)
+    poses = jax.device_get(result.blocks).vector()[: obs.m]
     view_rms = np.stack([_rms(r_cam, axis=1), _rms(r_proj, axis=1)], axis=1)
     notes = _geometry_warnings(poses, options)
     for device in ("camera", "projector"):
-        rel = max(std[f"{device}.fx"] / theta[0 if device == "camera" else 9], 0.0)
+        rel = max(std[f"{device}.fx"] / float(getattr(rig, device).fx), 0.0)
         if rel > 0.01:
             notes.append(
                 f"the {device} focal length is uncertain by {100 * rel:.1f}% (1σ): the views do not constrain it; "
@@ -487,7 +489,8 @@ def _package(result, obs, r_cam, r_proj, sigma, camera_size, projector_size, opt
     for note in notes:
         warnings.warn(note, WeakGeometryWarning, stacklevel=3)
     return ProcamCalibration(
-        camera=cam, projector=proj, T_projector_camera=T, T_camera_board=poses, params=theta, cov=cov, std=std,
+        camera=rig.camera, projector=rig.projector, T_projector_camera=rig.T.transform(), T_camera_board=poses,
+        params=theta, cov=cov, std=std,
         rms_px={"camera": float(_rms(r_cam)), "projector": float(_rms(r_proj))}, view_rms=view_rms,
         residuals_camera=r_cam, residuals_projector=r_proj, sigma_px=sigma, warnings=notes,
         converged=bool(result.converged), iterations=int(result.iterations),
@@ -525,49 +528,50 @@ def cross_validate(
     weights = 1.0 / np.maximum(np.array([s[k] for k in keys]) / np.sqrt(2.0), 1e-6)
     if not options.reweight:
         weights = np.ones(len(keys))
-    poses = np.repeat(calibration.T_camera_board[:1], obs.m_pad, axis=0)
-    poses[: obs.m] = calibration.T_camera_board
-    dense_mask = _dense_gate(obs, calibration.params, poses, options)[0] if dense is not None else None
-    free = options.free_mask()
+    poses = pad_blocks(PoseParameters.from_vector(calibration.T_camera_board), obs.m_pad)
+    shared, constants = _calibrated_rig(calibration)
+    rig = eqx.combine(shared, constants)
+    dense_mask = _dense_gate(obs, rig, poses, options)[0] if dense is not None else None
+    free = options.free_mask(shared)
+    fixed = jax.tree_util.tree_map(lambda _: False, free)
     errors = np.full(obs.m, np.nan)
     for i in range(obs.m):
         if not proj_ok[i].any():
             continue
         keep = obs.block_mask.copy()
         keep[i] = 0.0
-        fit = _solve(obs, calibration.params, poses, free, weights, options.priors, block_mask=keep,
+        fit = _solve(obs, shared, constants, poses, free, weights, options.priors, block_mask=keep,
                      dense_mask=dense_mask, huber=options.dense_huber, max_steps=max_steps)  # fmt: skip
         only = np.zeros(obs.m_pad)
         only[i] = 1.0
-        held = _solve(obs, np.asarray(fit.shared), poses, np.zeros_like(free), weights[:2], {}, block_mask=only,
+        held = _solve(obs, fit.shared, constants, poses, fixed, weights[:2], {}, block_mask=only,
                       proj_mask=np.zeros_like(obs.proj_mask), max_steps=max_steps)  # fmt: skip
-        shared = np.asarray(fit.shared)
-        board_in_cam = obs.board[i] @ np.asarray(so3_exp(jnp.asarray(held.blocks[i, :3]))).T + np.asarray(
-            held.blocks[i, 3:]
-        )
-        pred = np.asarray(
-            _project(
-                jnp.asarray(shared[9:18]),
-                jnp.asarray(board_in_cam @ np.asarray(so3_exp(jnp.asarray(shared[18:21]))).T + shared[21:24]),
-            )
-        )
+        pose = PoseParameters(held.blocks.rvec[i], held.blocks.t[i])
+        pred = np.asarray(_projector_pixels(eqx.combine(fit.shared, constants), pose, obs.board[i]))
         e = (pred - obs.proj[i])[obs.proj_mask[i] > 0]
         errors[i] = float(np.sqrt(np.mean(np.sum(e**2, axis=1))))
     return errors
 
 
-def _map_point(theta, uv_c, depth):
-    """Camera pixel + z-depth → projector pixel under the shared parameters ``theta`` (24,)."""
-    cam = Camera(*theta[0:4], 2, 2, dist=theta[4:9])
-    proj = Projector(*theta[9:13], 2, 2, dist=theta[13:18])
-    p = cam.unproject(uv_c, depth)
-    q = p @ so3_exp(theta[18:21]).T + theta[21:24]
-    return proj.project(q)
+@jax.jit
+def _projector_pixels(rig: _RigParameters, pose: PoseParameters, board):
+    """Where the projector sees board points ``(n, 3)`` of a board at ``pose`` in the camera frame."""
+    return rig.projector.project(rig.T.transform().apply(pose.transform().apply(board)))
+
+
+def _map_point(rig: _RigParameters, uv_c, depth):
+    """Camera pixel + z-depth → projector pixel."""
+    return rig.projector.project(rig.T.transform().apply(rig.camera.unproject(uv_c, depth)))
 
 
 @jax.jit
-def _mapping_std(theta, cov, uv_c, depth):
-    J = jax.vmap(jax.jacfwd(_map_point), in_axes=(None, 0, 0))(theta, uv_c, depth)  # (n, 2, 24)
+def _mapping_std(shared: _RigParameters, constants: _RigParameters, cov, uv_c, depth):
+    flat, unravel = jax.flatten_util.ravel_pytree(shared)
+
+    def mapping(theta, uv, d):
+        return _map_point(eqx.combine(unravel(theta), constants), uv, d)
+
+    J = jax.vmap(jax.jacfwd(mapping), in_axes=(None, 0, 0))(flat, uv_c, depth)  # (n, 2, 24)
     var = jnp.einsum("nip,pq,niq->n", J, cov, J)
     return jnp.sqrt(jnp.maximum(var, 0.0))
 
@@ -584,7 +588,6 @@ def projector_uncertainty_map(
     point falls outside the camera image. Small in the middle of the calibrated volume, growing towards
     the corners the boards never covered: where to expect the warp to drift.
     """
-    theta = calibration.params
     proj, cam, T = calibration.projector, calibration.camera, calibration.T_projector_camera
     if depth_m is None:
         board_centres = calibration.T_camera_board[:, 3:] @ np.asarray(T.R).T + np.asarray(T.t)
@@ -598,6 +601,7 @@ def projector_uncertainty_map(
     inside = (
         (uv_c[:, 0] >= 0) & (uv_c[:, 0] <= cam.width - 1) & (uv_c[:, 1] >= 0) & (uv_c[:, 1] <= cam.height - 1)
     )
-    sigma = np.asarray(_mapping_std(jnp.asarray(theta), jnp.asarray(calibration.cov), jnp.asarray(uv_c),
+    shared, constants = _calibrated_rig(calibration)
+    sigma = np.asarray(_mapping_std(shared, constants, jnp.asarray(calibration.cov), jnp.asarray(uv_c),
                                     jnp.asarray(p[:, 2])))  # fmt: skip
     return np.where(inside, sigma, np.nan).reshape(len(vs), len(us))

@@ -37,11 +37,17 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
-from ..models.lie import so3_exp, so3_log
+from ..models import Camera
+from ..models.lie import so3_log
 from ..models.transform import RigidTransform
 from ..models.trifocal import fundamental_from_trifocal, transfer_point, trifocal_from_cameras
 from .lm import make_block_problem, solve_block_least_squares
+from .parameters import PoseParameters
 from .trifocal import TrifocalFit, fit_trifocal
+
+# The bundle adjustment projects with pinhole cameras built from K alone: it never reads an image size,
+# and none is given, so the cameras carry this one.
+_UNKNOWN_SIZE = 1
 
 __all__ = ["Ellipse", "TrifocalRig", "calibrate_trifocal_rig", "fit_ellipse", "spotlight_ellipse"]
 
@@ -93,13 +99,12 @@ def _baseline_ratio(T_measured, K, R2, t2, R3, t3):
     return float(s)
 
 
-def _metric_residual(shared, block, data):
-    """Pixel residuals ``(3, 2)`` of one point ``X`` (view-1 frame) under ``K_v [R_v | t_v]``."""
-    observed, K = data
-    R2, R3 = so3_exp(shared[0:3]), so3_exp(shared[6:9])
-    X = jnp.stack([block, R2 @ block + shared[3:6], R3 @ block + shared[9:12]])
-    x = jnp.einsum("vab,vb->va", K, X)
-    return x[:, :2] / x[:, 2:] - observed
+def _metric_residual(rig, X, observed):
+    """Pixel residuals ``(3, 2)`` of one point ``X`` (view-1 frame) seen by the three pinhole cameras,
+    ``rig = (cameras, T_view2_view1, T_view3_view1)``."""
+    cameras, T2, T3 = rig
+    points = (X, T2.transform().apply(X), T3.transform().apply(X))
+    return jnp.stack([camera.project(p) for camera, p in zip(cameras, points, strict=True)]) - observed
 
 
 def _triangulate_metric(P, x):
@@ -163,18 +168,20 @@ def calibrate_trifocal_rig(
         ),
     )
     X0 = _triangulate_metric(P0, x)
-    shared0 = np.concatenate(
-        [np.asarray(so3_log(jnp.asarray(R2))), t2, np.asarray(so3_log(jnp.asarray(R3))), s * t3]
+    cameras = tuple(Camera.from_opencv(K_v, None, _UNKNOWN_SIZE, _UNKNOWN_SIZE) for K_v in K)
+    poses = (
+        PoseParameters(np.asarray(so3_log(jnp.asarray(R2))), t2),
+        PoseParameters(np.asarray(so3_log(jnp.asarray(R3))), s * t3),
     )
-    n = x.shape[1]
+    shared0, constants = eqx.partition((cameras, *poses), (False, True, True))  # the intrinsics stay fixed
     problem = make_block_problem(
-        _metric_residual, (np.transpose(x, (1, 0, 2)), np.broadcast_to(K, (n, 3, 3, 3)).copy()), 12, 3
+        _metric_residual, np.transpose(x, (1, 0, 2)), shared0, X0, constants=constants
     )
-    result = solve_block_least_squares(problem, jnp.asarray(shared0), jnp.asarray(X0), max_steps=200)
-    shared, X = np.asarray(result.shared), np.asarray(result.blocks)
-    R2, R3 = np.asarray(so3_exp(jnp.asarray(shared[0:3]))), np.asarray(so3_exp(jnp.asarray(shared[6:9])))
-    scale = (1.0 if baseline_m is None else float(baseline_m)) / np.linalg.norm(shared[3:6])
-    t2, t3, X = scale * shared[3:6], scale * shared[9:12], scale * X
+    result = solve_block_least_squares(problem, shared0, X0, max_steps=200)
+    T2, T3 = (pose.transform() for pose in result.shared[1:])
+    R2, R3 = np.asarray(T2.R), np.asarray(T3.R)
+    scale = (1.0 if baseline_m is None else float(baseline_m)) / np.linalg.norm(np.asarray(T2.t))
+    t2, t3, X = scale * np.asarray(T2.t), scale * np.asarray(T3.t), scale * np.asarray(result.blocks)
     P = np.einsum(
         "vab,vbc->vac",
         K,
