@@ -2,8 +2,8 @@
 
 ``capture_0`` holds only the positive Gray images (OpenCV ``GrayCodePattern(1024, 768)`` order, every
 other index) with white and black; ``capture_1..4`` only white and black. The captures are described
-by a ``diffprocam.capture/1`` manifest written next to links to the data (DESIGN §2: other tools'
-captures are described, not renamed).
+by the ``diffprocam.capture/1`` manifest that :func:`~diffprocam.pipelines.import_opencv_graycode` writes
+next to links to the data (DESIGN §2: other tools' captures are described, not renamed).
 """
 
 import json
@@ -13,21 +13,11 @@ import numpy as np
 import pytest
 
 from diffprocam.boards import detect_chessboard
-from diffprocam.io import save
-from diffprocam.pipelines import decode_view, read_grey
-from diffprocam.structured_light import CaptureManifest, PatternImage, PatternManifest, decode_quality
+from diffprocam.pipelines import decode_view, import_opencv_graycode, read_grey
+from diffprocam.structured_light import decode_quality
 
 PROJECTOR = (1024, 768)
 INNER = (9, 7)
-
-
-def _positives_manifest() -> PatternManifest:
-    images = []
-    for k, axis in enumerate(("x", "y")):
-        for j in range(10):  # 10 bits per axis, most significant first, (positive, negative) pairs
-            images.append(PatternImage(f"graycode_{20 * k + 2 * j:02d}.png", "gray", axis=axis, bit=9 - j))
-    images += [PatternImage("graycode_40.png", "white"), PatternImage("graycode_41.png", "black")]
-    return PatternManifest("graycode", *PROJECTOR, images)
 
 
 @pytest.fixture(scope="module")
@@ -35,12 +25,10 @@ def real_capture(shared_data, tmp_path_factory):
     root = shared_data / "procam-calibration" / "sample_data"
     if not root.exists():
         pytest.skip("procam-calibration data not present")
-    out = tmp_path_factory.mktemp("real_capture")
-    for view in sorted(p.name for p in root.iterdir() if p.is_dir()):
-        (out / view).symlink_to(root / view)
-    manifest = CaptureManifest(*PROJECTOR, {"kind": "chessboard", "inner_corners": list(INNER), "square_m": 0.075},
-                               _positives_manifest(), ["capture_0"])  # fmt: skip
-    save(manifest, out / "capture.json")
+    out = tmp_path_factory.mktemp("real_capture") / "capture"
+    board = {"kind": "chessboard", "inner_corners": list(INNER), "square_m": 0.075}
+    manifest = import_opencv_graycode(root, PROJECTOR, board, out)  # capture_0: its positives, white, black
+    assert manifest.views == ["capture_0"]
     return out, manifest, root
 
 

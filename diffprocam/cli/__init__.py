@@ -21,6 +21,7 @@ _COMMAND_MODULES = (
     "warp",
     "patterns",
     "decode",
+    "capture",
     "live",
     "demo",
 )

@@ -10,7 +10,10 @@ import argparse
 import json
 import pathlib
 import sys
+import tempfile
 import time
+
+from .capture import add_import_options, check_import_options, import_from_args
 
 EXAMPLE = """\
 examples:
@@ -18,10 +21,14 @@ examples:
   diffprocam calibrate procam capture/ --out rig.json --cross-validate
   diffprocam calibrate procam capture/ --out rig.json --camera camera.json --json
   diffprocam calibrate procam capture/ --out rig.json --dense-points --corners subpix
+  diffprocam calibrate procam sample_data/ --layout opencv-graycode --projector 1024x768 --board 9x7 \
+      --square 0.075 --out rig.json       # an OpenCV GrayCodePattern capture, as shipped
 
 The capture folder is any diffprocam.capture/1 set (capture.json + one folder per board pose holding the
 camera image of every pattern in the manifest): complementary Gray codes or positives with white and
 black, any subset of bits. The board is read from capture.json ("inner_corners", "square_m").
+With --layout the capture is another tool's, imported on the fly as `diffprocam capture import` does
+(see its --help; --projector, --board and --square are then required).
 --camera keeps a calibrated camera's intrinsics fixed (recommended with few or weakly tilted views).
 Output: rig.json (diffprocam.calibration/1), rig.uncertainty.png, rig.residuals.png.
 """
@@ -70,6 +77,7 @@ def register(subparsers) -> None:
         help="smallest bit contrast that decodes, 8-bit grey levels (default 3)",
     )
     parser.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
+    add_import_options(parser, required=False)
     parser.set_defaults(handler=run)
 
 
@@ -77,6 +85,7 @@ def run(args) -> int:
     from ..io import save
     from ..pipelines import calibrate_procam, procam_figure_paths
 
+    check_import_options(args)
     started = time.perf_counter()
 
     def progress(text: str) -> None:
@@ -86,8 +95,14 @@ def run(args) -> int:
 
     figures = args.out.with_suffix("")
     args.out.parent.mkdir(parents=True, exist_ok=True)
+    capture, skipped = args.capture, []
+    if args.layout is not None:
+        # the imported set lives as long as this call (the object's finalizer removes the folder)
+        imported = tempfile.TemporaryDirectory(prefix="diffprocam-capture-")
+        capture = pathlib.Path(imported.name) / "capture"
+        skipped = import_from_args(args, args.capture, capture, "calibrate procam").extra["import"]["skipped"]
     calibration = calibrate_procam(
-        args.capture,
+        capture,
         camera=args.camera,
         k3=args.k3,
         window=args.window,
@@ -114,5 +129,7 @@ def run(args) -> int:
                    "warnings": list(extra["warnings"]), "figures": [str(f) for f in paths]}  # fmt: skip
         if "cross_validation" in extra:
             summary["cross_validation_px"] = extra["cross_validation"]["held_out_projector_rms_px"]
+        if args.layout is not None:
+            summary["skipped_views"] = [entry["view"] for entry in skipped]
         print(json.dumps(summary))
     return 0

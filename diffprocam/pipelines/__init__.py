@@ -10,6 +10,10 @@ from ._calibrate_camera import BoardImagesError as BoardImagesError
 from ._calibrate_camera import calibrate_camera as calibrate_camera
 from ._calibrate_procam import auto_window as auto_window
 from ._calibrate_procam import calibrate_procam as calibrate_procam
+from ._capture_import import CAPTURE_LAYOUTS as CAPTURE_LAYOUTS
+from ._capture_import import CaptureImportError as CaptureImportError
+from ._capture_import import import_capture as import_capture
+from ._capture_import import import_opencv_graycode as import_opencv_graycode
 from ._decode import CaptureError as CaptureError
 from ._decode import ViewDecoding as ViewDecoding
 from ._decode import decode_capture as decode_capture

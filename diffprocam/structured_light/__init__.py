@@ -24,3 +24,4 @@ from ._manifest import PatternImage as PatternImage
 from ._manifest import PatternManifest as PatternManifest
 from ._phase_shift import phase_shift_patterns as phase_shift_patterns
 from ._phase_shift import refine_with_phase as refine_with_phase
+from ._gray_code import opencv_graycode_manifest as opencv_graycode_manifest

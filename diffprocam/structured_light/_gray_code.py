@@ -277,3 +277,32 @@ def _decode(images, plan_x, plan_y, white, black, scale, options):
     v, valid_v, smallest = axis(plan_y, smallest)
     confidence = jnp.where(shadow, 0.0, jnp.clip(smallest / jnp.maximum(full, 1e-6), 0.0, 1.0))
     return GrayDecoding(u, v, valid_u, valid_v, confidence, shadow, direct, global_light)
+
+
+def opencv_graycode_manifest(width: int, height: int, *, inverted: bool = True) -> PatternManifest:
+    """The pattern set of OpenCV's ``structured_light::GrayCodePattern(width, height)``, in its order, as
+    kamino410/procam-calibration and OpenCV's tutorials write captures of it: ``graycode_00.png``, …
+
+    ``GrayCodePattern::generate`` makes ``ceil(log2(width))`` column bits then ``ceil(log2(height))``
+    row bits, most significant first, each as a positive image (bright where the bit of the column's or
+    row's Gray code ``g = u ^ (u >> 1)`` is 1, our convention) followed by its inverse;
+    ``getImagesForShadowMasks`` adds white then black. Image ``i`` of that sequence is
+    ``graycode_{i:02d}.png``: for 1024 × 768, 10 + 10 bits, ``00``–``19`` the columns, ``20``–``39`` the
+    rows, ``40`` white, ``41`` black.
+
+    **Arguments:** ``inverted``: include the inverse images (``False``: the positives with white and
+    black alone, which decode against the mid-level; names keep their place in the full sequence).
+
+    **Returns:** the :class:`PatternManifest` (kind ``graycode``), in the capture's order.
+    """
+    images, index = [], 0
+    for axis, size in (("x", width), ("y", height)):
+        for bit in reversed(range(gray_code_bits(size))):
+            for is_inverse in (False, True):
+                if inverted or not is_inverse:
+                    name = f"graycode_{index:02d}.png"
+                    images.append(PatternImage(name, "gray", axis=axis, bit=bit, inverted=is_inverse))
+                index += 1
+    images += [PatternImage(f"graycode_{index:02d}.png", "white"),
+               PatternImage(f"graycode_{index + 1:02d}.png", "black")]  # fmt: skip
+    return PatternManifest("graycode", width, height, images)
