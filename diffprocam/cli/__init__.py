@@ -31,10 +31,34 @@ class CommandError(Exception):
     """A user-facing error: printed as one line, exit code 2."""
 
 
+class _Parser(argparse.ArgumentParser):
+    """Usage errors as one line, ``diffprocam fit direct: error: ...`` (as a handler's errors are),
+    without argparse's usage block; ``--help`` shows the usage. Subcommands' parsers are of this class
+    too (``add_subparsers`` makes parsers of its parent's class)."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+EXAMPLES = """\
+examples:
+  diffprocam patterns graycode --projector 1280x800 --out patterns/   # images to project
+  diffprocam simulate procam --out capture/                           # or a simulated capture
+  diffprocam calibrate procam capture/ --out rig.json                 # camera + projector + pose
+  diffprocam info rig.json
+  diffprocam warp --calib rig.json --depth depth.png --image content.png --out projector.png
+  diffprocam demo --out out/demo                                      # all of it on the simulated rig
+
+`diffprocam COMMAND --help` shows each command's options and examples.
+"""
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="diffprocam",
         description="Differentiable projector-camera calibration, simulation and projection mapping.",
+        epilog=EXAMPLES,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for name in _COMMAND_MODULES:
@@ -55,14 +79,24 @@ def _enable_compilation_cache() -> None:
         jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
 
 
+def command_path(args: argparse.Namespace) -> str:
+    """``"diffprocam calibrate procam"``: the program and every subcommand level of ``args`` (a group's
+    subparsers store their choice as ``<group>_command``)."""
+    words, name = ["diffprocam", args.command], args.command
+    while getattr(args, f"{name}_command", None):
+        name = getattr(args, f"{name}_command")
+        words.append(name)
+    return " ".join(words)
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     _enable_compilation_cache()
     try:
         return int(args.handler(args) or 0)
     except (CommandError, ValueError, OSError) as error:
-        print(f"diffprocam {args.command}: error: {error}", file=sys.stderr)
+        print(f"{command_path(args)}: error: {error}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print(f"diffprocam {args.command}: interrupted", file=sys.stderr)
+        print(f"{command_path(args)}: interrupted", file=sys.stderr)
         return 130

@@ -2,8 +2,11 @@
 
 import argparse
 
-from ..io import TARGETS, save, target_for
 from .info import add_load_options, load_with_options
+
+# diffprocam.io.TARGETS (tests/test_cli_help.py checks they agree), written out so that building the
+# parser does not import the writers
+TARGETS = ("json", "opencv-yaml", "opencv-xml", "ros")
 
 EXAMPLES = """examples:
   diffprocam convert camera.json camera.yml                      # OpenCV FileStorage YAML
@@ -36,6 +39,8 @@ def register(subparsers) -> None:
 
 def run(args: argparse.Namespace) -> int:
     import jax
+
+    from ..io import save, target_for
 
     jax.config.update("jax_enable_x64", True)  # carry every digit through the conversion
     record = load_with_options(args, args.input)

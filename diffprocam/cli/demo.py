@@ -19,8 +19,9 @@ camera sees of the projected result, and writes report.md with the numbers and p
 def register(subparsers) -> None:
     parser = subparsers.add_parser(
         "demo",
-        help="the main job on the simulated rig: capture, calibrate, project live, report",
-        description="Run the end-to-end job on the simulated rig and write a report.",
+        help="end to end on the simulated rig: capture, calibrate, project live, write report.md",
+        description="Capture, calibrate and project live on the simulated rig, and write report.md with "
+        "the calibration errors, the loop's timings and pictures.",
         epilog=EXAMPLE,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )

@@ -16,8 +16,9 @@ example:
 corr.csv has a header row naming the columns x_c,y_c,d_c,x_p,y_p (depth-camera pixel, its z-depth in
 metres, the projector pixel lighting that point; other columns are ignored) and one correspondence per
 row, at least 6. Rows whose depth is 0, negative, NaN or inf mean "no measurement" and are skipped.
-Models: direct (the 3x4 matrix of the Kinect report), direct+distortion (plus a projector-side radial
-term a 3x4 matrix cannot express), affine (the report's depth-free baseline; give it a --threshold of
+Models: direct (one 3x4 matrix M: projector pixel = (a/c, b/c) with (a, b, c) = M [x_c d_c, y_c d_c,
+d_c, 1], no intrinsics needed), direct+distortion (plus a projector-side radial term a 3x4 matrix cannot
+express), affine (a depth-free 2-D affine map of the camera pixel, a baseline; give it a --threshold of
 its own error, tens of pixels). RANSAC rejects gross outliers, then Levenberg-Marquardt minimises the
 error in projector pixels. The output is a diffprocam.direct/1 file with M (||M||_F = 1, positive
 projector depth), rms_px over the inliers, inliers and n.

@@ -1,18 +1,30 @@
-"""``diffprocam info FILE``: what a calibration, manifest or camera file holds, in a few lines."""
+"""``diffprocam info FILE``: what a calibration, manifest or camera file holds, in a few lines.
+
+The parser imports nothing heavy (``diffprocam --help`` stays fast); :func:`run` imports the file
+readers, and with them JAX, because a calibration's devices are the JAX models.
+"""
+
+from __future__ import annotations
 
 import argparse
 import json
 import math
 import pathlib
 from collections import Counter
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..io import Calibration, DirectCalibration, TrifocalCalibration, load
-from ..io.opencv_storage import TRANSLATION_UNITS
-from ..structured_light import CaptureManifest, PatternManifest
 from . import CommandError
 from .arguments import image_size
+
+if TYPE_CHECKING:
+    from ..io import Calibration, DirectCalibration, TrifocalCalibration
+    from ..structured_light import CaptureManifest, PatternManifest
+
+# the keys of diffprocam.io.opencv_storage.TRANSLATION_UNITS (tests/test_cli_help.py checks they agree),
+# written out so that building the parser does not import the readers
+TRANSLATION_UNITS = ("m", "cm", "mm")
 
 EXAMPLES = """examples:
   diffprocam info rig.json
@@ -28,7 +40,7 @@ def add_load_options(parser: argparse.ArgumentParser) -> None:
     group.add_argument(
         "--projector", type=image_size, metavar="WxH", help="projector resolution, e.g. 1024x768"
     )
-    group.add_argument("--unit", choices=tuple(TRANSLATION_UNITS), help="unit of the stored translation")
+    group.add_argument("--unit", choices=TRANSLATION_UNITS, help="unit of the stored translation")
     group = parser.add_argument_group("for RoomAlive ensemble XML (default: the first Kinect and projector)")
     group.add_argument("--kinect", metavar="NAME", help="name of the Kinect to use as the camera")
     group.add_argument("--projector-name", metavar="NAME", help="name of the projector")
@@ -44,6 +56,8 @@ _LOAD_OPTIONS = {
 
 
 def load_with_options(args: argparse.Namespace, path):
+    from ..io import load
+
     given = [name for name in _LOAD_OPTIONS if getattr(args, name) is not None]
     try:
         return load(path, **{_LOAD_OPTIONS[name]: getattr(args, name) for name in given})
@@ -176,6 +190,9 @@ def summarize_capture(capture: CaptureManifest, capture_dir: pathlib.Path) -> di
 
 def summarize(record, path) -> dict:
     """A JSON-ready summary of any record :func:`diffprocam.io.load` returns."""
+    from ..io import Calibration, DirectCalibration, TrifocalCalibration
+    from ..structured_light import CaptureManifest, PatternManifest
+
     path = pathlib.Path(path)
     if isinstance(record, Calibration):
         return summarize_calibration(record)

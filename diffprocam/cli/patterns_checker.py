@@ -4,13 +4,10 @@ Hooked into ``diffprocam patterns`` (``cli/patterns.py``) through :func:`registe
 """
 
 import argparse
-import json
 import pathlib
 
-import cv2
-
-from ..io import save
 from .arguments import image_size
+from .patterns_output import print_summary, write_pattern_set
 
 EXAMPLE = """\
 example:
@@ -51,18 +48,12 @@ def run_checker(args) -> int:
 
     width, height = args.projector
     image, corners, manifest = checker_pattern(width, height, args.inner_corners, args.square)
-    args.out.mkdir(parents=True, exist_ok=True)
-    entry = manifest.images[0]
-    if not cv2.imwrite(str(args.out / entry.file), image):
-        raise OSError(f"could not write {args.out / entry.file}")
-    save(manifest, args.out / "patterns.json")
-    if args.json:
-        summary = {
-            "out": str(args.out),
-            "projector": [width, height],
-            "inner_corners": list(args.inner_corners),
-            "square_px": entry.extra["square_px"],
-            "corners": len(corners),
-        }
-        print(json.dumps(summary))
+    write_pattern_set(args.out, [image], manifest)
+    print_summary(
+        args,
+        manifest,
+        inner_corners=list(args.inner_corners),
+        square_px=manifest.images[0].extra["square_px"],
+        corners=len(corners),
+    )
     return 0

@@ -4,15 +4,10 @@ Hooked into ``diffprocam patterns`` (``cli/patterns.py``) through :func:`registe
 """
 
 import argparse
-import json
 import pathlib
 
-import cv2
-import numpy as np
-
-from ..io import save
-from ..structured_light import PatternManifest
 from .arguments import image_size
+from .patterns_output import print_summary, write_pattern_set
 
 EXAMPLE = """\
 example:
@@ -43,19 +38,14 @@ def register_phase(kinds) -> None:
 
 
 def run_phase(args) -> int:
-    from ..structured_light import gray_code_patterns, phase_shift_patterns
+    import numpy as np
+
+    from ..structured_light import PatternManifest, gray_code_patterns, phase_shift_patterns
 
     width, height = args.projector
     gray, gray_manifest = gray_code_patterns(width, height)
     phase, phase_manifest = phase_shift_patterns(width, height, args.period, args.steps)
     manifest = PatternManifest("graycode+phase", width, height, gray_manifest.images + phase_manifest.images)
-    args.out.mkdir(parents=True, exist_ok=True)
-    for image, entry in zip(np.concatenate([gray, phase]), manifest.images, strict=True):
-        if not cv2.imwrite(str(args.out / entry.file), image):
-            raise OSError(f"could not write {args.out / entry.file}")
-    save(manifest, args.out / "patterns.json")
-    if args.json:
-        print(
-            json.dumps({"out": str(args.out), "images": len(manifest.images), "projector": [width, height]})
-        )
+    write_pattern_set(args.out, np.concatenate([gray, phase]), manifest)
+    print_summary(args, manifest)
     return 0
