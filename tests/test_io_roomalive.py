@@ -1,5 +1,7 @@
 """RoomAlive ensemble import: our rig reproduces RoomAlive's own projection chain, and real files make sense."""
 
+import json
+
 import cv2
 import numpy as np
 import pytest
@@ -138,3 +140,19 @@ def test_bad_ensembles(tmp_path):
     path.write_text(ensemble_xml().replace("<width>1280</width>", ""))
     with pytest.raises(FileFormatError, match=r"projectors\[p0\]\.width: missing"):
         load(path)
+
+
+def test_info_says_which_pair_and_that_the_camera_is_the_mirrored_depth_camera(shared_data, capsys):
+    from diffprocam.cli import main
+
+    path = shared_data / "RoomAliveToolkit/calibration3x3/ensemble.xml"
+    rig = load(path, kinect="center", projector="right")
+    assert rig.extra["roomalive"]["kinect"] == "center" and rig.extra["roomalive"]["projector"] == "right"
+    assert "mirrored left-right" in rig.extra["roomalive"]["camera_note"]
+    assert main(["info", str(path), "--kinect", "center", "--projector-name", "right"]) == 0
+    text = capsys.readouterr().out
+    assert ("RoomAlive pair: Kinect 'center' + projector 'right'; the camera is the Kinect depth camera mirrored "
+            "left-right (use depth[:, ::-1])") in text  # fmt: skip
+    assert main(["info", str(path), "--json"]) == 0  # default: the first of each
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["roomalive"]["kinect"] == "center" and summary["roomalive"]["projector"] == "left"

@@ -31,6 +31,7 @@ EXAMPLES = """examples:
   diffprocam info camera.yml --json
   diffprocam info calibration_result.xml --projector 1024x768 --unit mm   # a procam-calibration result
   diffprocam info ensemble.xml --kinect center --projector-name left      # a RoomAlive ensemble
+  diffprocam info calibration.xml --projector 1280x800 --depth-camera 580,580,320,240   # ofxKinectProjectorToolkit
 """
 
 
@@ -44,6 +45,22 @@ def add_load_options(parser: argparse.ArgumentParser) -> None:
     group = parser.add_argument_group("for RoomAlive ensemble XML (default: the first Kinect and projector)")
     group.add_argument("--kinect", metavar="NAME", help="name of the Kinect to use as the camera")
     group.add_argument("--projector-name", metavar="NAME", help="name of the projector")
+    group = parser.add_argument_group(
+        "for ofxKinectProjectorToolkit calibration.xml (world points -> projector coordinates in [0, 1]; "
+        "needs --projector and --depth-camera)"
+    )
+    group.add_argument(
+        "--depth-camera",
+        type=depth_camera_spec,
+        metavar="FILE|fx,fy,cx,cy",
+        help="intrinsics of the depth camera whose world points the toolkit fitted (pixels): a calibration "
+        "file or four numbers (libfreenect/ofxKinect computes with cx 320, cy 240)",
+    )
+    group.add_argument(
+        "--depth-world",
+        choices=("ofxkinect", "openni"),
+        help="the app that made the file: ofxKinect (world y down, default) or OpenNI (world y up)",
+    )
 
 
 # command-line option -> keyword of diffprocam.io.load
@@ -52,7 +69,23 @@ _LOAD_OPTIONS = {
     "unit": "translation_unit",
     "kinect": "kinect",
     "projector_name": "projector",
+    "depth_camera": "depth_camera",
+    "depth_world": "depth_world",
 }
+
+
+def depth_camera_spec(text: str):
+    """``--depth-camera``: ``"fx,fy,cx,cy"`` → four floats, anything else a file name."""
+    parts = text.split(",")
+    if len(parts) == 1:
+        return text
+    try:
+        values = tuple(float(part) for part in parts)
+    except ValueError:
+        values = ()
+    if len(values) != 4:
+        raise argparse.ArgumentTypeError(f"expected a camera file or fx,fy,cx,cy (four numbers), got {text!r}")
+    return values
 
 
 def load_with_options(args: argparse.Namespace, path):
@@ -126,6 +159,8 @@ def summarize_calibration(calibration: Calibration) -> dict:
         out["std"] = calibration.std
     if calibration.views is not None:
         out["views"] = len(calibration.views)
+    if "roomalive" in (calibration.extra or {}):
+        out["roomalive"] = calibration.extra["roomalive"]
     return out
 
 
@@ -282,6 +317,10 @@ def format_summary(summary: dict, path) -> str:
         lines.append(f"uncertainty (std) for: {', '.join(summary['std'])}")
     if kind == "calibration" and "views" in summary:
         lines.append(f"views: {summary['views']}")
+    if "roomalive" in summary:
+        pair = summary["roomalive"]
+        lines.append(f"RoomAlive pair: Kinect {pair['kinect']!r} + projector {pair['projector']!r}; the camera is "
+                     f"the Kinect depth camera mirrored left-right (use depth[:, ::-1])")  # fmt: skip
     return "\n".join(lines)
 
 

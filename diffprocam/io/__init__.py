@@ -7,6 +7,7 @@ contents is a :class:`FileFormatError` that names the file, the field and what w
 from .calibration import Calibration as Calibration
 from .direct import DirectCalibration as DirectCalibration
 from .errors import FileFormatError as FileFormatError
+from .ofx_kinect_projector import read_ofx_kinect_projector as read_ofx_kinect_projector
 from .opencv_storage import read_opencv as read_opencv
 from .registry import FORMATS as FORMATS
 from .registry import TARGETS as TARGETS

@@ -15,6 +15,7 @@ from .direct import FORMAT as DIRECT_FORMAT
 from .direct import DirectCalibration, direct_from_json, direct_to_json
 from .errors import FileFormatError
 from .jsonfile import dumps_json, read_json_object
+from .ofx_kinect_projector import is_ofx_kinect_projector, read_ofx_kinect_projector
 from .opencv_storage import read_opencv, write_opencv
 from .patterns import FORMAT as PATTERNS_FORMAT
 from .patterns import patterns_from_json, patterns_to_json
@@ -83,11 +84,14 @@ def load(path, **options):
     ``*.json`` files dispatch on their ``"format"`` key (:data:`FORMATS`; procam-calibration's
     ``camera_config.json`` is recognised by its keys); ``*.yml``/``*.yaml``/``*.xml``
     are OpenCV FileStorage, ROS ``camera_info`` or RoomAlive ensemble files (told apart by content) and
-    give a :class:`Calibration`. A folder means its ``capture.json`` (or ``patterns.json``).
+    give a :class:`Calibration`; an ofxKinectProjectorToolkit ``calibration.xml`` gives a
+    :class:`DirectCalibration`. A folder means its ``capture.json`` (or ``patterns.json``).
 
     **Arguments:** ``options`` go to the reader: ``projector_size=(W, H)`` and ``translation_unit="mm"``
     for procam-calibration results (:func:`read_opencv`); ``kinect=`` and ``projector=`` (device names)
-    for RoomAlive ensembles (:func:`read_roomalive_ensemble`).
+    for RoomAlive ensembles (:func:`read_roomalive_ensemble`); ``projector_size=(W, H)``,
+    ``depth_camera=`` (a camera, a file of one, or ``(fx, fy, cx, cy)``) and ``depth_world=`` for
+    ofxKinectProjectorToolkit files (:func:`~diffprocam.io.ofx_kinect_projector.read_ofx_kinect_projector`).
 
     **Raises:** :class:`FileFormatError` naming the file, the field and what was expected.
     """
@@ -98,6 +102,10 @@ def load(path, **options):
         text = read_text(path)
         if path.suffix.lower() == ".xml" and is_roomalive_ensemble(text):
             return read_roomalive_ensemble(path, **options)
+        if path.suffix.lower() == ".xml" and is_ofx_kinect_projector(text):
+            if isinstance(options.get("depth_camera"), str | pathlib.Path):
+                options["depth_camera"] = load(options["depth_camera"])
+            return read_ofx_kinect_projector(path, **options)
         if path.suffix.lower() != ".xml" and _is_ros_camera_info(text):
             if options:
                 raise TypeError(f"ROS camera_info files take no options, got {', '.join(options)}")

@@ -154,6 +154,8 @@ def read_roomalive_ensemble(path, *, kinect: str | None = None, projector: str |
             "kinect": kinect_name,
             "projector": projector_name,
             "camera": "depth, flipped left-right",
+            "camera_note": f"the Kinect v2 depth camera of {kinect_name!r} mirrored left-right: use depth[:, ::-1], "
+            f"pixel u = {width - 1} - X of the SDK's depth frame",
         }
     }
     return Calibration(camera, projector_model, pose, extra=extra)
