@@ -165,7 +165,8 @@ def run_demo(out: pathlib.Path, views: int = 9, frames: int = 150, seed: int = 0
     # Live projection mapping with the estimated calibration; the truth only renders the world.
     live_rig = _live_rig(truth, depth_scale=0.5)
     source = SimSource(scene_at=demo_scene, rig=live_rig, fps=30.0, cycle=30, seed=seed)  # a Kinect's rate
-    warper = Warper(estimate, camera_size=source.camera_size)
+    # The depth sensor is the calibrated camera's lens at half its resolution: rescaling is asked for.
+    warper = Warper(estimate, camera_size=source.camera_size, resize_depth=True)
     content = Layers(
         Grid(spacing=24, thickness=2, colour=(0, 200, 60)), Spotlight(label="ball", colour=(255, 230, 120))
     )
@@ -222,18 +223,25 @@ def run_demo(out: pathlib.Path, views: int = 9, frames: int = 150, seed: int = 0
         "seconds": time.perf_counter() - started,
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-    _write_report(out, truth, estimate, summary, pictures)
+    sizes = {"views": views, "scale": scale, "depth": source.camera_size}
+    _write_report(out, truth, estimate, summary, pictures, sizes)
     log(f"demo: report written to {out / 'report.md'} ({summary['seconds']:.0f} s)")
     return summary
 
 
-def _write_report(out, truth, estimate, summary, pictures) -> None:
+def _write_report(out, truth, estimate, summary, pictures, sizes) -> None:
     cal, live = summary["calibration"], summary["live"]
+    camera, projector = truth.camera, truth.projector
+    scale = f", image sizes × {sizes['scale']:g}" if sizes["scale"] != 1.0 else ""
+    rms = ", ".join(f"{device} {float(value):.3f} px" for device, value in cal["rms_px"].items())
     lines = [
         "# diffprocam demo: the simulated projector–camera rig, end to end",
         "",
-        "Every number below was computed in this run (`diffprocam demo`); the rig is the simulator's default",
-        "(1280×960 camera, 1280×800 projector with its principal point below the bottom edge, distortion on both).",
+        "Every number below was computed in this run (`diffprocam demo`); the rig is the simulator's default"
+        f"{scale}: a {camera.width}×{camera.height} camera and a {projector.width}×{projector.height} projector "
+        "with its principal point below the bottom edge, distortion on both. "
+        f"{sizes['views']} board poses were captured; the live loop reads {sizes['depth'][0]}×{sizes['depth'][1]} "
+        "depth images.",
         "",
         "## 1. Capture",
         "",
@@ -245,7 +253,7 @@ def _write_report(out, truth, estimate, summary, pictures) -> None:
         "",
         "## 2. Calibration against the truth",
         "",
-        f"Reprojection RMS: {json.dumps(cal['rms_px'])}.",
+        f"Reprojection RMS: {rms}.",
         "",
         *_intrinsics_table(truth, estimate),
         "",

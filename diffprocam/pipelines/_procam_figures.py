@@ -19,6 +19,7 @@ def write_procam_figures(prefix, fit, uncertainty_map) -> tuple[pathlib.Path, pa
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import MaxNLocator
 
     uncertainty, residuals_png = procam_figure_paths(prefix)
     fig, ax = plt.subplots(figsize=(8, 5.5))
@@ -30,7 +31,7 @@ def write_procam_figures(prefix, fit, uncertainty_map) -> tuple[pathlib.Path, pa
     ax.set_ylabel("projector v")
     fig.savefig(uncertainty, dpi=100)
     plt.close(fig)
-    fig, axes = plt.subplots(1, 2, figsize=(12, 5))
+    fig, axes = plt.subplots(1, 2, figsize=(12, 5), layout="constrained")
     for ax, residuals, name, size in (
         (axes[0], fit.residuals_camera, "camera", fit.camera.size),
         (axes[1], fit.residuals_projector, "projector", fit.projector.size),
@@ -42,7 +43,11 @@ def write_procam_figures(prefix, fit, uncertainty_map) -> tuple[pathlib.Path, pa
         ax.set_xlim(-r, r)
         ax.set_ylim(r, -r)
         ax.set_aspect("equal")
-        ax.set_title(f"{name} residuals, px (RMS {fit.rms_px[name]:.3f}, {size[0]}x{size[1]})")
+        for axis in (ax.xaxis, ax.yaxis):  # few ticks: labels such as -0.0005 must not run together
+            axis.set_major_locator(MaxNLocator(nbins=4, symmetric=True))
+        ax.set_xlabel("u residual, px")
+        ax.set_ylabel("v residual, px")
+        ax.set_title(f"{name} residuals (RMS {fit.rms_px[name]:.3g} px, {size[0]}x{size[1]})")
     fig.savefig(residuals_png, dpi=100)
     plt.close(fig)
     return uncertainty, residuals_png
