@@ -6,7 +6,7 @@ projective map with 2 grey levels of noise, as uint8 images in host memory. ``de
 (:mod:`diffprocam.render.patterns`) is timed from the host stack to the dense maps on the host,
 after one warm-up (compile) call, median of 7; CPU, float32; also with ``robust=True`` and from
 16-bit images (twice the bytes to move). The corner step times
-:func:`diffprocam.fit.procam_corners.projector_corners` for a 9×7 board (63 local homographies with
+:func:`diffprocam.fit.projector_corners` for a 9×7 board (63 local homographies with
 RANSAC) on those maps. Baseline: the issue's budget of 1 s for decoding; the upstream Python script
 of the real data (kamino410/procam-calibration) spends 5.1 s on 5 poses, mostly in its per-corner loop.
 """
@@ -14,7 +14,7 @@ of the real data (kamino410/procam-calibration) spends 5.1 s on 5 poses, mostly 
 import jax.numpy as jnp
 import numpy as np
 
-from diffprocam.fit.procam_corners import projector_corners  # noqa: E402
+from diffprocam.fit._procam_corners import projector_corners  # noqa: E402
 from diffprocam.structured_light import decode_gray, gray_code_patterns  # noqa: E402
 
 from .timing import median_ms  # noqa: E402

@@ -33,7 +33,7 @@ jax.config.update("jax_enable_x64", True)
 
 import numpy as np  # noqa: E402
 
-from diffprocam.fit.trifocal import TRIFOCAL_METHODS, fit_trifocal, trifocal_reprojection_residuals  # noqa: E402
+from diffprocam.fit._trifocal import TRIFOCAL_METHODS, fit_trifocal, trifocal_reprojection_residuals  # noqa: E402
 from experiments.trifocal_scene import cube_scene, procam_rig_scene  # noqa: E402
 
 PAPER = {"linear": 0.278, "gold": 0.068}

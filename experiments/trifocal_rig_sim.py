@@ -13,12 +13,12 @@ intrinsics (the paper calibrates them first) and the stereo baseline (the metric
    both cameras' 8-bit images (blur, noise, supersampling, lens distortion) are searched with OpenCV
    (``findChessboardCornersSB``), the corners undistorted with the known lenses, and each corner gives a
    triplet left ↔ right ↔ projector with the projector's exact corner pixel.
-   :func:`~diffprocam.fit.trifocal_rig.calibrate_trifocal_rig` fits the tensor (Gold Standard) and
+   :func:`~diffprocam.fit.calibrate_trifocal_rig` fits the tensor (Gold Standard) and
    upgrades it to the metric rig, which is compared with the simulator's poses.
 2. **Spotlighting (§IV-C).** A ball moves in front of a wall. Each frame, under room light, both
    cameras segment it against the empty wall; its centroid is transferred to the projector through the
    tensor (eq. 6) and the ellipse through its contour's centre, vertices and co-vertices
-   (:func:`~diffprocam.fit.trifocal_rig.spotlight_ellipse`) is compared with the projector pixel of the
+   (:func:`~diffprocam.fit.spotlight_ellipse`) is compared with the projector pixel of the
    ball's centre and with the ball's true outline as the projector sees it. Then the projector shows
    the filled ellipse and the cameras check that it lights the ball (the paper's feedback loop).
 
@@ -42,7 +42,7 @@ import cv2  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
-from diffprocam.fit.trifocal_rig import calibrate_trifocal_rig, fit_ellipse, spotlight_ellipse  # noqa: E402
+from diffprocam.fit._trifocal_rig import calibrate_trifocal_rig, fit_ellipse, spotlight_ellipse  # noqa: E402
 from diffprocam.models import RigidTransform  # noqa: E402
 from diffprocam.models.trifocal import transfer_point  # noqa: E402
 from diffprocam.sim import (  # noqa: E402

@@ -157,4 +157,4 @@ def test_no_sys_path_edits_outside_tests():
 def test_the_graph_is_not_empty():
     """Guards the tests above against reading nothing (a moved root, a parse that finds no imports)."""
     assert len(MODULES) > 50
-    assert "diffprocam.models" in GRAPH["diffprocam.fit.procam"]
+    assert "diffprocam.models" in GRAPH["diffprocam.fit._procam"]

@@ -18,10 +18,9 @@ from diffprocam.fit import (
     DegenerateViewsError,
     HuberLoss,
     calibrate_camera,
-    intrinsics_from_homographies,
-    pose_from_homography,
 )
-from diffprocam.fit.camera_calibration import board_homographies
+from diffprocam.fit._camera_calibration import board_homographies
+from diffprocam.fit._zhang import intrinsics_from_homographies, pose_from_homography
 
 jax.config.update("jax_compilation_cache_dir", os.environ["JAX_COMPILATION_CACHE_DIR"])
 

@@ -143,8 +143,8 @@ def test_model_jacobians_match_finite_differences(wrt):
 
 def test_lm_residual_jacobian_matches_finite_differences(rig):
     """The Jacobian LM uses (normalised matrix, radial terms, centre) against central differences."""
-    from diffprocam.fit.direct import _direct_residual
-    from diffprocam.fit.linear import direct_points, hartley_normalization, whitening_normalization
+    from diffprocam.fit._direct import _direct_residual
+    from diffprocam.fit._linear import direct_points, hartley_normalization, whitening_normalization
 
     c, _ = rig
     uv, d, p = c.uv_c[:20], c.depth[:20], c.uv_p[:20]

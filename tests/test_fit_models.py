@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 
 from diffprocam.fit import INTRINSIC_NAMES, PARAMETER_NAMES
-from diffprocam.fit.camera_calibration import _corner_residuals, _fitted_camera
-from diffprocam.fit.parameters import PoseParameters, parameter_names, split_skew
-from diffprocam.fit.procam import _procam_residuals, _rig_parameters
-from diffprocam.fit.view_padding import VIEW_BUCKETS, pad_blocks, pad_views, view_bucket
+from diffprocam.fit._camera_calibration import _corner_residuals, _fitted_camera
+from diffprocam.fit._parameters import PoseParameters, parameter_names, split_skew
+from diffprocam.fit._procam import _procam_residuals, _rig_parameters
+from diffprocam.fit._view_padding import VIEW_BUCKETS, pad_blocks, pad_views, view_bucket
 from diffprocam.models import Camera, Projector
 
 # The calibration file format (diffprocam.calibration/1 "parameter_names", and the order of its

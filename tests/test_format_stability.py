@@ -32,7 +32,9 @@ def test_old_file_loads_and_round_trips(tmp_path):
     again, written = diffprocam.load(path), json.loads(path.read_text())
     assert set(written) == set(json.loads(OLD_RIG.read_text()))
     for device in ("camera", "projector"):
-        np.testing.assert_array_equal(np.asarray(getattr(again, device).K), np.asarray(getattr(old, device).K))
+        np.testing.assert_array_equal(
+            np.asarray(getattr(again, device).K), np.asarray(getattr(old, device).K)
+        )
         np.testing.assert_array_equal(
             np.asarray(getattr(again, device).dist), np.asarray(getattr(old, device).dist)
         )

@@ -16,16 +16,8 @@ import numpy as np
 import optimistix as optx
 import pytest
 
-from diffprocam.fit import (
-    BlockDampedNewtonDescent,
-    CauchyLoss,
-    HuberLoss,
-    TrivialLoss,
-    make_block_problem,
-    normal_equations,
-    solve_block_least_squares,
-)
-from diffprocam.fit.lm import covariance, dense_jacobian
+from diffprocam.fit import CauchyLoss, HuberLoss, TrivialLoss, make_block_problem, solve_block_least_squares
+from diffprocam.fit._lm import BlockDampedNewtonDescent, covariance, dense_jacobian, normal_equations
 
 jax.config.update("jax_compilation_cache_dir", os.environ["JAX_COMPILATION_CACHE_DIR"])
 

@@ -114,7 +114,11 @@ def test_simulate_procam_capture_equals_what_the_command_writes(tmp_path, capsys
     manifest = pipelines.simulate_procam_capture(
         tmp_path / "lib", views=1, scale=0.1, supersample=1, seed=3, progress=lines.append
     )
-    assert lines == printed and len(lines) == 1 and lines[0].startswith(f"view_00: {len(manifest.patterns.images)} images")
+    assert (
+        lines == printed
+        and len(lines) == 1
+        and lines[0].startswith(f"view_00: {len(manifest.patterns.images)} images")
+    )
     assert isinstance(manifest, CaptureManifest) and manifest.views == ["view_00"]
     assert load(tmp_path / "lib" / "capture.json").views == manifest.views
     _assert_same_truth(tmp_path / "cli" / "truth.json", tmp_path / "lib" / "truth.json")

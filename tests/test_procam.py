@@ -24,8 +24,8 @@ import pytest
 import diffprocam
 from diffprocam.boards import detect_chessboard
 from diffprocam.cli import main
-from diffprocam.fit.procam import ProcamOptions, WeakGeometryWarning, calibrate_procam
-from diffprocam.fit.procam_corners import projector_corners
+from diffprocam.fit._procam import ProcamOptions, WeakGeometryWarning, calibrate_procam
+from diffprocam.fit._procam_corners import projector_corners
 from diffprocam.io import load, save
 from diffprocam.models import Camera, Projector, RigidTransform
 from diffprocam.pipelines import decode_view
@@ -313,7 +313,7 @@ def test_weak_geometry_is_reported_and_priors_apply():
 def test_std_cross_validation_and_uncertainty_map_are_honest():
     """Synthetic corners with known noise: the reported σ covers the true error, held-out projector
     corners predict at the noise level, and the uncertainty map is small where the boards were."""
-    from diffprocam.fit.procam import cross_validate, projector_uncertainty_map
+    from diffprocam.fit._procam import cross_validate, projector_uncertainty_map
 
     rig = default_procam_rig(0.5)
     board = _board(RigidTransform.identity())

@@ -8,9 +8,9 @@ import jax.numpy as jnp
 import numpy as np
 
 from diffprocam.boards import detect_chessboard
-from diffprocam.fit.procam import calibrate_procam, cross_validate
-from diffprocam.fit.procam_dense import dense_board_points
-from diffprocam.fit.procam_xjunction import default_half_window, refine_chessboard_corners
+from diffprocam.fit._procam import calibrate_procam, cross_validate
+from diffprocam.fit._procam_dense import dense_board_points
+from diffprocam.fit._procam_xjunction import default_half_window, refine_chessboard_corners
 from diffprocam.models import RigidTransform
 from diffprocam.sim import (
     Chessboard,

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from diffprocam.fit import RansacFailedError, fit_homography, ransac
-from diffprocam.fit.ransac import required_iterations
+from diffprocam.fit._ransac import required_iterations
 
 
 def _homography_data(n, outlier_fraction, seed, noise=0.3):

@@ -1,9 +1,9 @@
-"""Trifocal estimation (diffprocam.fit.trifocal): exact recovery and the maximum-likelihood residual."""
+"""Trifocal estimation (diffprocam.fit._trifocal): exact recovery and the maximum-likelihood residual."""
 
 import numpy as np
 import pytest
 
-from diffprocam.fit import trifocal as tri
+from diffprocam.fit import _trifocal as tri
 from diffprocam.models.trifocal import transfer_point, trifocal_from_cameras
 from experiments.trifocal_scene import cube_scene  # noqa: E402
 

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from diffprocam.cli import main
-from diffprocam.fit import trifocal as tri
+from diffprocam.fit import _trifocal as tri
 from diffprocam.io import load
 from diffprocam.sim import default_stereo_procam_rig, projector_points_on_plane
 from diffprocam.structured_light import checker_pattern

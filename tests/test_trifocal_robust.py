@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from diffprocam.cli import main
-from diffprocam.fit import trifocal as tri
+from diffprocam.fit import _trifocal as tri
 from diffprocam.io import TrifocalCalibration, load
 from diffprocam.models.trifocal import transfer_point, trifocal_from_cameras
 from experiments.trifocal_scene import cube_scene  # noqa: E402

@@ -4,7 +4,7 @@ OpenCV's ``findHomography`` with ``method=0`` is not the bare DLT: it refines th
 error ``Σ |π(H src) − dst|²`` with Levenberg–Marquardt; with ``cv2.RANSAC`` it first selects the inliers
 (``|π(H src) − dst| ≤ threshold``) and refines on them. :func:`fit_homography` does the same, so its
 results can be compared with OpenCV's to tight tolerance. The bare linear solver is
-:func:`diffprocam.fit.linear.homography_dlt`.
+:func:`diffprocam.fit.homography_dlt`.
 """
 
 from typing import NamedTuple
@@ -13,15 +13,15 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import ArrayLike, Float
 
-from .linear import (
+from ._linear import (
     apply_homogeneous,
     homography_core,
     normalize_homography,
     normalized_homography_points,
     transfer_residual,
 )
-from .ransac import ransac
-from .refine import refine_least_squares
+from ._ransac import ransac
+from ._refine import refine_least_squares
 
 METHODS = ("lsq", "ransac")
 
@@ -67,8 +67,8 @@ def fit_homography(
 
     **Returns:** a :class:`HomographyFit`.
 
-    **Raises:** :class:`~diffprocam.fit.linear.FitInputError` subclasses for bad input (collinear
-    points, too few, NaN, shapes); :class:`~diffprocam.fit.ransac.RansacFailedError`.
+    **Raises:** :class:`~diffprocam.fit.FitInputError` subclasses for bad input (collinear
+    points, too few, NaN, shapes); :class:`~diffprocam.fit.RansacFailedError`.
     """
     if method not in METHODS:
         raise ValueError(f"method: expected one of {', '.join(METHODS)}, got {method!r}")

@@ -12,8 +12,8 @@ Decoding fails near shadow edges and on dark print, and a wrong bit throws a pix
 pixels off: the homography is fitted with RANSAC (4-point hypotheses scored by transfer error in
 projector pixels), then refitted to its inliers by the normalised DLT. Every corner of every view is
 processed at once: fixed-size windows, hypotheses and refits vmapped over corners, one compiled program
-per window size (the RANSAC of :mod:`diffprocam.fit.ransac` serves one model at a time; this is the same
-algorithm batched, with the DLT design of :func:`diffprocam.fit.linear.homography_design`).
+per window size (the RANSAC of :mod:`diffprocam.fit._ransac` serves one model at a time; this is the same
+algorithm batched, with the DLT design of :func:`diffprocam.fit._linear.homography_design`).
 """
 
 from typing import NamedTuple
@@ -24,7 +24,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import ArrayLike, Bool, Float
 
-from .linear import homography_design
+from ._linear import homography_design
 
 _CORNER_BUCKET = 64
 

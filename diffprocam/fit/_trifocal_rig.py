@@ -14,7 +14,7 @@ intrinsics (the paper calibrates intrinsics first):
    ``s`` (each camera row enters its determinants once), so ``λ T̂ = T(0) + s (T(1) − T(0))`` is a linear
    least-squares problem in ``(λ, s)``.
 3. A metric bundle adjustment (intrinsics fixed; poses of views 2 and 3 shared, 3-D points as blocks,
-   on :mod:`diffprocam.fit.lm`) refines the lot; the overall scale comes from the stereo baseline.
+   on :mod:`diffprocam.fit._lm`) refines the lot; the overall scale comes from the stereo baseline.
 
 **Spotlighting.** A point seen at ``x`` and ``x′`` in the cameras lands at the projector pixel
 ``transfer_point(T, x, x′)`` (point–line–point, the paper's eq. 6). :func:`spotlight_ellipse` does this
@@ -41,9 +41,9 @@ from ..models import Camera
 from ..models.lie import so3_log
 from ..models.transform import RigidTransform
 from ..models.trifocal import fundamental_from_trifocal, transfer_point, trifocal_from_cameras
-from .lm import make_block_problem, solve_block_least_squares
-from .parameters import PoseParameters
-from .trifocal import TrifocalFit, fit_trifocal
+from ._lm import make_block_problem, solve_block_least_squares
+from ._parameters import PoseParameters
+from ._trifocal import TrifocalFit, fit_trifocal
 
 # The bundle adjustment projects with pinhole cameras built from K alone: it never reads an image size,
 # and none is given, so the cameras carry this one.
@@ -135,7 +135,7 @@ def calibrate_trifocal_rig(
     - ``K``: the three intrinsic matrices ``(3, 3, 3)``.
     - ``baseline_m``: the distance between the two cameras' centres, which sets the metric scale;
       ``None`` gives a unit baseline.
-    - ``method``, ``robust``, ``threshold_px``: as :func:`diffprocam.fit.trifocal.fit_trifocal`.
+    - ``method``, ``robust``, ``threshold_px``: as :func:`diffprocam.fit.fit_trifocal`.
 
     **Returns:** a :class:`TrifocalRig`.
 

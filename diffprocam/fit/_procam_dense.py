@@ -1,14 +1,14 @@
 """Dense board points: every decoded camera pixel on the board as a projector observation.
 
 The chessboard corners give each view 63-odd projector "detections", each inferred from a local fit
-(:mod:`diffprocam.fit.procam_corners`). But every decoded camera pixel inside the board is itself a
+(:mod:`diffprocam.fit._procam_corners`). But every decoded camera pixel inside the board is itself a
 correspondence camera pixel ``u`` ↔ projector pixel ``p`` of a point on a *known plane* (the board, whose
 pose the camera corners fix): the point is where ``u``'s ray meets the board, and the projector must
 see it at ``p``. The camera pixel is a pixel centre, exact; only ``p`` is noisy (Gray codes: the
 quantisation's 1/√12 ≈ 0.29 px per axis, unbiased). A few thousand such points per view constrain the
 projector's intrinsics, distortion and pose far better than the corners do, and they bypass the
 corner detector's error altogether (the corners' projector coordinates inherit the camera corner's
-error through the local homography). :func:`diffprocam.fit.procam.calibrate_procam` takes them as
+error through the local homography). :func:`diffprocam.fit.calibrate_procam` takes them as
 ``dense=``.
 
 Decoded pixels are taken inside the convex hull of the inner corners (shrunk by ``margin_px``): there

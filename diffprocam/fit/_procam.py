@@ -2,16 +2,16 @@
 
 Per view ``i`` the board (corners ``X_j`` in metres, ``Z = 0``) is seen by the camera at its detected
 corners ``c_ij`` and "seen" by the projector at ``p_ij`` (from decoded structured light,
-:mod:`diffprocam.fit.procam_corners`). With ``T_i = T_camera_board`` the model is
+:mod:`diffprocam.fit._procam_corners`). With ``T_i = T_camera_board`` the model is
 
     c_ij ≈ π_c(T_i X_j),        p_ij ≈ π_p(T_projector_camera · T_i X_j),
 
 ``π`` each device's pinhole + Brown–Conrady projection (:meth:`~diffprocam.models.Camera.project`).
 Shared parameters (the LM's shared block): the :class:`~diffprocam.models.Camera` ``(fx, fy, cx, cy, k1,
 k2, p1, p2, k3)``, the :class:`~diffprocam.models.Projector` the same, ``T_projector_camera`` as
-:class:`~diffprocam.fit.parameters.PoseParameters` ``(rvec, t)`` (:data:`PARAMETER_NAMES`, from the
+:class:`~diffprocam.fit.PoseParameters` ``(rvec, t)`` (:data:`PARAMETER_NAMES`, from the
 pytree paths); per-view blocks: the board poses, eliminated by the Schur complement of
-:mod:`diffprocam.fit.lm`. OpenCV's usual pipeline instead calibrates each device alone and then runs
+:mod:`diffprocam.fit._lm`. OpenCV's usual pipeline instead calibrates each device alone and then runs
 ``stereoCalibrate`` with the intrinsics fixed: the projector's intrinsics are then fitted to its own
 noisy corners without the constraint that every board pose is *the same* for both devices, which is
 where its focal length goes wrong. The joint fit uses that constraint.
@@ -23,10 +23,10 @@ covariance ``(JᵀJ)⁻¹`` is then in honest units).
 
 Initialisation: each device alone by Zhang's method with the principal point *free* (a projector's
 principal point lies at or beyond its bottom edge; the image centre is a bad guess), planar-PnP board
-poses (:func:`diffprocam.fit.camera_calibration.initial_estimate`), then ``T_projector_camera`` as the
+poses (:func:`diffprocam.fit._camera_calibration.initial_estimate`), then ``T_projector_camera`` as the
 rotation average of ``T_projector_board,i · T_camera_board,i⁻¹``.
 
-Dense board points (``dense=``, :mod:`diffprocam.fit.procam_dense`): decoded camera pixels ``u`` on the
+Dense board points (``dense=``, :mod:`diffprocam.fit._procam_dense`): decoded camera pixels ``u`` on the
 board with their projector pixels ``p``. Each adds the residual
 
     p ≈ π_p(T_projector_camera · X_i(u)),      X_i(u) = the board plane of view i ∩ the camera ray of u,
@@ -48,11 +48,11 @@ import numpy as np
 from jaxtyping import Float
 
 from ..models import Camera, Projector, RigidTransform, so3_exp, so3_log
-from .camera_calibration import CameraModelOptions, initial_estimate
-from .lm import LeastSquaresResult, make_block_problem, solve_block_least_squares
-from .parameters import PoseParameters, parameter_names, split_skew
-from .robust import HuberLoss
-from .view_padding import pad_blocks, pad_views
+from ._camera_calibration import CameraModelOptions, initial_estimate
+from ._lm import LeastSquaresResult, make_block_problem, solve_block_least_squares
+from ._parameters import PoseParameters, parameter_names, split_skew
+from ._robust import HuberLoss
+from ._view_padding import pad_blocks, pad_views
 
 _DENSE_BUCKET = 256
 
@@ -223,7 +223,7 @@ def _calibrated_rig(calibration: "ProcamCalibration") -> tuple[_RigParameters, _
 
 
 class _Observations:
-    """Views packed for the solver (:func:`~diffprocam.fit.view_padding.pad_views`): ``(m_pad, n, ...)``
+    """Views packed for the solver (:func:`~diffprocam.fit._view_padding.pad_views`): ``(m_pad, n, ...)``
     arrays with masks; a projector corner that did not decode is masked out (its camera corner fills
     in, so that the residual stays finite)."""
 
@@ -386,12 +386,12 @@ def calibrate_procam(
     - ``boards``: per view, board corners ``(n, 3)`` in metres (``Z = 0``).
     - ``camera_corners``: per view, detected camera corners ``(n, 2)`` (all ``n`` found).
     - ``projector_corners``: per view, projector pixels ``(n, 2)`` of the same corners, NaN where
-      decoding failed (:func:`diffprocam.fit.procam_corners.projector_corners`).
+      decoding failed (:func:`diffprocam.fit.projector_corners`).
     - ``camera_size``, ``projector_size``: ``(width, height)``.
     - ``options``: :class:`ProcamOptions`; ``camera``: a calibrated camera, used as the camera's start
       (and kept fixed with ``options.fix_camera``).
     - ``dense``: optional, per view, dense board points ``(camera_uv (k, 2), projector_uv (k, 2))``
-      (:func:`diffprocam.fit.procam_dense.dense_board_points`; any pair of arrays works), fitted with
+      (:func:`diffprocam.fit.dense_board_points`; any pair of arrays works), fitted with
       the corners (see the module docstring).
 
     **Returns:** a :class:`ProcamCalibration`. Warnings also go to :mod:`warnings` as

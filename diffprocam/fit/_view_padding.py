@@ -1,6 +1,6 @@
 """Board views of different sizes packed into fixed-size arrays, so that calibrations share compiled solvers.
 
-The solver of :mod:`diffprocam.fit.lm` is compiled for the shapes of its inputs. Views are therefore
+The solver of :mod:`diffprocam.fit._lm` is compiled for the shapes of its inputs. Views are therefore
 padded to a bucket size (:data:`VIEW_BUCKETS`: 10 views run as 12, 40 as 48) and the observations of
 each view to one count, and masked out: every view count within a bucket, and every corner count,
 runs the same program. Padding repeats real observations (of the same view, cyclically; padding views

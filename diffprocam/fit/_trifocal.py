@@ -14,7 +14,7 @@ Three estimators, each seeding the next:
   all valid tensors. Cheap, and close to the Gold Standard.
 - **Gold Standard** (H&Z alg. 16.3): maximum likelihood under Gaussian pixel noise — Levenberg–Marquardt
   over ``P′``, ``P″`` (with ``P = [I | 0]``) and one 3-D point per triplet, minimising the reprojection
-  error in all three views, on the block-structured engine of :mod:`diffprocam.fit.lm` (cameras shared,
+  error in all three views, on the block-structured engine of :mod:`diffprocam.fit._lm` (cameras shared,
   points as blocks, so each step is a 24×24 Schur solve). A point is parameterised by its view-1 image
   and inverse depth, ``X = (u, v, 1, ρ)``, which keeps points near the projective frame's plane at
   infinity well conditioned.
@@ -34,8 +34,8 @@ from jaxtyping import Array, ArrayLike, Bool, Float
 
 from ..models.trifocal import LEVI_CIVITA, epipoles_from_trifocal, trifocal_from_canonical_cameras
 from ..models.trifocal import cameras_from_trifocal as _cameras_from_tensor
-from .lm import BlockProblem, solve_block_least_squares
-from .ransac import ransac
+from ._lm import BlockProblem, solve_block_least_squares
+from ._ransac import ransac
 
 __all__ = [
     "TRIFOCAL_METHODS",
@@ -449,7 +449,7 @@ def ransac_trifocal(
     max_iterations: int = 4096,
     seed: int = 0,
 ) -> Bool[Array, " n"]:
-    """The inliers of a set of triplets with gross outliers, by :func:`diffprocam.fit.ransac.ransac`.
+    """The inliers of a set of triplets with gross outliers, by :func:`diffprocam.fit.ransac`.
 
     Each hypothesis is the normalised linear tensor of 7 random triplets (the minimal set of the linear
     method: 28 equations for 26 unknowns), its cameras by H&Z §15.1.3, and every triplet's DLT
@@ -459,7 +459,7 @@ def ransac_trifocal(
 
     **Returns:** the inlier mask ``(n,)`` of the best hypothesis.
 
-    **Raises:** :class:`diffprocam.fit.ransac.RansacFailedError` when no hypothesis has more than 7 inliers.
+    **Raises:** :class:`diffprocam.fit.RansacFailedError` when no hypothesis has more than 7 inliers.
     """
     x1, x2, x3 = _check_points(x1, x2, x3)
     result = ransac(

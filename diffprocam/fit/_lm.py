@@ -33,7 +33,7 @@ makes the step invariant to the units of each parameter: focal lengths in pixels
 :class:`BlockLevenbergMarquardt` pairs it with optimistix's classical trust region, which sets
 ``λ = λ₀/step_size``, and adds MINPACK's gradient test to optimistix's Cauchy termination.
 :func:`solve_block_least_squares` runs ``optx.least_squares`` and returns a :class:`LeastSquaresResult`
-with the covariance of the estimate. With a robust loss (:mod:`diffprocam.fit.robust`) the step is
+with the covariance of the estimate. With a robust loss (:mod:`diffprocam.fit._robust`) the step is
 iteratively reweighted least squares: ``JᵀWJ`` with ``W = ρ'(‖rᵢ‖²)`` and the exact gradient.
 
 Fixed parameters are masked, not removed, so that one compiled solver serves every model variant: their
@@ -52,7 +52,7 @@ import numpy as np
 import optimistix as optx
 from jaxtyping import Array, Bool, Float, Int, PyTree, Scalar
 
-from .robust import AbstractLoss, TrivialLoss
+from ._robust import AbstractLoss, TrivialLoss
 
 Params = tuple[PyTree, PyTree]
 

@@ -28,7 +28,7 @@ import numpy as np
 from jaxtyping import ArrayLike, Float
 
 from ..models.direct import DirectMatrix, default_distortion_scale, direct_homogeneous, radial_distort
-from .linear import (
+from ._linear import (
     affine_core,
     affine_to_direct,
     apply_homogeneous,
@@ -46,8 +46,8 @@ from .linear import (
     transfer_residual,
     whitening_normalization,
 )
-from .ransac import ransac
-from .refine import refine_least_squares
+from ._ransac import ransac
+from ._refine import refine_least_squares
 
 MODELS = ("direct", "affine", "direct+distortion")
 _N_RADIAL = 2
@@ -136,9 +136,9 @@ def fit_direct_matrix(
 
     **Returns:** a :class:`DirectFit`.
 
-    **Raises:** :class:`~diffprocam.fit.linear.FitInputError` subclasses for degenerate input (coplanar
+    **Raises:** :class:`~diffprocam.fit.FitInputError` subclasses for degenerate input (coplanar
     scene points, constant depth, too few or collinear points, NaN, mismatched shapes);
-    :class:`~diffprocam.fit.ransac.RansacFailedError` when no consensus exists.
+    :class:`~diffprocam.fit.RansacFailedError` when no consensus exists.
     """
     if model not in MODELS:
         raise ValueError(f"model: expected one of {', '.join(MODELS)}, got {model!r}")

@@ -20,7 +20,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .linear import FitInputError, TooFewPointsError
+from ._linear import FitInputError, TooFewPointsError
 
 
 class RansacFailedError(FitInputError):

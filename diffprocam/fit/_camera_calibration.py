@@ -7,16 +7,16 @@ Given, per view, the detected corners ``(n, 2)`` in pixels and their board coord
 2. gets the intrinsics in closed form from the homographies (Zhang) and each board pose ``T_camera_board``
    from its homography (planar PnP),
 3. refines intrinsics, distortion and all poses jointly with block Levenberg–Marquardt
-   (:mod:`diffprocam.fit.lm`: the poses are the blocks, eliminated by a Schur complement),
+   (:mod:`diffprocam.fit._lm`: the poses are the blocks, eliminated by a Schur complement),
 
 minimising the reprojection error, the same objective as ``cv2.calibrateCamera``. Uncertainty is
 ``σ² (JᵀJ)⁻¹`` with ``σ²`` the residual variance, as in ``cv2.calibrateCameraExtended``.
 
 The shared parameters are the :class:`~diffprocam.models.Camera` itself, always with 8 distortion
 coefficients (``fx, fy, cx, cy, k1, k2, p1, p2, k3, k4, k5, k6``: :data:`INTRINSIC_NAMES`; the skew is a
-constant), the blocks the board poses as :class:`~diffprocam.fit.parameters.PoseParameters`. Model
+constant), the blocks the board poses as :class:`~diffprocam.fit.PoseParameters`. Model
 options only mask entries (fixed at zero, or at their initial value), so every option and every view
-count within a size bucket (:mod:`diffprocam.fit.view_padding`) runs the same compiled solver.
+count within a size bucket (:mod:`diffprocam.fit._view_padding`) runs the same compiled solver.
 """
 
 import dataclasses
@@ -29,12 +29,12 @@ import numpy as np
 from jaxtyping import Float
 
 from ..models import Camera, RigidTransform, so3_log
-from .linear import apply_homogeneous, hartley_normalization, homography_design
-from .lm import LeastSquaresResult, make_block_problem, solve_block_least_squares
-from .parameters import PoseParameters, parameter_names, split_skew
-from .robust import AbstractLoss
-from .view_padding import pad_blocks, pad_views
-from .zhang import intrinsics_from_homographies, pose_from_homography
+from ._linear import apply_homogeneous, hartley_normalization, homography_design
+from ._lm import LeastSquaresResult, make_block_problem, solve_block_least_squares
+from ._parameters import PoseParameters, parameter_names, split_skew
+from ._robust import AbstractLoss
+from ._view_padding import pad_blocks, pad_views
+from ._zhang import intrinsics_from_homographies, pose_from_homography
 
 
 @functools.cache
@@ -167,7 +167,7 @@ _batched_homography_design = jax.jit(jax.vmap(homography_design))
 def board_homographies(images, boards) -> np.ndarray:
     """Board-to-image homographies ``(m, 3, 3)`` by the normalised DLT, views of equal size batched.
 
-    Same algorithm as :func:`diffprocam.fit.linear.homography_dlt` (Hartley normalisation, the null
+    Same algorithm as :func:`diffprocam.fit.homography_dlt` (Hartley normalisation, the null
     vector of the DLT design matrix), run as one batched call per corner count instead of one call
     per view; NumPy's batched SVD of the small design matrices is ten times faster than XLA's on CPU.
     """
