@@ -12,6 +12,8 @@ from ._chessboard import chessboard_object_points, detect_chessboard
 _CHESSBOARD = re.compile(r"^\s*(\d{1,3})\s*[xX]\s*(\d{1,3})\s*$")
 _CHARUCO = re.compile(r"^\s*charuco\s*:\s*(\d{1,3})\s*[xX]\s*(\d{1,3})\s*$", re.IGNORECASE)
 _MIN_CHARUCO_CORNERS = 6
+# The largest square side taken as metres: a bigger one is millimetres typed for metres (25 for 0.025).
+MAX_SQUARE_M = 0.5
 
 
 class BoardSpecError(ValueError):
@@ -25,7 +27,8 @@ class Board:
     **Fields:**
     - ``kind``: ``"chessboard"`` (``cols × rows`` *inner corners*, OpenCV's count: 9x6 for its sample
       board) or ``"charuco"`` (``cols × rows`` *squares*).
-    - ``square_m``: the side of a square in metres.
+    - ``square_m``: the side of a square in metres, at most ``MAX_SQUARE_M`` (0.5 m: a larger number is
+      taken for millimetres, a slip of units that would scale every pose and no residual would show).
     - ``marker_m``, ``dictionary``: a ChArUco board's marker side (metres, smaller than the square) and
       ArUco dictionary name (``DICT_5X5_100``).
     """
@@ -44,6 +47,11 @@ class Board:
             raise BoardSpecError(f"board {self.cols}x{self.rows}: need at least 2 in each direction")
         if not self.square_m > 0:
             raise BoardSpecError(f"square: must be positive (metres), got {self.square_m}")
+        if self.square_m > MAX_SQUARE_M:
+            raise BoardSpecError(
+                f"square is in metres: {self.square_m:g} m; did you mean {self.square_m / 1000:g}? "
+                f"(squares over {MAX_SQUARE_M:g} m are refused)"
+            )
         if self.kind == "charuco":
             if self.marker_m is None or not 0 < self.marker_m < self.square_m:
                 raise BoardSpecError(

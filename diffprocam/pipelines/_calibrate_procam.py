@@ -17,7 +17,7 @@ from collections.abc import Callable
 import cv2
 import numpy as np
 
-from ..boards import chessboard_object_points, detect_chessboard
+from ..boards import Board, BoardSpecError, chessboard_object_points, detect_chessboard
 from ..fit import (
     PARAMETER_NAMES,
     ProcamOptions,
@@ -53,7 +53,12 @@ def _board(manifest: CaptureManifest) -> tuple[tuple[int, int], float]:
     board = manifest.board
     if board.get("kind") != "chessboard" or "inner_corners" not in board or "square_m" not in board:
         raise CaptureError("capture.json: board: expected a chessboard with inner_corners and square_m")
-    return (int(board["inner_corners"][0]), int(board["inner_corners"][1])), float(board["square_m"])
+    try:  # a board a calibration can use, in metres (Board's checks: a 25 "m" square is 25 mm)
+        checked = Board("chessboard", int(board["inner_corners"][0]), int(board["inner_corners"][1]),
+                        float(board["square_m"]))  # fmt: skip
+    except BoardSpecError as error:
+        raise CaptureError(f"capture.json: board: {error}") from None
+    return checked.inner_corners, checked.square_m
 
 
 def _given_camera(camera) -> Camera | None:
