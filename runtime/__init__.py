@@ -19,6 +19,8 @@ from . import content as content
 from . import sinks as sinks
 from . import sources as sources
 from .errors import MissingDependency as MissingDependency
+from .errors import RosMasterUnavailable as RosMasterUnavailable
+from .errors import SinkUnavailable as SinkUnavailable
 from .errors import SourceDisconnected as SourceDisconnected
 from .errors import SourceExhausted as SourceExhausted
 from .faults import FaultInjector as FaultInjector

@@ -16,3 +16,12 @@ class MissingDependency(ImportError):
         install = install or f"pip install 'diffprocam[{extra}]' (or pip install {module})"
         super().__init__(f"{what} needs the Python package '{module}', which is not installed: {install}")
         self.name = module
+
+
+class SinkUnavailable(OSError):
+    """A sink that cannot open (no such display, no video device): nothing the loop makes could be shown, so
+    :meth:`~runtime.LiveLoop.run` ends and raises this, the opening error as its ``__cause__``."""
+
+
+class RosMasterUnavailable(OSError):
+    """No ROS master answered at ``ROS_MASTER_URI`` within the time given (rospy itself would wait forever)."""

@@ -12,7 +12,9 @@ stage never waits for the sink, so a sink that stalls only drops output frames.
 Faults are counted, never fatal: the capture thread checks every frame's sequence number (a gap is a
 missing frame, a repeat a duplicate), its age on arrival (late) and its depth coverage (invalid), retries
 a disconnected source with exponential backoff, and the output thread counts sink errors and writes that
-overrun the sink timeout. :class:`DropPolicy` says which faulty frames are not projected.
+overrun the sink timeout. :class:`DropPolicy` says which faulty frames are not projected. One fault
+ends the run: a sink that cannot open at all (no such display) could never show a frame, so the loop
+stops and :meth:`LiveLoop.run` raises :class:`~runtime.SinkUnavailable` instead of counting errors.
 """
 
 import collections
@@ -23,7 +25,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from .errors import SourceDisconnected, SourceExhausted
+from .errors import SinkUnavailable, SourceDisconnected, SourceExhausted
 from .frames import Frame, invalid_depth_fraction
 from .health import Health
 from .mailbox import Mailbox, MailboxClosed
@@ -126,6 +128,7 @@ class LiveLoop:
         self._first_done: float | None = None  # perf_counter() at the end of the first processed frame
         self._last_done: float | None = None
         self._n_done = 0
+        self._sink_failure: SinkUnavailable | None = None  # set by the output thread when open() fails
 
     def stop(self) -> None:
         """Ask a running loop to finish (thread-safe; returns at once, :meth:`run` returns soon after)."""
@@ -211,8 +214,11 @@ class LiveLoop:
                 self.sink.open()
             except Exception as error:
                 self.health.count("sink_errors")
-                if self.log:
-                    self.log(f"live: opening the sink failed: {type(error).__name__}: {error}")
+                failure = SinkUnavailable(f"the sink cannot open: {str(error) or type(error).__name__}")
+                failure.__cause__ = error
+                self._sink_failure = failure
+                self._stop.set()
+                return
         while True:
             try:
                 item = self._output_box.take(_POLL_S)
@@ -283,6 +289,9 @@ class LiveLoop:
         """Run until ``frames`` frames are processed, :meth:`stop` is called or a finite source ends.
 
         **Returns:** a :class:`LoopResult`. Closes neither source nor sink (whoever opened them does).
+
+        **Raises:** :class:`~runtime.SinkUnavailable` when a :class:`~runtime.ThreadBoundSink` cannot open
+        (after the loop has shut down).
         """
         started = time.perf_counter()
         try:
@@ -334,6 +343,8 @@ class LiveLoop:
             if output.is_alive():  # a sink blocked in write(): leave its daemon thread, count it
                 self.health.count("sink_timeouts")
         self.health.state = "stopped"
+        if self._sink_failure is not None:
+            raise self._sink_failure
         if self.log:
             self.log(self._progress())
         c = self.health.counts()

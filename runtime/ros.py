@@ -11,16 +11,20 @@ virtual environment does not see Debian's packages, so they are looked for in
 ``/usr/lib/python3/dist-packages`` as a last resort. Message timestamps come from another clock, so a
 frame's capture time is when its message arrived; ROS subscriber queues drop silently, so gaps are not
 seen, but a depth topic that falls silent for ``disconnect_after_s`` counts as a disconnect.
+``rospy.init_node`` waits for the master forever; :func:`init_node` waits at most ``master_timeout_s``
+and raises :class:`~runtime.RosMasterUnavailable`.
 """
 
 import pathlib
+import socket
 import sys
 import threading
 import time
+import urllib.parse
 
 import numpy as np
 
-from .errors import MissingDependency, SourceDisconnected
+from .errors import MissingDependency, RosMasterUnavailable, SourceDisconnected
 from .frames import Frame
 from .mailbox import Mailbox
 from .sources.bag import image_to_array
@@ -46,10 +50,52 @@ def import_rospy():
     return rospy, Image
 
 
-def init_node(name: str = "diffprocam_projector") -> None:
-    """Register this process with the ROS master once (signals stay with the program, not rospy)."""
+def _master_answers(uri: str, timeout_s: float) -> bool:
+    """Whether a ROS master answers at ``uri``: a TCP connection within ``timeout_s`` (an unreachable host
+    must not block), then its XML-RPC ``getPid``."""
+    import rosgraph
+
+    parts = urllib.parse.urlsplit(uri)
+    try:
+        with socket.create_connection((parts.hostname, parts.port or 11311), timeout=max(timeout_s, 0.05)):
+            pass
+    except (OSError, ValueError):
+        return False
+    return rosgraph.is_master_online(uri)
+
+
+def wait_for_master(timeout_s: float = 10.0, log=None) -> str:
+    """The master's URI (``ROS_MASTER_URI``) once it answers, polled for at most ``timeout_s`` seconds.
+
+    **Arguments:** ``log``: called with one line when the master does not answer at once.
+
+    **Raises:** :class:`~runtime.RosMasterUnavailable` when it has not answered by then.
+    """
+    import_rospy()  # rosgraph comes with rospy (from Debian's packages where the environment has none)
+    import rosgraph
+
+    uri = rosgraph.get_master_uri()
+    deadline = time.monotonic() + timeout_s
+    if _master_answers(uri, min(1.0, timeout_s)):
+        return uri
+    if log is not None:
+        log(f"live: waiting for the ROS master at {uri} (up to {timeout_s:g} s)")
+    while (left := deadline - time.monotonic()) > 0:
+        time.sleep(min(0.25, left))
+        if _master_answers(uri, min(1.0, max(deadline - time.monotonic(), 0.0))):
+            return uri
+    raise RosMasterUnavailable(
+        f"no ROS master answered at {uri} within {timeout_s:g} s: start one (roscore), "
+        "or point ROS_MASTER_URI at it"
+    )
+
+
+def init_node(name: str = "diffprocam_projector", master_timeout_s: float = 10.0, log=None) -> None:
+    """Register this process with the ROS master once (signals stay with the program, not rospy), waiting
+    for the master at most ``master_timeout_s`` seconds (:func:`wait_for_master`, which ``log`` reports)."""
     rospy, _ = import_rospy()
     if not rospy.core.is_initialized():
+        wait_for_master(master_timeout_s, log)
         rospy.init_node(name, anonymous=False, disable_signals=True)
 
 

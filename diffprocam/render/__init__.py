@@ -10,6 +10,7 @@ from ._keystone import keystone_homography as keystone_homography
 from ._keystone import keystone_warp as keystone_warp
 from ._mesh_raster import rasterize_depth_mesh as rasterize_depth_mesh
 from ._soft_warp import soft_forward_warp as soft_forward_warp
+from ._warp import DepthSizeError as DepthSizeError
 from ._warp import Warper as Warper
 from ._warp import camera_to_projector_mapping as camera_to_projector_mapping
 from ._warp import forward_warp_lookup as forward_warp_lookup

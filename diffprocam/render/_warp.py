@@ -99,6 +99,39 @@ class DirectMapping(eqx.Module):
         return u, (uv[..., 1] + 0.5) * self.output_scale[1] - 0.5, z
 
 
+class DepthSizeError(ValueError):
+    """Depth images whose size is not the calibrated camera's.
+
+    A depth image of another size is usually another camera's (a Kinect's 512×424 depth warped with the
+    rig's 1280×960 colour camera): its intrinsics rescaled would give a plausible, wrong projector image.
+    A depth camera of the same lens at another resolution (binned, or downscaled on purpose) is warped
+    only when asked for (``resize_depth=True``), and only at the calibrated aspect ratio.
+
+    **Attributes:** ``depth_size``, ``camera_size``: ``(w, h)`` of the depth images and of the calibrated
+    camera; ``same_aspect``: whether rescaling could be asked for (the sizes are one scale of each other
+    to within half a pixel of rounding).
+    """
+
+    def __init__(self, depth_size, camera_size, resize_option: str = "resize_depth=True"):
+        self.depth_size, self.camera_size = tuple(depth_size), tuple(camera_size)
+        self.same_aspect = _same_aspect(self.depth_size, self.camera_size)
+        (w, h), (cw, ch) = self.depth_size, self.camera_size
+        if self.same_aspect:
+            advice = (
+                f"for the same lens at another resolution, pass {resize_option} to rescale the intrinsics"
+            )
+        else:
+            advice = "another aspect ratio is another camera: calibrate the rig with the depth camera itself"
+        super().__init__(f"depth images are {w}x{h} but the calibrated camera is {cw}x{ch}; {advice}")
+
+
+def _same_aspect(size: tuple[int, int], native: tuple[int, int]) -> bool:
+    """Whether ``size`` is ``native`` scaled by one factor ``s`` and rounded: ``|s·W − w| ≤ ½`` and ``|s·H − h| ≤ ½``
+    for some ``s`` (the two intervals of ``s`` overlap)."""
+    (w, h), (W, H) = size, native
+    return max((w - 0.5) / W, (h - 0.5) / H) <= min((w + 0.5) / W, (h + 0.5) / H)
+
+
 def _rescaled(device: Camera, size: tuple[int, int], cls):
     """The same lens at another image size (pixel-centre convention: edges map to edges)."""
     sx, sy = size[0] / device.width, size[1] / device.height
@@ -108,7 +141,9 @@ def _rescaled(device: Camera, size: tuple[int, int], cls):
     )  # fmt: skip
 
 
-def camera_to_projector_mapping(calibration, camera_size=None, projector_size=None):
+def camera_to_projector_mapping(
+    calibration, camera_size=None, projector_size=None, resize_depth: bool = False
+):
     """The per-frame mapping of a calibration, in float32, and the projector size it renders.
 
     **Arguments:** ``calibration``: a ``diffprocam.io.Calibration`` with a projector, a
@@ -116,11 +151,15 @@ def camera_to_projector_mapping(calibration, camera_size=None, projector_size=No
     ``projector_width``, ``projector_height`` and optional ``distortion``) or a
     :class:`~diffprocam.models.DirectMatrix`; ``camera_size``: ``(w, h)`` of
     the depth images (default: the calibrated camera's; required for a direct matrix); ``projector_size``:
-    ``(W, H)`` of the output (default: the calibrated projector's). Sizes other than the calibrated ones
-    rescale the intrinsics.
+    ``(W, H)`` of the output (default: the calibrated projector's; another size rescales the projector's
+    intrinsics); ``resize_depth``: let a ``camera_size`` other than the calibrated camera's rescale the
+    camera's intrinsics (the same lens at another resolution; the aspect ratio must be the same).
 
     **Returns:** ``(mapping, (W, H))`` with ``mapping(depth) -> (projector_u, projector_v, projector_z)``,
     ``(h, w)`` each.
+
+    **Raises:** :class:`DepthSizeError` for a ``camera_size`` that is not the calibrated camera's, unless
+    ``resize_depth`` and of the same aspect ratio.
     """
     if hasattr(calibration, "M"):
         if camera_size is None:
@@ -149,6 +188,8 @@ def camera_to_projector_mapping(calibration, camera_size=None, projector_size=No
     camera = rig.camera
     camera_size = tuple(int(s) for s in (camera_size or camera.size))
     if camera_size != camera.size:
+        if not resize_depth or not _same_aspect(camera_size, camera.size):
+            raise DepthSizeError(camera_size, camera.size)
         camera = _rescaled(camera, camera_size, Camera)
     out = tuple(int(s) for s in (projector_size or rig.projector.size))
     projector = _rescaled(rig.projector, out, Projector)  # also casts to float32
@@ -411,8 +452,11 @@ class Warper:
 
     **Arguments:** ``calibration``: what ``diffprocam.load`` returns for a ``diffprocam.calibration/1``
     rig (a ``Calibration`` with a projector) or a ``diffprocam.direct/1`` file (a ``DirectCalibration``);
-    a :class:`~diffprocam.models.ProcamRig` or a :class:`~diffprocam.models.DirectMatrix` works too. ``camera_size``: ``(w, h)`` of the depth images;
+    a :class:`~diffprocam.models.ProcamRig` or a :class:`~diffprocam.models.DirectMatrix` works too. ``camera_size``: ``(w, h)`` of the depth images
+    (default: the calibrated camera's; another size raises :class:`DepthSizeError` unless ``resize_depth``);
     ``projector_size``: ``(W, H)`` of the output (default: the calibrated projector's).
+    ``resize_depth``: warp depth images of another size than the calibrated camera's by rescaling its
+    intrinsics — right only for the same lens at another resolution, so only at the same aspect ratio.
     ``max_depth_jump``: relative depth range above which a quad of the depth mesh is taken to span an
     occlusion and dropped; by default that of a surface seen at ``max_grazing_deg`` (87°) from the
     camera ray, ``tan 87° / f`` (5 % for a Kinect v2 at 512×424): steeper surfaces cannot be told from
@@ -439,10 +483,10 @@ class Warper:
     def __init__(
         self, calibration, camera_size=None, projector_size=None, max_depth_jump: float | None = None,
         max_grazing_deg: float = 87.0, backend: str = "auto", cell: int | None = None, steps: int = 4,
-        merge_tol: float = 0.01,
+        merge_tol: float = 0.01, resize_depth: bool = False,
     ):  # fmt: skip
         self.mapping, self.projector_size = camera_to_projector_mapping(
-            calibration, camera_size, projector_size
+            calibration, camera_size, projector_size, resize_depth=resize_depth
         )
         grid = self.mapping.rays_x if isinstance(self.mapping, RigMapping) else self.mapping.pixels_u
         h, w = grid.shape
