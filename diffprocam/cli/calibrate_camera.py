@@ -10,6 +10,8 @@ import sys
 
 import numpy as np
 
+from .arguments import output_path
+
 EXAMPLE = """\
 examples:
   diffprocam calibrate camera --images 'shots/left*.jpg' --board 9x6 --square 0.025 --out camera.json
@@ -78,6 +80,9 @@ def run(args) -> int:
     from ..io import save
     from ..pipelines import calibrate_camera
 
+    output_path(args.out)
+    if args.plot is not None:
+        output_path(args.plot, "--plot")
     board = Board.parse(args.board, args.square, args.marker, args.dictionary)
     options = CameraModelOptions(
         fix_k3=args.fix_k3,

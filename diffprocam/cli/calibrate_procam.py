@@ -13,6 +13,7 @@ import sys
 import tempfile
 import time
 
+from .arguments import output_path
 from .capture import add_import_options, check_import_options, import_from_args
 
 EXAMPLE = """\
@@ -93,8 +94,8 @@ def run(args) -> int:
             f"calibrate procam: [{time.perf_counter() - started:5.1f} s] {text}", file=sys.stderr, flush=True
         )
 
+    output_path(args.out)
     figures = args.out.with_suffix("")
-    args.out.parent.mkdir(parents=True, exist_ok=True)
     capture, skipped = args.capture, []
     if args.layout is not None:
         # the imported set lives as long as this call (the object's finalizer removes the folder)

@@ -10,6 +10,8 @@ import argparse
 import json
 import pathlib
 
+from .arguments import output_path
+
 EXAMPLE = """\
 examples:
   diffprocam decode capture/ --out decoded/
@@ -73,6 +75,7 @@ def register(subparsers) -> None:
 def run(args) -> int:
     from ..pipelines import decode_capture
 
+    output_path(args.out, folder=True)
     summary = decode_capture(
         args.capture,
         args.out,

@@ -5,6 +5,8 @@ import json
 import pathlib
 import sys
 
+from .arguments import output_path
+
 EXAMPLE = """\
 example:
   diffprocam demo --out out/demo          # what `make demo` runs; then open out/demo/report.md
@@ -39,6 +41,7 @@ def register(subparsers) -> None:
 def run(args) -> int:
     from runtime.demo import run_demo
 
+    output_path(args.out, folder=True)
     summary = run_demo(args.out, views=args.views, frames=args.frames, seed=args.seed, scale=args.scale,
                        log=lambda line: print(line, file=sys.stderr, flush=True))  # fmt: skip
     if args.json:

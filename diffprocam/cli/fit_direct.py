@@ -7,7 +7,7 @@ import sys
 import warnings
 
 from . import CommandError
-from .arguments import image_size
+from .arguments import image_size, output_path
 
 EXAMPLE = """\
 example:
@@ -54,6 +54,7 @@ def run(args) -> int:
     from ..io import save
     from ..pipelines import SettingError, fit_direct
 
+    output_path(args.out)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:

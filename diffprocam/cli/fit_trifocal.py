@@ -5,6 +5,7 @@ import json
 import pathlib
 
 from . import CommandError
+from .arguments import output_path
 
 EXAMPLE = """\
 example:
@@ -55,6 +56,7 @@ def run(args) -> int:
     from ..io import save
     from ..pipelines import SettingError, fit_trifocal
 
+    output_path(args.out)
     try:
         calibration = fit_trifocal(
             args.csv, method=args.method, robust=args.robust, threshold_px=args.threshold, seed=args.seed

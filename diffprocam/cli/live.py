@@ -28,7 +28,10 @@ image a client publishes on --image-topic: with --source ros and --sink ros this
 projector node (depth + image topics in, projector image out).
 Without --calib the sim source uses the simulator's true rig, and a dir: recording its truth.json
 (as `diffprocam simulate rgbd` writes); other sources need --calib
-(a diffprocam.calibration/1 rig or a diffprocam.direct/1 matrix).
+(a diffprocam.calibration/1 rig or a diffprocam.direct/1 matrix). Depth images must have the calibrated
+camera's size; --resize-depth accepts the same lens at another resolution (same aspect ratio).
+With a ROS source, sink or content the command waits --ros-timeout seconds for the ROS master.
+A sink that cannot open (no such display) ends the command with an error.
 --json prints one line: {"frames", "fps", "latency_ms": {"p50", "p95"}, "dropped", "errors", "health", "faults"}.
 Progress lines go to stderr every --log-every seconds.
 """
@@ -105,6 +108,18 @@ def register(subparsers) -> None:
         default="image",
         help="with --content topic: the camera-space image topic (default image)",
     )
+    parser.add_argument(
+        "--resize-depth",
+        action="store_true",
+        help="accept depth images of another size than the calibrated camera's (same aspect ratio) by "
+        "rescaling the camera's intrinsics: the same lens at another resolution",
+    )
+    parser.add_argument(
+        "--ros-timeout",
+        type=float,
+        default=10.0,
+        help="seconds to wait for the ROS master with a ROS source, sink or content (default 10)",
+    )
     parser.add_argument("--json", action="store_true", help="print a one-line JSON summary on stdout")
     parser.set_defaults(handler=run)
 
@@ -140,17 +155,40 @@ def _calibration(args, source, loaded, log):
     )
 
 
+def _uses_ros(args) -> bool:
+    return "ros" in (args.source.partition(":")[0], args.sink.partition(":")[0]) or args.content == "topic"
+
+
+def _warper(args, calibration, source):
+    from diffprocam.render import DepthSizeError, Warper
+
+    try:
+        return Warper(calibration, camera_size=source.camera_size, projector_size=args.projector,
+                      resize_depth=args.resize_depth)  # fmt: skip
+    except DepthSizeError as error:
+        message = DepthSizeError(error.depth_size, error.camera_size, resize_option="--resize-depth")
+        raise CommandError(f"--source {args.source}: {message}") from None
+
+
 def run(args) -> int:
     if args.frames is not None and args.frames < 1:
         raise CommandError("--frames: expected a positive number of frames")
+    if not args.ros_timeout >= 0:
+        raise CommandError(f"--ros-timeout: expected a number of seconds, got {args.ros_timeout}")
     import diffprocam
     import runtime
-    from diffprocam.render import Warper
 
     def log(line: str) -> None:
         print(line, file=sys.stderr, flush=True)
 
     loaded = diffprocam.load(args.calib) if args.calib is not None else None
+    if _uses_ros(args):  # before anything opens a topic: rospy alone would wait for the master forever
+        from runtime.ros import init_node
+
+        try:
+            init_node(master_timeout_s=args.ros_timeout, log=log)
+        except runtime.MissingDependency as error:
+            raise CommandError(str(error)) from error
     camera = getattr(loaded, "camera", None)  # a colour-only camera is resized to the calibrated size
     try:
         source = runtime.open_source(args.source, fps=args.fps or None, depth_scale=args.depth_scale,
@@ -160,7 +198,7 @@ def run(args) -> int:
         raise CommandError(str(error)) from error
     try:
         calibration = _calibration(args, source, loaded, log)
-        warper = Warper(calibration, camera_size=source.camera_size, projector_size=args.projector)
+        warper = _warper(args, calibration, source)
         if args.faults:
             source = runtime.FaultInjector(source, runtime.FaultPlan(seed=args.seed))
         try:
@@ -179,7 +217,10 @@ def run(args) -> int:
                 f"live: {args.source} {w}x{h} -> {args.sink} {pw}x{ph}"
                 + (" with faults" if args.faults else "")
             )
-            result = loop.run(frames=args.frames)
+            try:
+                result = loop.run(frames=args.frames)
+            except runtime.SinkUnavailable as error:
+                raise CommandError(f"--sink {args.sink}: {error}") from None
         finally:
             sink.close()
     finally:

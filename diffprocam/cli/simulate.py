@@ -6,6 +6,7 @@ import pathlib
 import sys
 
 from . import CommandError
+from .arguments import output_path
 
 EXAMPLE = """\
 examples:
@@ -92,6 +93,7 @@ def _as_flag(error) -> CommandError:
 def run_procam(args) -> int:
     from ..pipelines import SettingError, simulate_procam_capture
 
+    output_path(args.out, folder=True)
     try:
         manifest = simulate_procam_capture(
             args.out, views=args.views, seed=args.seed, scale=args.scale, noise=args.noise,
@@ -112,6 +114,7 @@ def run_procam(args) -> int:
 def run_rgbd(args) -> int:
     from ..pipelines import SettingError, simulate_rgbd_sequence
 
+    output_path(args.out, folder=True)
     try:
         simulate_rgbd_sequence(
             args.out, frames=args.frames, fps=args.fps, seed=args.seed, scale=args.scale, noise=args.noise,

@@ -5,12 +5,15 @@ import os
 import time
 
 from . import CommandError
+from .arguments import output_path
+from .progress import SlowStepNotice
 
 _EXAMPLE = """example:
   diffprocam warp --calib rig.json --depth depth.png --depth-scale 0.001 --image content.png --out projector.png
 
-The depth PNG is uint16 (0 = no measurement) times --depth-scale metres, or a float image in metres.
-The content image covers the depth camera's field of view, at any resolution."""
+The depth PNG is uint16 (0 = no measurement) times --depth-scale metres, or a float image in metres,
+of the calibrated camera's size (--resize-depth: or the same lens at another resolution, same aspect
+ratio). The content image covers the depth camera's field of view, at any resolution."""
 
 
 def register(subparsers) -> None:
@@ -34,6 +37,12 @@ def register(subparsers) -> None:
     parser.add_argument("--image", required=True, help="content image in the camera's view (8-bit colour)")
     parser.add_argument("--out", required=True, help="projector image to write (PNG)")
     parser.add_argument("--projector", help="output size WxH (default: the calibrated projector's)")
+    parser.add_argument(
+        "--resize-depth",
+        action="store_true",
+        help="accept a depth image of another size than the calibrated camera's (same aspect ratio) by "
+        "rescaling the camera's intrinsics: the same lens at another resolution",
+    )
     parser.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
     parser.set_defaults(handler=run)
 
@@ -55,12 +64,15 @@ def run(args) -> int:
     import numpy as np
 
     from ..io import load
-    from ..render import Warper
+    from ..render import DepthSizeError, Warper
 
     if not args.depth_scale > 0:
         raise CommandError(
             f"--depth-scale: expected a positive number of metres per unit, got {args.depth_scale}"
         )
+    out = output_path(args.out)
+    if not cv2.haveImageWriter(str(out)):
+        raise CommandError(f"--out: cannot tell an image format from {out.name} (use .png)")
     calibration = load(args.calib)
     for option, path in (("--depth", args.depth), ("--image", args.image)):
         if not os.path.isfile(path):
@@ -82,11 +94,23 @@ def run(args) -> int:
     if image is None:
         raise CommandError(f"--image: cannot read an image from {args.image}")
     h, w = depth.shape
-    warper = Warper(calibration, camera_size=(w, h), projector_size=_size(args.projector))
+    compiling = SlowStepNotice(f"compiling the warp for {w}x{h} depth images (first run only) ...")
+    try:
+        warper = Warper(
+            calibration,
+            camera_size=(w, h),
+            projector_size=_size(args.projector),
+            resize_depth=args.resize_depth,
+        )
+    except DepthSizeError as error:
+        compiling.done()
+        message = DepthSizeError(error.depth_size, error.camera_size, resize_option="--resize-depth")
+        raise CommandError(f"--depth {args.depth} with --calib {args.calib}: {message}") from None
     start = time.perf_counter()
     projector_image = warper(depth, image)  # channel order passes through: BGR in, BGR out
     elapsed_ms = (time.perf_counter() - start) * 1e3
-    if not cv2.imwrite(args.out, projector_image):
+    compiling.done()
+    if not cv2.imwrite(str(out), projector_image):
         raise CommandError(f"--out: cannot write an image to {args.out}")
     lit = float(np.mean(projector_image.max(axis=-1) > 0))
     summary = {
