@@ -19,9 +19,9 @@ from ._gray_code import decode_gray as decode_gray
 from ._gray_code import gray_code_bits as gray_code_bits
 from ._gray_code import gray_code_patterns as gray_code_patterns
 from ._gray_code import image_full_scale as image_full_scale
+from ._gray_code import opencv_graycode_manifest as opencv_graycode_manifest
 from ._manifest import CaptureManifest as CaptureManifest
 from ._manifest import PatternImage as PatternImage
 from ._manifest import PatternManifest as PatternManifest
 from ._phase_shift import phase_shift_patterns as phase_shift_patterns
 from ._phase_shift import refine_with_phase as refine_with_phase
-from ._gray_code import opencv_graycode_manifest as opencv_graycode_manifest
