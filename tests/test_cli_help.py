@@ -52,20 +52,9 @@ def test_lazy_names_resolve():
         diffprocam.nonexistent  # noqa: B018
 
 
-# help texts being rewritten in their own change; strict: these fail once fixed, and the entry goes
-_HELP_BEING_REWRITTEN = {
-    ("live",): "cli/live.py: the help calls the ROS node 'the report's projector node'",
-}
-
-
 @pytest.mark.parametrize(
     "path",
-    [
-        pytest.param(path, marks=pytest.mark.xfail(reason=_HELP_BEING_REWRITTEN[path], strict=True))
-        if path in _HELP_BEING_REWRITTEN
-        else path
-        for path in [(), *COMMANDS]
-    ],
+    [(), *COMMANDS],
     ids=lambda path: " ".join(path) or "diffprocam",
 )
 def test_every_help_exits_0_with_examples(path, capsys):

@@ -24,8 +24,8 @@ realsense (needs pyrealsense2), ros[:TOPIC] (a ROS 1 sensor_msgs/Image depth top
 --sink: null, dir:PATH (PNG per frame), video:PATH (.mp4/.avi),
 window[:N] (fullscreen on display N after an identification pattern; needs pygame), ros[:TOPIC]
 (publish sensor_msgs/Image rgb8, default projector/image). --content topic projects the camera-space
-image a client publishes on --image-topic: with --source ros and --sink ros this is the report's
-projector node (depth + image topics in, projector image out).
+image a client publishes on --image-topic: with --source ros and --sink ros this is a ROS projector
+node (depth + image topics in, projector image out).
 Without --calib the sim source uses the simulator's true rig, and a dir: recording its truth.json
 (as `diffprocam simulate rgbd` writes); other sources need --calib
 (a diffprocam.calibration/1 rig or a diffprocam.direct/1 matrix). Depth images must have the calibrated
