@@ -49,7 +49,9 @@ UPSTREAM = {"camera": 0.316, "projector": 0.346, "stereo": 0.575}
 
 def _default_sample() -> pathlib.Path:
     data = pathlib.Path(os.environ.get("DIFFPROCAM_DATA", ROOT.parent / "shared" / "data"))
-    return pathlib.Path(os.environ.get("DIFFPROCAM_PROCAM_SAMPLE", data / "procam-calibration" / "sample_data"))
+    return pathlib.Path(
+        os.environ.get("DIFFPROCAM_PROCAM_SAMPLE", data / "procam-calibration" / "sample_data")
+    )
 
 
 def _run(src: pathlib.Path, projector_size, board: Board, work: pathlib.Path) -> dict:
@@ -70,7 +72,9 @@ def _simulated_sample(root: pathlib.Path) -> tuple[pathlib.Path, tuple[int, int]
     patterns.mkdir(parents=True)
     manifest = opencv_graycode_manifest(width, height)
     images, ours = gray_code_patterns(width, height)
-    by_role = {(e.role, e.axis, e.bit, e.inverted): image for e, image in zip(ours.images, images, strict=True)}
+    by_role = {
+        (e.role, e.axis, e.bit, e.inverted): image for e, image in zip(ours.images, images, strict=True)
+    }
     for entry in manifest.images:
         cv2.imwrite(str(patterns / entry.file), by_role[(entry.role, entry.axis, entry.bit, entry.inverted)])
     diffprocam.save(manifest, patterns)
@@ -99,8 +103,12 @@ def _rows(result: dict) -> list[str]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--sample", type=pathlib.Path, default=_default_sample(), help="upstream's sample_data/")
-    parser.add_argument("--simulated", action="store_true", help="also a simulated capture in the same layout")
+    parser.add_argument(
+        "--sample", type=pathlib.Path, default=_default_sample(), help="upstream's sample_data/"
+    )
+    parser.add_argument(
+        "--simulated", action="store_true", help="also a simulated capture in the same layout"
+    )
     parser.add_argument("--out", type=pathlib.Path, default=ROOT / "experiments")
     args = parser.parse_args()
     lines = ["# Leave-one-pose-out projector corners on kamino410/procam-calibration's sample", "",

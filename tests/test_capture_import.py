@@ -54,9 +54,13 @@ def test_manifest_describes_opencv_generate_image_by_image(size):
     width, height = size
     expected = opencv_generate(width, height)
     manifest = opencv_graycode_manifest(width, height)
-    assert [image.file for image in manifest.images] == [f"graycode_{i:02d}.png" for i in range(len(expected))]
+    assert [image.file for image in manifest.images] == [
+        f"graycode_{i:02d}.png" for i in range(len(expected))
+    ]
     ours, our_manifest = gray_code_patterns(width, height)
-    by_role = {(e.role, e.axis, e.bit, e.inverted): image for e, image in zip(our_manifest.images, ours, strict=True)}
+    by_role = {
+        (e.role, e.axis, e.bit, e.inverted): image for e, image in zip(our_manifest.images, ours, strict=True)
+    }
     for entry, image in zip(manifest.images, expected, strict=True):
         np.testing.assert_array_equal(by_role[(entry.role, entry.axis, entry.bit, entry.inverted)], image,
                                       err_msg=entry.file)  # fmt: skip
@@ -127,7 +131,10 @@ def test_calibrate_procam_imports_on_the_fly_and_finds_the_truth(opencv_layout_c
     assert abs(float(rig.projector.fx) / float(truth.projector.fx) - 1) < 0.02
     assert abs(float(rig.camera.fx) / float(truth.camera.fx) - 1) < 0.02
     baseline = np.linalg.norm(np.asarray(truth.T_projector_camera.t))
-    assert np.linalg.norm(np.asarray(rig.T_projector_camera.t) - np.asarray(truth.T_projector_camera.t)) < 0.03 * baseline
+    assert (
+        np.linalg.norm(np.asarray(rig.T_projector_camera.t) - np.asarray(truth.T_projector_camera.t))
+        < 0.03 * baseline
+    )
 
 
 def test_import_errors_say_what_is_missing(opencv_layout_capture, tmp_path, capsys):
@@ -140,13 +147,18 @@ def test_import_errors_say_what_is_missing(opencv_layout_capture, tmp_path, caps
     assert main(["calibrate", "procam", str(src), "--layout", "opencv-graycode", "--projector", "512x320",
                  "--board", "9x6", "--out", str(tmp_path / "rig.json")]) == 2  # fmt: skip
     assert "--layout opencv-graycode needs --square" in capsys.readouterr().err
-    assert main(["calibrate", "procam", str(src), "--square", "0.03", "--out", str(tmp_path / "rig.json")]) == 2
+    assert (
+        main(["calibrate", "procam", str(src), "--square", "0.03", "--out", str(tmp_path / "rig.json")]) == 2
+    )
     assert "--square: only with --layout" in capsys.readouterr().err
 
 
 # --- the real kamino410/procam-calibration sample ------------------------------------------------------
 
-KAMINO = {"projector_size": (1024, 768), "board": {"kind": "chessboard", "inner_corners": [9, 7], "square_m": 0.075}}
+KAMINO = {
+    "projector_size": (1024, 768),
+    "board": {"kind": "chessboard", "inner_corners": [9, 7], "square_m": 0.075},
+}
 
 
 def test_shipped_subset_imports_its_positives_only_pose(shared_data):
@@ -167,7 +179,9 @@ def test_shipped_subset_imports_its_positives_only_pose(shared_data):
 def full_kamino_sample(shared_data) -> pathlib.Path:
     """The upstream sample with all 42 images of all 5 poses: ``DIFFPROCAM_PROCAM_SAMPLE`` (a copy of
     upstream's sample_data/), else the shared folder when it is complete; skips otherwise."""
-    src = pathlib.Path(os.environ.get("DIFFPROCAM_PROCAM_SAMPLE", shared_data / "procam-calibration" / "sample_data"))
+    src = pathlib.Path(
+        os.environ.get("DIFFPROCAM_PROCAM_SAMPLE", shared_data / "procam-calibration" / "sample_data")
+    )
     complete = [v for v in sorted(src.glob("capture_*")) if len(list(v.glob("graycode_*.png"))) >= 42]
     if len(complete) < 5:
         pytest.skip(f"{src}: {len(complete)} of the sample's 5 poses hold all 42 images (the shared copy is a "

@@ -47,7 +47,10 @@ def toolkit_file(request, shared_data):
 def test_direct_matrix_reproduces_the_toolkit_to_1e_9_px(toolkit_file):
     path, world = toolkit_file
     record = load(path, projector_size=PROJECTOR, depth_camera=INTRINSICS, depth_world=world)
-    assert isinstance(record, DirectCalibration) and (record.projector_width, record.projector_height) == PROJECTOR
+    assert (
+        isinstance(record, DirectCalibration)
+        and (record.projector_width, record.projector_height) == PROJECTOR
+    )
     coefficients = record.extra["ofxKinectProjectorToolkit"]["coefficients"]
     rng = np.random.default_rng(0)
     uv = rng.uniform([0, 0], [639, 479], size=(500, 2))

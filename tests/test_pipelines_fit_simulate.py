@@ -67,7 +67,7 @@ def test_fit_direct_errors_name_the_setting_the_line_or_the_row(tmp_path, capsys
     assert main(["fit", "direct", str(bad), "--projector", "1280x800", "--out", str(tmp_path / "o.json"),
                  "--threshold", "-1"]) == 2  # fmt: skip
     assert capsys.readouterr().err.strip() == (
-        "diffprocam fit: error: --threshold: expected a positive number of pixels, got -1.0"
+        "diffprocam fit direct: error: --threshold: expected a positive number of pixels, got -1.0"
     )
 
 
@@ -155,6 +155,6 @@ def test_simulation_settings_are_checked_and_worded_for_the_flags(tmp_path, caps
     assert main(["simulate", "rgbd", "--out", str(tmp_path / "s"), "--noise", "-1"]) == 2
     assert (
         capsys.readouterr().err.strip()
-        == "diffprocam simulate: error: --noise: expected a sigma >= 0, got -1.0"
+        == "diffprocam simulate rgbd: error: --noise: expected a sigma >= 0, got -1.0"
     )
     assert not (tmp_path / "c").exists() and not (tmp_path / "s").exists()

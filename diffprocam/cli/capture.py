@@ -33,11 +33,15 @@ every positive image plus white and black are kept. The views of OUT are links t
 def add_import_options(parser: argparse.ArgumentParser, *, required: bool) -> None:
     """``--layout``, ``--projector``, ``--board``, ``--square``: what a foreign capture needs said."""
     group = parser.add_argument_group("for a capture of another tool (what its files do not say)")
-    group.add_argument("--layout", choices=LAYOUTS, required=required, help="how the source capture is laid out")
+    group.add_argument(
+        "--layout", choices=LAYOUTS, required=required, help="how the source capture is laid out"
+    )
     group.add_argument(
         "--projector", type=image_size, metavar="WxH", help="projector resolution the patterns were made for"
     )
-    group.add_argument("--board", type=board_spec, metavar="COLSxROWS", help="chessboard inner corners, e.g. 9x7")
+    group.add_argument(
+        "--board", type=board_spec, metavar="COLSxROWS", help="chessboard inner corners, e.g. 9x7"
+    )
     group.add_argument("--square", type=float, help="chessboard square side in metres, e.g. 0.075")
 
 
@@ -89,7 +93,9 @@ def register(subparsers) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("src", metavar="SRC", type=pathlib.Path, help="folder of view folders")
-    parser.add_argument("--out", type=pathlib.Path, required=True, help="capture folder to write (new or empty)")
+    parser.add_argument(
+        "--out", type=pathlib.Path, required=True, help="capture folder to write (new or empty)"
+    )
     add_import_options(parser, required=True)
     parser.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
     parser.set_defaults(handler=run)

@@ -9,6 +9,7 @@ folder (or those given with ``--view``), or one folder with a ``patterns.json``;
 import argparse
 import json
 import pathlib
+import sys
 
 from .arguments import output_path
 
@@ -86,7 +87,12 @@ def run(args) -> int:
         robust=args.robust,
         high_frequency_bits=args.high_frequency_bits,
         black_level=args.black_level,
+        progress=lambda text: print(f"decode: {text}", file=sys.stderr, flush=True),
     )
     if args.json:
         print(json.dumps(summary, allow_nan=False))
+    else:
+        coverage = [view["coverage"] for view in summary["views"]]
+        print(f"decoded {len(coverage)} view(s), {100 * min(coverage):.1f}–{100 * max(coverage):.1f}% of each "
+              f"image; maps and decode.json in {args.out}")  # fmt: skip
     return 0

@@ -84,7 +84,9 @@ def depth_camera_spec(text: str):
     except ValueError:
         values = ()
     if len(values) != 4:
-        raise argparse.ArgumentTypeError(f"expected a camera file or fx,fy,cx,cy (four numbers), got {text!r}")
+        raise argparse.ArgumentTypeError(
+            f"expected a camera file or fx,fy,cx,cy (four numbers), got {text!r}"
+        )
     return values
 
 

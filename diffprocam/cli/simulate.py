@@ -108,6 +108,9 @@ def run_procam(args) -> int:
             "images_per_view": len(manifest.patterns.images),
         }
         print(json.dumps(summary))
+    else:
+        print(f"wrote {len(manifest.views)} views of {len(manifest.patterns.images)} images, capture.json and "
+              f"truth.json to {args.out}")  # fmt: skip
     return 0
 
 
@@ -124,4 +127,6 @@ def run_rgbd(args) -> int:
         raise _as_flag(error) from None
     if args.json:
         print(json.dumps({"out": str(args.out), "frames": args.frames}))
+    else:
+        print(f"wrote {args.frames} depth, colour and registered colour frames and truth.json to {args.out}")
     return 0

@@ -61,7 +61,9 @@ def _intrinsics(depth_camera) -> tuple[float, float, float, float]:
     return tuple(values)
 
 
-def ofx_kinect_direct_matrix(coefficients, projector_size, depth_camera, world: str = "ofxkinect") -> np.ndarray:
+def ofx_kinect_direct_matrix(
+    coefficients, projector_size, depth_camera, world: str = "ofxkinect"
+) -> np.ndarray:
     """The direct matrix ``M`` (3×4, ``‖M‖_F = 1``) of the toolkit's 11 ``coefficients`` (module docstring).
 
     **Arguments:** ``projector_size``: ``(W, H)``; ``depth_camera``: a camera (or calibration) whose
@@ -101,11 +103,15 @@ def read_ofx_kinect_coefficients(path) -> np.ndarray:
     for i in range(_COEFFICIENTS):
         element = root.find(f"COEFF{i}")
         if element is None:
-            raise FileFormatError(path, f"CALIBRATION.COEFF{i}", "missing (the toolkit writes COEFF0 to COEFF10)")
+            raise FileFormatError(
+                path, f"CALIBRATION.COEFF{i}", "missing (the toolkit writes COEFF0 to COEFF10)"
+            )
         try:
             value = float((element.text or "").strip())
         except ValueError:
-            raise FileFormatError(path, f"CALIBRATION.COEFF{i}", f"expected a number, got {element.text!r}") from None
+            raise FileFormatError(
+                path, f"CALIBRATION.COEFF{i}", f"expected a number, got {element.text!r}"
+            ) from None
         if not math.isfinite(value):
             raise FileFormatError(path, f"CALIBRATION.COEFF{i}", f"expected a finite number, got {value}")
         values.append(value)

@@ -35,7 +35,11 @@ def _board_json(board: Board | dict) -> dict:
         return dict(board)
     if board.kind != "chessboard":
         raise ValueError(f"board: the procam calibration uses a chessboard, got a {board.kind} board")
-    return {"kind": "chessboard", "inner_corners": list(board.inner_corners), "square_m": float(board.square_m)}
+    return {
+        "kind": "chessboard",
+        "inner_corners": list(board.inner_corners),
+        "square_m": float(board.square_m),
+    }
 
 
 def import_opencv_graycode(
@@ -75,11 +79,15 @@ def import_opencv_graycode(
     src = pathlib.Path(src)
     width, height = (int(n) for n in projector_size)
     if not src.is_dir():
-        raise CaptureImportError(f"{src}: not a folder (expected one folder of graycode_*.png per board pose)")
+        raise CaptureImportError(
+            f"{src}: not a folder (expected one folder of graycode_*.png per board pose)"
+        )
     views = sorted((p.name for p in src.iterdir() if p.is_dir() and any(p.glob("graycode_*.png"))),
                    key=_natural_key)  # fmt: skip
     if not views:
-        raise CaptureImportError(f"{src}: no sub-folder holds graycode_*.png images (one folder per board pose)")
+        raise CaptureImportError(
+            f"{src}: no sub-folder holds graycode_*.png images (one folder per board pose)"
+        )
     full = opencv_graycode_manifest(width, height)
     positives = opencv_graycode_manifest(width, height, inverted=False)
     present = {view: {p.name for p in (src / view).iterdir()} for view in views}

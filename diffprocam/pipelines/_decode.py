@@ -9,6 +9,7 @@ folder) and writes the maps and their quality (docs/formats.md, "decode").
 import json
 import math
 import pathlib
+from collections.abc import Callable
 from typing import NamedTuple
 
 import numpy as np
@@ -143,12 +144,14 @@ def decode_capture(
     robust: bool = False,
     high_frequency_bits: int = 2,
     black_level: float = 0.0,
+    progress: Callable[[str], None] | None = None,
 ) -> dict:
     """Decode every view of a capture (or those named in ``views``) and write the maps into ``out``.
 
     **Arguments:** ``source``: a ``diffprocam.capture/1`` folder (one sub-folder per view), or a folder
     holding ``patterns.json`` and the camera's image of each pattern under its file name (one view,
-    written into ``out`` itself); the thresholds and options as :func:`decode_view_images` takes them.
+    written into ``out`` itself); the thresholds and options as :func:`decode_view_images` takes them;
+    ``progress``: called with one line per view decoded.
 
     **Returns** the summary also written to ``out/decode.json`` (``diffprocam.decode/1``): per view its
     coverage, shadow, undecodable fraction, median confidence and map smoothness.
@@ -183,6 +186,10 @@ def decode_capture(
         view = decode_view_images(stack, patterns, min_contrast, **options)
         write_view_decoding(view_out, view, projector_size)
         summary_views.append(_view_summary(name, view_out, stack, view))
+        if progress is not None:
+            done = summary_views[-1]
+            progress(f"{name}: {len(stack)} images, {100 * done['coverage']:.1f}% of the image decoded, "
+                     f"{100 * done['shadow']:.1f}% in shadow -> {view_out}")  # fmt: skip
     summary = {
         "format": DECODE_FORMAT,
         "source": str(source),
