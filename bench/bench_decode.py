@@ -3,7 +3,7 @@
 Method: the OpenCV ``GrayCodePattern(1024, 768)`` set (10 + 10 complementary bit pairs, white, black:
 42 images, the layout of the bundled real data) seen by a 1280×1024 camera through a smooth
 projective map with 2 grey levels of noise, as uint8 images in host memory. ``decode_gray``
-(:mod:`diffprocam.render.patterns`) is timed from the host stack to the dense maps on the host,
+(:func:`diffprocam.structured_light.decode_gray`) is timed from the host stack to the dense maps on the host,
 after one warm-up (compile) call, median of 7; CPU, float32; also with ``robust=True`` and from
 16-bit images (twice the bytes to move). The corner step times
 :func:`diffprocam.fit.projector_corners` for a 9×7 board (63 local homographies with

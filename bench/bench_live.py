@@ -2,7 +2,7 @@
 
 Method: the sim source pre-renders 30 frames of the moving scene and plays them at 120 Hz (faster than
 the goal, so that the loop's own rate is measured); the demo content (spotlight + grid) is warped by
-``diffprocam.render.warp.Warper`` and handed to the null sink. After one untimed warm-up frame (JIT
+``diffprocam.render.Warper`` and handed to the null sink. After one untimed warm-up frame (JIT
 compilation), ``FRAMES`` frames (200; ``BENCH_LIVE_FRAMES``) are processed; the row's time is the mean
 period 1000 / fps and the note gives capture-to-output latency p50/p95. Baseline, measured in the same run: the warp alone on one
 frame, single-threaded (``bench.timing.median_ms``). Goal (issue 8): ≥ 60 fps, latency p95 ≤ 25 ms.

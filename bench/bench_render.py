@@ -42,7 +42,7 @@ def _median_cpu_ms(fn, repeats: int = 15) -> float:
 
 
 def _numpy_capture(albedo, lit_albedo, uv, pattern, model, rng):
-    """The per-pattern step of :func:`diffprocam.render.capture` in NumPy (grey camera)."""
+    """The per-pattern step of :func:`diffprocam.sim.capture` in NumPy (grey camera)."""
     radiance = (pattern.astype(np.float32) / 255.0) ** model.projector_gamma
     h, w = radiance.shape
     u = np.clip(uv[..., 0], 0, w - 1)

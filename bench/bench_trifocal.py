@@ -12,7 +12,7 @@ import time
 import jax
 
 from diffprocam.fit import fit_trifocal  # noqa: E402
-from diffprocam.models.trifocal import transfer_point, trifocal_from_cameras  # noqa: E402
+from diffprocam.models._trifocal import transfer_point, trifocal_from_cameras  # noqa: E402
 from experiments.trifocal_scene import cube_scene  # noqa: E402
 
 from .timing import median_ms  # noqa: E402

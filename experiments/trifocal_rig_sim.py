@@ -8,8 +8,8 @@ records one run. ``tests/test_trifocal_rig_sim.py`` runs the same steps on half-
 The paper's method (Shen et al. 2013) on the simulator's images, nothing taken from the truth but the
 intrinsics (the paper calibrates them first) and the stereo baseline (the metric scale):
 
-1. **Calibration (§III).** The projector of :func:`~diffprocam.render.default_stereo_procam_rig` shows a
-   checkerboard (:func:`~diffprocam.render.checker_pattern`) onto a white plane at several poses;
+1. **Calibration (§III).** The projector of :func:`~diffprocam.sim.default_stereo_procam_rig` shows a
+   checkerboard (:func:`~diffprocam.structured_light.checker_pattern`) onto a white plane at several poses;
    both cameras' 8-bit images (blur, noise, supersampling, lens distortion) are searched with OpenCV
    (``findChessboardCornersSB``), the corners undistorted with the known lenses, and each corner gives a
    triplet left ↔ right ↔ projector with the projector's exact corner pixel.
@@ -44,7 +44,7 @@ import numpy as np  # noqa: E402
 
 from diffprocam.fit._trifocal_rig import calibrate_trifocal_rig, fit_ellipse, spotlight_ellipse  # noqa: E402
 from diffprocam.models import RigidTransform  # noqa: E402
-from diffprocam.models.trifocal import transfer_point  # noqa: E402
+from diffprocam.models._trifocal import transfer_point  # noqa: E402
 from diffprocam.sim import (  # noqa: E402
     ImagingModel,
     Plane,
@@ -390,7 +390,7 @@ Recorded run of `python -m experiments.trifocal_rig_sim --scale {args.scale} --p
 ({datetime.date.today().isoformat()}, shared 2-core CPU). The method and the composition are in the script's
 docstring; `tests/test_trifocal_rig_sim.py` runs the same steps at half size.
 
-**Rig** (`diffprocam.render.default_stereo_procam_rig(scale={args.scale})`): two {L.width}×{L.height} cameras
+**Rig** (`diffprocam.sim.default_stereo_procam_rig(scale={args.scale})`): two {L.width}×{L.height} cameras
 (f ≈ {float(L.fx):.0f} px, radial distortion k1 ≈ −0.05) {1000 * float(rig.baseline_m):.0f} mm apart, toed in
 towards a wall 1.8 m ahead; a {rig.projector.width}×{rig.projector.height} projector (throw ratio 1.3, lens shift
 0.3) midway and 12 cm above. Images: supersampling {args.supersample}², camera blur σ 0.6 px, noise σ 1 grey level,

@@ -149,7 +149,7 @@ def test_patterns_circles_too_small_for_the_radius(tmp_path, capsys):
 def test_parser_choices_match_the_readers():
     from diffprocam.cli import convert, info
     from diffprocam.io import TARGETS
-    from diffprocam.io.opencv_storage import TRANSLATION_UNITS
+    from diffprocam.io._opencv_storage import TRANSLATION_UNITS
 
     assert convert.TARGETS == TARGETS
     assert info.TRANSLATION_UNITS == tuple(TRANSLATION_UNITS)

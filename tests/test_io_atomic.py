@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from diffprocam.io import Calibration, DirectCalibration, load, save
-from diffprocam.io.atomic import atomic_write_text
+from diffprocam.io._atomic import atomic_write_text
 from diffprocam.models import Camera
 
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from diffprocam.io import FileFormatError, load
-from diffprocam.io.textfile import MAX_FILE_BYTES
+from diffprocam.io._textfile import MAX_FILE_BYTES
 
 GOOD = {
     "format": "diffprocam.calibration/1",

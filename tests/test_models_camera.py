@@ -223,7 +223,7 @@ def test_wrong_shapes_are_rejected():
 
 @pytest.mark.parametrize("dist", [DIST5, DIST8], ids=["plumb_bob", "rational"])
 def test_closed_form_distortion_jacobian_equals_autodiff(dist):
-    from diffprocam.models.distortion import _distortion_jacobian, distort_normalized
+    from diffprocam.models._distortion import _distortion_jacobian, distort_normalized
 
     xy = jnp.asarray(np.random.default_rng(6).uniform(-0.8, 0.8, (20, 2)))
     auto = jax.vmap(jax.jacfwd(lambda p: distort_normalized(p, jnp.asarray(dist))))(xy)

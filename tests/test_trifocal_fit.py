@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from diffprocam.fit import _trifocal as tri
-from diffprocam.models.trifocal import transfer_point, trifocal_from_cameras
+from diffprocam.models._trifocal import transfer_point, trifocal_from_cameras
 from experiments.trifocal_scene import cube_scene  # noqa: E402
 
 

@@ -1,4 +1,4 @@
-"""The trifocal tensor's formulas (diffprocam.models.trifocal) against hand computation and geometry."""
+"""The trifocal tensor's formulas (diffprocam.models._trifocal) against hand computation and geometry."""
 
 import jax
 import jax.numpy as jnp
@@ -7,8 +7,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from diffprocam.models.lie import hat as skew
-from diffprocam.models.trifocal import (
+from diffprocam.models._lie import hat as skew
+from diffprocam.models._trifocal import (
     cameras_from_trifocal,
     epipoles_from_trifocal,
     fundamental_from_trifocal,

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from diffprocam.fit._trifocal_rig import Ellipse, calibrate_trifocal_rig, fit_ellipse, spotlight_ellipse
-from diffprocam.models.trifocal import transfer_point
+from diffprocam.models._trifocal import transfer_point
 from experiments.trifocal_scene import RIG_SIZES, board_points, procam_rig, project  # noqa: E402
 
 

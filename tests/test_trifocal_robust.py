@@ -8,7 +8,7 @@ import pytest
 from diffprocam.cli import main
 from diffprocam.fit import _trifocal as tri
 from diffprocam.io import TrifocalCalibration, load
-from diffprocam.models.trifocal import transfer_point, trifocal_from_cameras
+from diffprocam.models._trifocal import transfer_point, trifocal_from_cameras
 from experiments.trifocal_scene import cube_scene  # noqa: E402
 
 N, N_OUTLIERS = 60, 3  # 5 % gross outliers

@@ -22,7 +22,7 @@ if TYPE_CHECKING:
     from ..io import Calibration, DirectCalibration, TrifocalCalibration
     from ..structured_light import CaptureManifest, PatternManifest
 
-# the keys of diffprocam.io.opencv_storage.TRANSLATION_UNITS (tests/test_cli_help.py checks they agree),
+# the keys of diffprocam.io._opencv_storage.TRANSLATION_UNITS (tests/test_cli_help.py checks they agree),
 # written out so that building the parser does not import the readers
 TRANSLATION_UNITS = ("m", "cm", "mm")
 

@@ -27,7 +27,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import ArrayLike, Float
 
-from ..models.direct import DirectMatrix, default_distortion_scale, direct_homogeneous, radial_distort
+from ..models._direct import DirectMatrix, default_distortion_scale, direct_homogeneous, radial_distort
 from ._linear import (
     affine_core,
     affine_to_direct,

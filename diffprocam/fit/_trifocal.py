@@ -32,8 +32,8 @@ import numpy as np
 import optimistix as optx
 from jaxtyping import Array, ArrayLike, Bool, Float
 
-from ..models.trifocal import LEVI_CIVITA, epipoles_from_trifocal, trifocal_from_canonical_cameras
-from ..models.trifocal import cameras_from_trifocal as _cameras_from_tensor
+from ..models._trifocal import LEVI_CIVITA, epipoles_from_trifocal, trifocal_from_canonical_cameras
+from ..models._trifocal import cameras_from_trifocal as _cameras_from_tensor
 from ._lm import BlockProblem, solve_block_least_squares
 from ._ransac import ransac
 

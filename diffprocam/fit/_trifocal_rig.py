@@ -38,9 +38,9 @@ import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
 from ..models import Camera
-from ..models.lie import so3_log
-from ..models.transform import RigidTransform
-from ..models.trifocal import fundamental_from_trifocal, transfer_point, trifocal_from_cameras
+from ..models._lie import so3_log
+from ..models._transform import RigidTransform
+from ..models._trifocal import fundamental_from_trifocal, transfer_point, trifocal_from_cameras
 from ._lm import make_block_problem, solve_block_least_squares
 from ._parameters import PoseParameters
 from ._trifocal import TrifocalFit, fit_trifocal

@@ -15,7 +15,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..io import load
-from ..io.atomic import atomic_write_text
+from ..io._atomic import atomic_write_text
 from ..structured_light import (
     CaptureManifest,
     GrayDecoding,

@@ -14,7 +14,7 @@ from jaxtyping import ArrayLike, Float
 
 from ..fit import NonFiniteInputError, ShapeMismatchError, TooFewPointsError, fit_direct_matrix
 from ..io import DirectCalibration, FileFormatError
-from ..io.csv_columns import read_csv_columns
+from ..io._csv_columns import read_csv_columns
 from ._errors import SettingError
 
 _COLUMNS = ("x_c", "y_c", "d_c", "x_p", "y_p")

@@ -13,7 +13,7 @@ from jaxtyping import ArrayLike, Float
 from ..fit import NonFiniteInputError
 from ..fit import fit_trifocal as fit_trifocal_tensor
 from ..io import FileFormatError, TrifocalCalibration
-from ..io.csv_columns import read_csv_columns
+from ..io._csv_columns import read_csv_columns
 from ._errors import SettingError
 
 _COLUMNS = ("x1", "y1", "x2", "y2", "x3", "y3")

@@ -18,7 +18,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..io import Calibration, FileFormatError, load, save
-from ..io.calibration import device_to_json, transform_to_json
+from ..io._calibration import device_to_json, transform_to_json
 from ..models import RigidTransform
 from ..sim import (
     ROOM_LIGHT_MODEL,

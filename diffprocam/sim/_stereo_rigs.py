@@ -11,7 +11,7 @@ The paper calibrates such a rig by projecting a checkerboard onto a plane moved 
 the projector's corners land on each. :func:`trace_stereo_geometry` is the pattern-independent
 geometry pass of both cameras (each ray cast from its camera's centre into the shared world frame, lit
 by the one projector, with shadows); :func:`capture_stereo` shades one projector image into both
-cameras' 8-bit images with the simulator's blur and noise (:mod:`diffprocam.render.imaging`), by
+cameras' 8-bit images with the simulator's blur and noise (:mod:`diffprocam.sim`), by
 default with :data:`STEREO_ROOM_MODEL`.
 """
 
@@ -145,7 +145,7 @@ def sample_plane_poses(
 def stereo_camera_rays(
     rig: StereoProcamRig, supersample: int = 1, dtype=jnp.float32
 ) -> tuple[Float[Array, "H W S 3"], Float[Array, "H W S 3"]]:
-    """:func:`~diffprocam.render.imaging.camera_rays` of both cameras (each in its own frame)."""
+    """:func:`~diffprocam.sim.camera_rays` of both cameras (each in its own frame)."""
     return tuple(camera_rays(camera, supersample, dtype) for camera in rig.cameras)
 
 
@@ -160,10 +160,10 @@ def trace_stereo_geometry(
     """Geometry pass of both cameras: the scene (world = left-camera frame) lit by the rig's projector.
 
     **Arguments:** ``rays``: :func:`stereo_camera_rays`; the others as
-    :func:`~diffprocam.render.imaging.trace_procam_geometry`, which this is for a camera that is not at
+    :func:`~diffprocam.sim.trace_procam_geometry`, which this is for a camera that is not at
     the world origin: its rays are turned into the world frame and cast from its centre.
 
-    **Returns:** ``(left, right)`` :class:`~diffprocam.render.imaging.ProcamGeometry` s.
+    **Returns:** ``(left, right)`` :class:`~diffprocam.sim.ProcamGeometry` s.
     """
     out = []
     for camera_rays_, T_camera_world in zip(rays, rig.T_cameras_world, strict=True):

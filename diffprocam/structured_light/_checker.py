@@ -9,7 +9,7 @@ every inner corner sits exactly on a pixel corner, at half-integer coordinates
 
 The board is ``(nx + 1) × (ny + 1)`` squares centred in the image on white (a quiet zone the detector
 needs). The square on the outer diagonal of the first corner is black, which with an odd × even corner
-count is the orientation the board frame of :class:`~diffprocam.render.scene.Chessboard` assumes, and
+count is the orientation the board frame of :class:`~diffprocam.sim.Chessboard` assumes, and
 corners are numbered in OpenCV's order: ``k = j · nx + i``, rows top to bottom.
 """
 

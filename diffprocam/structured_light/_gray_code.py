@@ -24,7 +24,7 @@ the image's full scale times 255 (full scale 255 for uint8, 65535 for uint16, 25
 given), so one set of thresholds works for either bit depth.
 
 With ``robust=True`` bits are classified by Moreno & Taubin's rule on Nayar's direct/global separation
-(:mod:`diffprocam.render.direct_global`), which leaves bits that global light could have flipped
+(:mod:`diffprocam.structured_light._direct_global`), which leaves bits that global light could have flipped
 undecided instead of wrong. The decoder is driven by the manifest alone, so capture sets from other
 tools decode too.
 """

@@ -8,7 +8,7 @@ quantisation's RMS is 1/√12 ≈ 0.29 px). Phase shifting adds ``N ≥ 3`` sinu
 of period ``T`` projector pixels. A camera pixel records ``I_k = A + B cos(φ − 2π k / N)`` whatever its
 albedo ``B`` and ambient light ``A``, and the phase follows in closed form,
 ``φ = atan2(Σ I_k sin(2πk/N), Σ I_k cos(2πk/N))``, so ``u ≡ φ T / 2π (mod T)``. The Gray-code column
-(from :func:`diffprocam.render.decode_gray`) says which period the pixel lies in: ``u = n T + u_φ``
+(from :func:`diffprocam.structured_light.decode_gray`) says which period the pixel lies in: ``u = n T + u_φ``
 with ``n = round((u_gray − u_φ) / T)``. Pixels whose refined column lies more than ``max_jump``
 columns from the Gray one, or whose modulation ``B = (2/N) |Σ I_k e^{2πik/N}|`` is weak, keep nothing.
 
@@ -34,7 +34,7 @@ def phase_shift_patterns(
     ``extra`` holds ``step``, ``steps``, ``period``), file names ``px_00.png``, ``py_03.png``, ….
 
     **Returns:** ``(images (N, height, width) uint8, manifest)`` (kind ``phase``). Combine with
-    :func:`~diffprocam.render.gray_code_patterns` (concatenate images and manifest entries) for a
+    :func:`~diffprocam.structured_light.gray_code_patterns` (concatenate images and manifest entries) for a
     capture set that decodes to sub-pixel maps.
     """
     if steps < 3:
@@ -86,11 +86,11 @@ def refine_with_phase(
     """Refine Gray-decoded columns/rows ``u``, ``v`` to sub-pixel with the manifest's phase images.
 
     **Arguments:** ``images``: every manifest image in manifest order; ``u``, ``v``, ``valid``: the
-    Gray decoding (:class:`~diffprocam.render.GrayDecoding` fields; an axis without phase images is
+    Gray decoding (:class:`~diffprocam.structured_light.GrayDecoding` fields; an axis without phase images is
     returned unchanged); ``min_amplitude``: smallest modulation ``B`` that refines, 8-bit grey levels
-    whatever the images' bit depth (as :func:`~diffprocam.render.decode_gray`); ``max_jump``: largest
+    whatever the images' bit depth (as :func:`~diffprocam.structured_light.decode_gray`); ``max_jump``: largest
     accepted change from the Gray value, columns; ``full_scale``: the images' white level (default
-    from the dtype: :func:`~diffprocam.render.image_full_scale`).
+    from the dtype: :func:`~diffprocam.structured_light.image_full_scale`).
 
     **Returns:** ``(u, v, valid, amplitude)``: refined maps, the pixels where every axis decoded,
     and the smallest modulation of the two axes (a per-pixel confidence, 8-bit grey levels).

@@ -1,6 +1,6 @@
 """The simulator as a live source: the Kinect-v2-like rig watching the simulator's moving scene.
 
-Each frame is the depth camera's noisy depth (``diffprocam.render.simulate_depth_measurement``: axial
+Each frame is the depth camera's noisy depth (``diffprocam.sim.simulate_depth_measurement``: axial
 noise growing with distance, no measurement at depth edges, grazing incidence and out of range) and a
 colour image on the same pixels (the surface albedo under a light at the camera: what a registered
 Kinect colour image gives a content callback). Ray casting a 512×424 frame takes ~0.1 s on a CPU, too
@@ -53,7 +53,7 @@ class SimSource:
 
     **Arguments:** ``scene_at``: ``t (seconds) -> scene`` (a tuple of primitives in the depth camera's
     frame; default: ``MovingScene.from_seed(seed).at``, a ball, a box and a person-sized cylinder);
-    ``rig``: an :class:`~diffprocam.render.RgbdRig` (default: ``default_rgbd_rig()``); ``fps``: playback
+    ``rig``: an :class:`~diffprocam.sim.RgbdRig` (default: ``default_rgbd_rig()``); ``fps``: playback
     rate (``None``: as fast as read; the scene is sampled at 30 Hz then); ``cycle``: frames rendered;
     ``seed``: scene paths and depth noise.
 

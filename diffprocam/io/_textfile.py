@@ -2,7 +2,7 @@
 
 import pathlib
 
-from .errors import FileFormatError
+from ._errors import FileFormatError
 
 MAX_FILE_BYTES = 64 * 1024 * 1024
 """Largest file any reader accepts: calibrations are kilobytes, a manifest of thousands of images a few

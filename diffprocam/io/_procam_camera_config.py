@@ -7,8 +7,8 @@
 ``cv2.solvePnP``), so pixels and distortion are OpenCV's. Keys it ignores are allowed, as upstream.
 """
 
-from .calibration import Calibration, device_from_arrays
-from .validate import Field
+from ._calibration import Calibration, device_from_arrays
+from ._validate import Field
 
 
 def is_procam_camera_config(root: Field) -> bool:

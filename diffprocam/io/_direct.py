@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .validate import Field, check_fit_counts, fit_counts_from_json, fit_counts_to_json
+from ._validate import Field, check_fit_counts, fit_counts_from_json, fit_counts_to_json
 
 FORMAT = "diffprocam.direct/1"
 MODELS = ("direct", "affine", "direct+distortion")

@@ -26,10 +26,10 @@ import xml.etree.ElementTree as ElementTree
 import numpy as np
 
 from ..models import Camera, Projector
-from .calibration import Calibration, device_from_arrays, transform_from_matrix
-from .errors import FileFormatError
-from .textfile import read_text
-from .validate import Field
+from ._calibration import Calibration, device_from_arrays, transform_from_matrix
+from ._errors import FileFormatError
+from ._textfile import read_text
+from ._validate import Field
 
 KINECT_DEPTH_SIZE = (512, 424)
 _FLIP = np.diag([-1.0, -1.0, 1.0, 1.0])

@@ -6,8 +6,8 @@ import math
 import jax
 import numpy as np
 
-from .errors import FileFormatError
-from .textfile import read_text
+from ._errors import FileFormatError
+from ._textfile import read_text
 
 
 def _reject_constant(name: str):

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .validate import Field, check_fit_counts, fit_counts_from_json, fit_counts_to_json
+from ._validate import Field, check_fit_counts, fit_counts_from_json, fit_counts_to_json
 
 FORMAT = "diffprocam.trifocal/1"
 

@@ -9,7 +9,7 @@ import equinox as eqx
 import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Float
 
-from .lie import se3_exp, se3_log, so3_exp, so3_log
+from ._lie import se3_exp, se3_log, so3_exp, so3_log
 
 
 class RigidTransform(eqx.Module):

@@ -5,27 +5,27 @@ import re
 
 from ..models import Camera, ProcamRig
 from ..structured_light import CaptureManifest, PatternManifest
-from .atomic import atomic_write_text
-from .calibration import FORMAT as CALIBRATION_FORMAT
-from .calibration import Calibration, calibration_from_json, calibration_to_json
-from .capture import FILE_NAME as CAPTURE_FILE_NAME
-from .capture import FORMAT as CAPTURE_FORMAT
-from .capture import capture_from_json, capture_to_json
-from .direct import FORMAT as DIRECT_FORMAT
-from .direct import DirectCalibration, direct_from_json, direct_to_json
-from .errors import FileFormatError
-from .jsonfile import dumps_json, read_json_object
-from .ofx_kinect_projector import is_ofx_kinect_projector, read_ofx_kinect_projector
-from .opencv_storage import read_opencv, write_opencv
-from .patterns import FORMAT as PATTERNS_FORMAT
-from .patterns import patterns_from_json, patterns_to_json
-from .procam_camera_config import is_procam_camera_config, procam_camera_config_from_json
-from .roomalive import is_roomalive_ensemble, read_roomalive_ensemble
-from .ros_camera_info import read_ros_camera_info, write_ros_camera_info
-from .textfile import read_text
-from .trifocal import FORMAT as TRIFOCAL_FORMAT
-from .trifocal import TrifocalCalibration, trifocal_from_json, trifocal_to_json
-from .validate import Field
+from ._atomic import atomic_write_text
+from ._calibration import FORMAT as CALIBRATION_FORMAT
+from ._calibration import Calibration, calibration_from_json, calibration_to_json
+from ._capture import FILE_NAME as CAPTURE_FILE_NAME
+from ._capture import FORMAT as CAPTURE_FORMAT
+from ._capture import capture_from_json, capture_to_json
+from ._direct import FORMAT as DIRECT_FORMAT
+from ._direct import DirectCalibration, direct_from_json, direct_to_json
+from ._errors import FileFormatError
+from ._jsonfile import dumps_json, read_json_object
+from ._ofx_kinect_projector import is_ofx_kinect_projector, read_ofx_kinect_projector
+from ._opencv_storage import read_opencv, write_opencv
+from ._patterns import FORMAT as PATTERNS_FORMAT
+from ._patterns import patterns_from_json, patterns_to_json
+from ._procam_camera_config import is_procam_camera_config, procam_camera_config_from_json
+from ._roomalive import is_roomalive_ensemble, read_roomalive_ensemble
+from ._ros_camera_info import read_ros_camera_info, write_ros_camera_info
+from ._textfile import read_text
+from ._trifocal import FORMAT as TRIFOCAL_FORMAT
+from ._trifocal import TrifocalCalibration, trifocal_from_json, trifocal_to_json
+from ._validate import Field
 
 PATTERNS_FILE_NAME = "patterns.json"
 
@@ -91,7 +91,7 @@ def load(path, **options):
     for procam-calibration results (:func:`read_opencv`); ``kinect=`` and ``projector=`` (device names)
     for RoomAlive ensembles (:func:`read_roomalive_ensemble`); ``projector_size=(W, H)``,
     ``depth_camera=`` (a camera, a file of one, or ``(fx, fy, cx, cy)``) and ``depth_world=`` for
-    ofxKinectProjectorToolkit files (:func:`~diffprocam.io.ofx_kinect_projector.read_ofx_kinect_projector`).
+    ofxKinectProjectorToolkit files (:func:`~diffprocam.io._ofx_kinect_projector.read_ofx_kinect_projector`).
 
     **Raises:** :class:`FileFormatError` naming the file, the field and what was expected.
     """

@@ -2,8 +2,8 @@
 
 import equinox as eqx
 
-from .camera import Camera, Projector
-from .transform import RigidTransform
+from ._camera import Camera, Projector
+from ._transform import RigidTransform
 
 
 class ProcamRig(eqx.Module):

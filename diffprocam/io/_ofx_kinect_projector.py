@@ -30,9 +30,9 @@ import xml.etree.ElementTree as ElementTree
 
 import numpy as np
 
-from .direct import DirectCalibration
-from .errors import FileFormatError
-from .textfile import read_text
+from ._direct import DirectCalibration
+from ._errors import FileFormatError
+from ._textfile import read_text
 
 WORLDS = ("ofxkinect", "openni")
 """World conventions of the toolkit's depth sources: ofxKinect (y down) and OpenNI (y up)."""

@@ -19,7 +19,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
-from .distortion import SUPPORTED_COEFFICIENT_COUNTS, distort_normalized, undistort_normalized
+from ._distortion import SUPPORTED_COEFFICIENT_COUNTS, distort_normalized, undistort_normalized
 
 
 class InvalidModelError(ValueError):

@@ -23,11 +23,11 @@ import cv2
 import numpy as np
 
 from ..models import Camera, Projector
-from .atomic import atomic_write_text
-from .calibration import Calibration, device_from_arrays, transform_from_matrix
-from .errors import FileFormatError
-from .textfile import read_text
-from .validate import MAX_LIST_LENGTH, Field
+from ._atomic import atomic_write_text
+from ._calibration import Calibration, device_from_arrays, transform_from_matrix
+from ._errors import FileFormatError
+from ._textfile import read_text
+from ._validate import MAX_LIST_LENGTH, Field
 
 _CAMERA_MATRIX_KEYS = ("camera_matrix", "cameraMatrix", "K", "M1", "cam_int", "intrinsic_matrix")
 _DISTORTION_KEYS = ("distortion_coefficients", "distCoeffs", "dist_coeffs", "D", "D1", "cam_dist")

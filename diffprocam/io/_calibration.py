@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..models import Camera, InvalidModelError, ProcamRig, Projector, RigidTransform
-from .validate import Field
+from ._validate import Field
 
 FORMAT = "diffprocam.calibration/1"
 ROTATION_TOLERANCE = 1e-6

@@ -23,11 +23,11 @@ import re
 import numpy as np
 
 from ..models import Camera
-from .atomic import atomic_write_text
-from .calibration import Calibration, device_from_arrays
-from .errors import FileFormatError
-from .textfile import read_text
-from .validate import Field
+from ._atomic import atomic_write_text
+from ._calibration import Calibration, device_from_arrays
+from ._errors import FileFormatError
+from ._textfile import read_text
+from ._validate import Field
 
 DISTORTION_MODELS = {"plumb_bob": (0, 4, 5), "rational_polynomial": (8,)}
 _MAX_DEPTH = 8

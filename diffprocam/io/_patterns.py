@@ -13,7 +13,7 @@ their ``axis`` (``x``: columns, ``y``: rows) and ``bit`` (0 = least significant,
 import pathlib
 
 from ..structured_light import PatternImage, PatternManifest
-from .validate import Field
+from ._validate import Field
 
 FORMAT = "diffprocam.patterns/1"
 MAX_IMAGES = 4096

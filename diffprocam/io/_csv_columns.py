@@ -5,8 +5,8 @@ import io
 
 import numpy as np
 
-from .errors import FileFormatError
-from .textfile import read_text
+from ._errors import FileFormatError
+from ._textfile import read_text
 
 
 def read_csv_columns(path, columns: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:

@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import FileFormatError
+from ._errors import FileFormatError
 
 MAX_LIST_LENGTH = 100_000
 """Longest list a reader accepts where the format does not fix the length (views, images, points)."""

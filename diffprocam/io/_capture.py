@@ -11,9 +11,9 @@ Each view folder holds the camera's image of every pattern in ``patterns.images`
 """
 
 from ..structured_light import CaptureManifest
-from .patterns import FORMAT as PATTERNS_FORMAT
-from .patterns import patterns_from_json, patterns_to_json, relative_name
-from .validate import Field
+from ._patterns import FORMAT as PATTERNS_FORMAT
+from ._patterns import patterns_from_json, patterns_to_json, relative_name
+from ._validate import Field
 
 FORMAT = "diffprocam.capture/1"
 FILE_NAME = "capture.json"

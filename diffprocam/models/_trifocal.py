@@ -22,7 +22,7 @@ defined up to scale.
 import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Bool, Float
 
-from .lie import hat
+from ._lie import hat
 
 __all__ = [
     "LEVI_CIVITA",
