@@ -169,7 +169,7 @@ def board_homographies(images, boards) -> np.ndarray:
 
     Same algorithm as :func:`diffprocam.fit.homography_dlt` (Hartley normalisation, the null
     vector of the DLT design matrix), run as one batched call per corner count instead of one call
-    per view; NumPy's batched SVD of the small design matrices is ten times faster than XLA's on CPU.
+    per view; for many small matrices NumPy's batched SVD (LAPACK) is much faster than XLA's on CPU.
     """
     Hs = np.zeros((len(images), 3, 3))
     for n in sorted({len(uv) for uv in images}):

@@ -54,9 +54,8 @@ def dense_board_points(
       where there is one), or ``None`` to keep every decoded pixel; ``min_brightness``: pixels darker
       than this fraction of the board's bright level (95th percentile inside the hull) are dropped.
       The finest Gray bits reach the camera with the least contrast, and on the black squares it is
-      small against the sensor noise: there a bit flips often (on the default simulated rig, 15–20 %
-      of the pixels darker than a quarter of white are off by a projector pixel or more, against
-      under 1 % elsewhere), and the points' RMS error grows from the quantisation's 0.29 px to 0.55.
+      small against the sensor noise: there a bit flips often, and such pixels, off by a projector
+      pixel or more, would double the points' error over the quantisation's own (1/√12 px).
     - ``max_points``: at most this many points: the pixels are taken on a regular grid whose stride
       (the same in ``u`` and ``v``) is the smallest that keeps the count under it.
     - ``margin_px``: distance kept from the hull's edge, camera pixels.

@@ -3,10 +3,9 @@
 ``cv2.cornerSubPix`` moves the corner to the point that every image gradient in its window is
 orthogonal to. On a sharply focused, pixel-sampled edge (a blur of a pixel or less) the sampled
 gradients lock onto the pixel grid and the estimate carries an error that depends on the corner's
-sub-pixel position and edge angles: on the default simulated rig at half size 0.064 px RMS whatever the
-window, noise-free images included. That error does not average out over views: it moved the camera's
-``cx`` by a pixel and dominated the camera-pixel → projector-pixel mapping error (with the true camera
-corners the same calibration is 5× more accurate).
+sub-pixel position and edge angles, whatever the window and even on noise-free images. That error does
+not average out over views: it shifts the camera's principal point and dominates the camera-pixel →
+projector-pixel mapping error of a calibration that is otherwise limited by decoding alone.
 
 Here each corner's window of pixels is fitted, by Levenberg–Marquardt, with the image of an ideal
 X-junction seen through a Gaussian blur,

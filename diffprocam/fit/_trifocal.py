@@ -517,7 +517,8 @@ def fit_trifocal(
     n = x1.shape[0]
     if robust is None:
         # The probe is the Gold Standard whatever the method: the linear fit spreads a few outliers' error
-        # over every triplet (median residuals of 8 px for 5 % outliers), the ML fit much less.
+        # over every triplet (a few outliers raise the median residual far above the noise), the ML fit
+        # much less.
         residuals = _run(x1, x2, x3, None, "gold")[3]
         robust = _has_gross_outliers(np.asarray(residuals), threshold_px)
     inliers = np.asarray(ransac_trifocal(x1, x2, x3, threshold_px, seed=seed)) if robust else np.ones(n, bool)

@@ -23,7 +23,7 @@ vertices and co-vertices with view-2 points, transfers the five pairs to the pro
 ellipse they span there (transferred vertex and co-vertex are conjugate semi-diameters of it), which
 lights most of the object. The paper pairs the vertices of the two ellipses as they are; they are not
 images of one 3-D point, and with a short stereo baseline the mismatch along the epipolar line is a
-disparity error that moved the projector ellipse's axes by 5 % in our test scene — and for a nearly
+disparity error that moves the projector ellipse's axes — and for a nearly
 round outline (a ball) the two ellipses' axes point in unrelated directions, which broke the pairing
 entirely in the simulated rig (``experiments/trifocal_rig_sim.py``). We pair each view-1 vertex with
 the point where its epipolar line crosses the view-2 outline on the same side of the object (exact for
