@@ -1,6 +1,6 @@
 """One row of a quad's box of projector pixel centres, z-tested eight centres at a time (for numba code).
 
-The rasteriser (:mod:`~diffprocam.render.mesh_raster`) tests each pixel centre of a small quad's
+The rasteriser (:mod:`~diffprocam.render._mesh_raster`) tests each pixel centre of a small quad's
 bounding box against the quad's two triangles. :func:`fill_box_row` does one row of that box as vector
 code: the barycentric weights of eight neighbouring centres, the inside tests, depth and camera
 coordinate, the z-test against the z-buffer and the stores, all without a branch. Lanes beyond the row's
@@ -16,8 +16,8 @@ one-at-a-time loads; the lazily initialised rows of the rasteriser's bands keep 
 loads read in cache.
 
 *Editing this file:* numba's on-disk cache of the rasteriser (``cache=True``) is keyed on
-``mesh_raster.py`` alone, so delete ``diffprocam/render/__pycache__/mesh_raster*.nb*`` after a change
-here (a fresh install has no cache).
+``_mesh_raster.py`` alone, so delete ``diffprocam/render/__pycache__/_mesh_raster*.nb*`` (or those under
+``NUMBA_CACHE_DIR``) after a change here (a fresh install has no cache).
 """
 
 from llvmlite import ir
@@ -53,7 +53,7 @@ def _masked(builder, name, returns, arguments):
 @intrinsic
 def fill_box_row(typingctx, zbuf, map_u, map_v, start, count, weights, steps, bounds, depth, content):
     """Z-test ``count`` pixel centres from flat index ``start`` of the ``(H, W)`` maps on: the row part
-    of :func:`~diffprocam.render.mesh_raster._fill_box` (its names), ``LANES`` centres a vector.
+    of :func:`~diffprocam.render._mesh_raster._fill_box` (its names), ``LANES`` centres a vector.
 
     **Arguments:** ``zbuf``, ``map_u``, ``map_v``: C-contiguous float32 ``(H, W)``; ``start``: flat index
     of the first centre (``row·W + column``), the row's ``count`` centres lying in one image row;
