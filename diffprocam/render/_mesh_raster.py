@@ -26,7 +26,7 @@ barycentric weights stepped along the row; larger polygons are scan-converted ro
 a few operations per centre and no set-up, and is the faster of the two for a Kinect's depth mesh on a
 projector: with a quad 3–4 pixels across, edge and span set-up and the mispredicted ends of 2-pixel runs
 cost more than the centres a box wastes. Boxes four or more centres wide are tested a row at a time in
-vector code (:mod:`~diffprocam.render.box_rows`).
+vector code (:mod:`~diffprocam.render._box_rows`).
 
 *Merged blocks.* A quad costs its set-up more than its pixels, so where the surface is
 smooth a 2×2 block of quads is drawn as one quad through its four corners: when every inner vertex
@@ -483,7 +483,7 @@ def _fill_box(
 
     For a quad over only a few pixel centres (a dense depth image, a small projector) this beats scan
     conversion: no edge set-up, no span per row. A box at least ``_ROW_MIN`` centres wide is tested a row
-    at a time in vector code (:func:`~diffprocam.render.box_rows.fill_box_row`, the same arithmetic);
+    at a time in vector code (:func:`~diffprocam.render._box_rows.fill_box_row`, the same arithmetic);
     narrower ones, a quad over a pixel or two, one centre at a time.
     """
     b0, bx, by, c0, cx, cy, slack_a = _barycentric(xa, ya, xb, yb, xc, yc)  # in (a, b, c): weights of b, c
