@@ -16,6 +16,8 @@ $(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -e '.[dev]' -c constraints.txt
+	@echo 'compiling the forward warp (numba caches it on disk; about a minute, once) ...'
+	$(PY) -c 'import diffprocam.render; diffprocam.render.compile_warp()'
 	touch $(STAMP)
 
 test: $(STAMP)

@@ -7,7 +7,9 @@ camera + 1280×800 projector) are the median of 7 runs after one untimed run. ``
 or install, with empty compilation caches (``JAX_COMPILATION_CACHE_DIR`` and ``NUMBA_CACHE_DIR`` set to
 new empty folders for every run: XLA compiles the mapping, numba the rasteriser), median of
 ``DIFFPROCAM_BENCH_FIRST_RUNS`` runs (default 3; each takes about a minute); *later runs*, with
-those caches filled, median of 7. ``OPENBLAS_NUM_THREADS=1`` for all. The baseline column is
+those caches filled, median of 7; and *first run after* ``make install``, which compiles the rasteriser
+(:func:`diffprocam.render.compile_warp`, untimed here): numba's cache filled that way, XLA's empty, median
+of ``DIFFPROCAM_BENCH_FIRST_RUNS``. ``OPENBLAS_NUM_THREADS=1`` for all. The baseline column is
 ``python -c pass``, the interpreter's own start-up, measured in the same run.
 """
 
@@ -88,6 +90,14 @@ def run() -> list[dict]:
         warm = dict(env, JAX_COMPILATION_CACHE_DIR=str(folder / "jax_cache_0"))
         warm["NUMBA_CACHE_DIR"] = str(folder / "numba_cache_0")
         later_ms = median_ms(lambda: _run(warp, warm), repeats=7)
+        installed = dict(env, NUMBA_CACHE_DIR=str(folder / "numba_cache_install"))
+        _run([sys.executable, "-c", "import diffprocam.render; diffprocam.render.compile_warp()"], installed)
+        after_install = []
+        for k in range(first_runs):
+            start = time.perf_counter()
+            _run(warp, dict(installed, JAX_COMPILATION_CACHE_DIR=str(folder / f"jax_cache_install_{k}")))
+            after_install.append((time.perf_counter() - start) * 1e3)
+        after_install_ms = statistics.median(after_install)
     finally:
         shutil.rmtree(folder, ignore_errors=True)
     baseline = "python -c pass"
@@ -99,6 +109,9 @@ def run() -> list[dict]:
         {"case": "diffprocam warp 512x424 -> 1280x800, first run (empty caches)", "median_ms": first_ms,
          "baseline": baseline, "baseline_ms": python,
          "note": f"empty JAX and numba caches each run, median of {first_runs}"},
+        {"case": "diffprocam warp 512x424 -> 1280x800, first run after make install", "median_ms": after_install_ms,
+         "baseline": baseline, "baseline_ms": python,
+         "note": f"rasteriser compiled by make install, empty JAX cache each run, median of {first_runs}"},
         {"case": "diffprocam warp 512x424 -> 1280x800, later runs", "median_ms": later_ms,
          "baseline": baseline, "baseline_ms": python, "note": "caches filled, median of 7"},
     ]  # fmt: skip

@@ -102,14 +102,14 @@ def run(args) -> int:
             projector_size=_size(args.projector),
             resize_depth=args.resize_depth,
         )
+        start = time.perf_counter()
+        projector_image = warper(depth, image)  # channel order passes through: BGR in, BGR out
+        elapsed_ms = (time.perf_counter() - start) * 1e3
     except DepthSizeError as error:
-        compiling.done()
         message = DepthSizeError(error.depth_size, error.camera_size, resize_option="--resize-depth")
         raise CommandError(f"--depth {args.depth} with --calib {args.calib}: {message}") from None
-    start = time.perf_counter()
-    projector_image = warper(depth, image)  # channel order passes through: BGR in, BGR out
-    elapsed_ms = (time.perf_counter() - start) * 1e3
-    compiling.done()
+    finally:
+        compiling.done()
     if not cv2.imwrite(str(out), projector_image):
         raise CommandError(f"--out: cannot write an image to {args.out}")
     lit = float(np.mean(projector_image.max(axis=-1) > 0))

@@ -13,4 +13,5 @@ from ._soft_warp import soft_forward_warp as soft_forward_warp
 from ._warp import DepthSizeError as DepthSizeError
 from ._warp import Warper as Warper
 from ._warp import camera_to_projector_mapping as camera_to_projector_mapping
+from ._warp import compile_warp as compile_warp
 from ._warp import forward_warp_lookup as forward_warp_lookup

@@ -43,7 +43,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
-from ..models import Camera, DirectMatrix, Projector, RigidTransform
+from ..models import Camera, DirectMatrix, ProcamRig, Projector, RigidTransform
 from ._mesh_raster import rasterize_depth_mesh
 
 _XLA_ALIGNMENT = 64  # bytes: XLA on CPU reads numpy arrays aligned to this in place
@@ -649,3 +649,19 @@ class PreparedWarp(NamedTuple):
     map_v: np.ndarray
     image: np.ndarray | None
     buffers: tuple[np.ndarray, np.ndarray] | None
+
+
+def compile_warp() -> None:
+    """Compile the forward warp's rasteriser now, so that the first real warp does not wait for it.
+
+    numba caches the compiled rasteriser on disk, next to its source, for every image size alike; one
+    small synthetic frame (a wall facing the camera at 1.5 m, seen by a projector beside it) runs the
+    paths a warp takes. ``make install`` calls this; it takes as long as that first compilation.
+    """
+    camera = Camera(60.0, 60.0, 31.5, 23.5, 64, 48)
+    projector = Projector(70.0, 70.0, 31.5, 39.5, 64, 40)
+    T_projector_camera = RigidTransform(np.eye(3), np.array([0.1, 0.0, 0.0]))
+    warper = Warper(ProcamRig(camera, projector, T_projector_camera))
+    depth = np.full((48, 64), 1.5, np.float32)
+    depth[20:30, 25:40] = 1.2  # an object in front of the wall: occlusion edges, holes to fill
+    warper(depth, np.full((48, 64, 3), 200, np.uint8))
