@@ -20,7 +20,6 @@ import json
 import os
 import pathlib
 import shutil
-import subprocess
 import sys
 import tempfile
 import time
@@ -28,6 +27,7 @@ import time
 import cv2
 import numpy as np
 
+from .processes import diffprocam_command, run_process
 from .timing import interleaved_median_ms
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
@@ -84,18 +84,6 @@ def _drawn_images(folder: pathlib.Path, n_views: int = 13) -> str:
     return str(folder / "left*.png")
 
 
-def _diffprocam_command() -> list[str]:
-    script = pathlib.Path(sys.executable).parent / "diffprocam"
-    return [str(script)] if script.exists() else [sys.executable, "-m", "diffprocam"]
-
-
-def _run(command: list[str], env: dict) -> str:
-    done = subprocess.run(command, env=env, capture_output=True, text=True, check=False)
-    if done.returncode != 0:
-        raise RuntimeError(f"{' '.join(command)} failed ({done.returncode}): {done.stderr.strip()[-500:]}")
-    return done.stdout
-
-
 def run() -> list[dict]:
     env = dict(os.environ, OPENBLAS_NUM_THREADS="1")
     folder = pathlib.Path(tempfile.mkdtemp(prefix="bench_calibrate_cli_"))
@@ -104,18 +92,18 @@ def run() -> list[dict]:
         (folder / "calibrate_opencv.py").write_text(OPENCV_SCRIPT)
         out = folder / "camera.json"
         ours = [
-            *_diffprocam_command(),
+            *diffprocam_command(),
             *("calibrate", "camera", "--images", pattern, "--board", "9x6", "--square", "0.025"),
             *("--out", str(out), "--json"),
         ]
         theirs = [sys.executable, str(folder / "calibrate_opencv.py"), pattern]
 
         start = time.perf_counter()
-        summary = json.loads(_run(ours, env))
+        summary = json.loads(run_process(ours, env))
         first_ms = (time.perf_counter() - start) * 1e3
-        baseline = json.loads(_run(theirs, env))
+        baseline = json.loads(run_process(theirs, env))
         times = interleaved_median_ms(
-            {"ours": lambda: _run(ours, env), "opencv": lambda: _run(theirs, env)},
+            {"ours": lambda: run_process(ours, env), "opencv": lambda: run_process(theirs, env)},
             rounds=5,
             block=1,
             warmup_s=0.0,

@@ -17,7 +17,6 @@ import os
 import pathlib
 import shutil
 import statistics
-import subprocess
 import sys
 import tempfile
 import time
@@ -25,20 +24,10 @@ import time
 import cv2
 import numpy as np
 
+from .processes import diffprocam_command, run_process
 from .timing import median_ms
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
-
-
-def _diffprocam_command() -> list[str]:
-    script = pathlib.Path(sys.executable).parent / "diffprocam"
-    return [str(script)] if script.exists() else [sys.executable, "-m", "diffprocam"]
-
-
-def _run(command: list[str], env: dict) -> None:
-    done = subprocess.run(command, env=env, capture_output=True, text=True, check=False)
-    if done.returncode != 0:
-        raise RuntimeError(f"{' '.join(command)} failed ({done.returncode}): {done.stderr.strip()[-500:]}")
 
 
 def _inputs(folder: pathlib.Path) -> tuple[pathlib.Path, pathlib.Path, pathlib.Path]:
@@ -69,7 +58,7 @@ def _first_runs_ms(command: list[str], env: dict, folder: pathlib.Path, runs: in
             NUMBA_CACHE_DIR=str(folder / f"numba_cache_{k}"),
         )
         start = time.perf_counter()
-        _run(command, fresh)
+        run_process(command, fresh)
         times.append((time.perf_counter() - start) * 1e3)
     return statistics.median(times)
 
@@ -80,22 +69,26 @@ def run() -> list[dict]:
     folder = pathlib.Path(tempfile.mkdtemp(prefix="bench_startup_"))
     try:
         rig, depth, content = _inputs(folder)
-        ours = _diffprocam_command()
-        python = median_ms(lambda: _run([sys.executable, "-c", "pass"], env), repeats=7)
-        help_ms = median_ms(lambda: _run([*ours, "--help"], env), repeats=7)
-        info_ms = median_ms(lambda: _run([*ours, "info", str(rig)], env), repeats=7)
+        ours = diffprocam_command()
+        python = median_ms(lambda: run_process([sys.executable, "-c", "pass"], env), repeats=7)
+        help_ms = median_ms(lambda: run_process([*ours, "--help"], env), repeats=7)
+        info_ms = median_ms(lambda: run_process([*ours, "info", str(rig)], env), repeats=7)
         warp = [*ours, "warp", "--calib", str(rig), "--depth", str(depth), "--image", str(content)]
         warp += ["--out", str(folder / "projector.png")]
         first_ms = _first_runs_ms(warp, env, folder, first_runs)
         warm = dict(env, JAX_COMPILATION_CACHE_DIR=str(folder / "jax_cache_0"))
         warm["NUMBA_CACHE_DIR"] = str(folder / "numba_cache_0")
-        later_ms = median_ms(lambda: _run(warp, warm), repeats=7)
+        later_ms = median_ms(lambda: run_process(warp, warm), repeats=7)
         installed = dict(env, NUMBA_CACHE_DIR=str(folder / "numba_cache_install"))
-        _run([sys.executable, "-c", "import diffprocam.render; diffprocam.render.compile_warp()"], installed)
+        run_process(
+            [sys.executable, "-c", "import diffprocam.render; diffprocam.render.compile_warp()"], installed
+        )
         after_install = []
         for k in range(first_runs):
             start = time.perf_counter()
-            _run(warp, dict(installed, JAX_COMPILATION_CACHE_DIR=str(folder / f"jax_cache_install_{k}")))
+            run_process(
+                warp, dict(installed, JAX_COMPILATION_CACHE_DIR=str(folder / f"jax_cache_install_{k}"))
+            )
             after_install.append((time.perf_counter() - start) * 1e3)
         after_install_ms = statistics.median(after_install)
     finally:
