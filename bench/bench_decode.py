@@ -7,7 +7,7 @@ projective map with 2 grey levels of noise, as uint8 images in host memory. ``de
 after one warm-up (compile) call, median of 7; CPU, float32; also with ``robust=True`` and from
 16-bit images (twice the bytes to move). The corner step times
 :func:`diffprocam.fit.projector_corners` for a 9×7 board (63 local homographies with
-RANSAC) on those maps. Baseline: the issue's budget of 1 s for decoding; the upstream Python script
+RANSAC) on those maps. Baseline: a budget of 1 s for decoding a capture; the upstream Python script
 of the real data (kamino410/procam-calibration) spends 5.1 s on 5 poses, mostly in its per-corner loop.
 """
 
@@ -59,11 +59,11 @@ def run() -> list[dict]:
     corner_ms = median_ms(lambda: projector_corners(corners, proj_map, valid))
     return [
         {"case": "decode_gray 1280x1024, 42 images (20 complementary bit pairs)", "median_ms": decode_ms,
-         "baseline": "issue budget", "baseline_ms": 1000.0, "note": f"{100 * valid.mean():.0f}% pixels decoded"},
+         "baseline": "budget: 1 s", "baseline_ms": 1000.0, "note": f"{100 * valid.mean():.0f}% pixels decoded"},
         {"case": "decode_gray robust=True (direct/global separation, Moreno-Taubin rule), same capture",
-         "median_ms": robust_ms, "baseline": "issue budget", "baseline_ms": 1000.0, "note": ""},
+         "median_ms": robust_ms, "baseline": "budget: 1 s", "baseline_ms": 1000.0, "note": ""},
         {"case": "decode_gray, same capture as 16-bit images", "median_ms": deep_ms,
-         "baseline": "issue budget", "baseline_ms": 1000.0, "note": "uint16 in host memory"},
+         "baseline": "budget: 1 s", "baseline_ms": 1000.0, "note": "uint16 in host memory"},
         {"case": "projector_corners 63 corners, 25x25 windows, RANSAC", "median_ms": corner_ms,
          "baseline": "upstream procam-calibration, 5 poses incl. decode", "baseline_ms": 5100.0,
          "note": "per pose"},

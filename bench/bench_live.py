@@ -5,7 +5,7 @@ the goal, so that the loop's own rate is measured); the demo content (spotlight 
 ``diffprocam.render.Warper`` and handed to the null sink. After one untimed warm-up frame (JIT
 compilation), ``FRAMES`` frames (200; ``BENCH_LIVE_FRAMES``) are processed; the row's time is the mean
 period 1000 / fps and the note gives capture-to-output latency p50/p95. Baseline, measured in the same run: the warp alone on one
-frame, single-threaded (``bench.timing.median_ms``). Goal (issue 8): ≥ 60 fps, latency p95 ≤ 25 ms.
+frame, single-threaded (``bench.timing.median_ms``). Goal: ≥ 60 fps, latency p95 ≤ 25 ms.
 A second row runs the same loop with a warp that costs nothing: the runtime's own capacity and overhead,
 against the 120 Hz source period.
 """

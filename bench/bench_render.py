@@ -1,9 +1,9 @@
-"""Simulator throughput: one 1280×960 capture image of the default rig (issue 3: ≤ 100 ms after compile).
+"""Simulator throughput: one 1280×960 capture image of the default rig (goal: ≤ 100 ms after compile).
 
 A capture set lights one board pose with ~44 patterns, so the simulator traces each view once
 (rays, first hits, shadow rays, projector pixels, 2×2 supersampling) and then renders each pattern
 image from that (projector gamma, bilinear lookup, ambient + projector light, defocus, noise, 8 bits).
-Cases: the per-pattern image (the issue's number), against the same computation in NumPy; and the
+Cases: the per-pattern image (the goal's number), against the same computation in NumPy; and the
 whole view from scratch (geometry + one image), against the same without supersampling.
 """
 
@@ -104,7 +104,7 @@ def run() -> list[dict]:
             "median_ms": per_image,
             "baseline": "same in NumPy",
             "baseline_ms": numpy_ms,
-            "note": f"float32, CPU time {per_image_cpu:.0f} ms; issue 3 target <= 100 ms",
+            "note": f"float32, CPU time {per_image_cpu:.0f} ms; goal <= 100 ms",
         },
         {
             "case": "render: 1280x960 view from scratch (trace 2x2 ss + shadows + 1 image)",

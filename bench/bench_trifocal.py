@@ -1,6 +1,6 @@
 """Trifocal fits and transfer: ``fit_trifocal`` (linear, algebraic, Gold Standard, RANSAC) and ``transfer_point``.
 
-Method: the issue's cube scene (``experiments/trifocal_scene.cube_scene``: f = 2500 px, 1800×1200,
+Method: the cube scene (``experiments/trifocal_scene.cube_scene``: f = 2500 px, 1800×1200,
 1.4 m from a 40 cm cube), 20 points with σ = 1 px for the three estimators; 60 points with 5 % gross
 outliers for the robust Gold Standard (RANSAC + refit); 10 000 point transfers through a fixed tensor,
 jitted. No OpenCV equivalent (OpenCV has no trifocal tensor). Median of 7 after one warm-up; the

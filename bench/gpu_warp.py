@@ -1,4 +1,4 @@
-"""GPU check for the forward warp (issue 6: ≤ 1 ms per frame on a GPU). Run on a machine with a GPU:
+"""GPU check for the forward warp (goal: ≤ 1 ms per frame on a GPU). Run on a machine with a GPU:
 
     .venv/bin/python -m bench.gpu_warp            # prints one line per case; JSON to $OUT/gpu_warp.json if set
     PYTHONPATH=. python3 -m bench.gpu_warp        # on a lent device machine, whose python3 has JAX for CUDA
@@ -26,7 +26,7 @@ from bench.bench_warp import rig_and_frame
 from bench.timing import median_ms
 from diffprocam.render import Warper, forward_warp_lookup
 
-GOAL_MS = 1.0  # issue 6: per frame on a GPU
+GOAL_MS = 1.0  # per frame on a GPU
 
 
 def device_warp(warper: Warper):

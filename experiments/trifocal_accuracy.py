@@ -9,14 +9,14 @@ Writes ``table.md``, ``results.json`` and ``noise_sweep.png`` to the output fold
    the paper's hardware in simulation (:func:`trifocal_scene.procam_rig_scene`: a 640×480 stereo webcam
    with a 6 cm baseline on a 1024×768 projector, points on four boards), with the pixel noise σ chosen so
    that the expected maximum-likelihood residual equals the paper's 0.068 px: σ = 0.068 / √(2(1 − 78/120)).
-2. **Noise sweep** on the issue's scene (:func:`trifocal_scene.cube_scene`: f = 2500 px, 1800×1200,
+2. **Noise sweep** on the cube scene (:func:`trifocal_scene.cube_scene`: f = 2500 px, 1800×1200,
    1.4 m from a 40 cm cube, 20 points), σ = 0–3 px, of the linear, algebraic and Gold Standard fits.
 
 The residual is ``rms_px``: per-point 2-D RMS over the three views, sqrt(Σ‖x̂ − x‖² / 3n). The ML bound:
 with N = 6n coordinates each with noise σ and d = 18 + 3n fitted parameters (the tensor's 18 degrees of
 freedom and 3 per point), E[Σ‖x̂ − x‖²] = σ²(N − d) to first order (H&Z §5.1.3, result 5.2), so per
 2-D point E[rms_px²] = σ²(N − d)/(3n) = 2σ²(1 − d/N), i.e. rms_px ≈ σ·√(2(1 − (18 + 3n)/(6n))) — the
-issue's formula, which is per point (2-D) with σ per coordinate. Per coordinate it is σ·√(1 − d/N).
+expected formula, which is per point (2-D) with σ per coordinate. Per coordinate it is σ·√(1 − d/N).
 """
 
 import argparse

@@ -1,4 +1,4 @@
-"""``bench/gpu_warp.py``, the GPU check of issue 6, run on the CPU: its all-on-device pipeline must give
+"""``bench/gpu_warp.py``, the GPU check of the warp, run on the CPU: its all-on-device pipeline must give
 the warper's image, so that the timing it reports on a GPU is of the real warp."""
 
 import jax

@@ -1,4 +1,4 @@
-"""Depth camera, RGB-D frames and moving scenes of the simulator (issue 3)."""
+"""Depth camera, RGB-D frames and moving scenes of the simulator."""
 
 import cv2
 import jax

@@ -1,4 +1,4 @@
-"""Gray-code patterns rendered by the simulator and decoded back to projector pixels (issue 3)."""
+"""Gray-code patterns rendered by the simulator and decoded back to projector pixels."""
 
 import cv2
 import jax

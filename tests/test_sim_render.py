@@ -1,4 +1,4 @@
-"""The simulator against OpenCV and against closed-form truth (issue 3, "Must show")."""
+"""The simulator against OpenCV and against closed-form truth."""
 
 import cv2
 import jax

@@ -58,7 +58,7 @@ def test_real_roomalive_calibration_warps_like_its_ray_cast_ideal(shared_data):
 
 
 def _assert_matches_ideal(name: str, image, ideal, seen, lit) -> None:
-    """The issue's bar against the ray-cast ideal: ≥ 99.5 % of the pixels the camera sees lit, their mean
+    """The bar against the ray-cast ideal: ≥ 99.5 % of the pixels the camera sees lit, their mean
     colour error ≤ 3 levels, ≤ 0.5 % of the image lit where it cannot see; the pictures are saved."""
     coverage = lit[seen].mean()
     colour_error = np.abs(image.astype(float) - ideal)[seen & lit].mean()
