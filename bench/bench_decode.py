@@ -65,7 +65,7 @@ def run() -> list[dict]:
         {"case": "decode_gray, same capture as 16-bit images", "median_ms": deep_ms,
          "baseline": "budget: 1 s", "baseline_ms": 1000.0, "note": "uint16 in host memory"},
         {"case": "projector_corners 63 corners, 25x25 windows, RANSAC", "median_ms": corner_ms,
-         "baseline": "upstream procam-calibration, 5 poses incl. decode", "baseline_ms": 5100.0,
+         "baseline": "upstream procam-calibration, per pose incl. decode", "baseline_ms": 5100.0 / 5,
          "note": "per pose"},
     ]  # fmt: skip
 
