@@ -262,11 +262,20 @@ def _commands(tmp_path, out_file, out_folder):
         "simulate procam": ["simulate", "procam", "--out", out_folder("capture")],
         "simulate rgbd": ["simulate", "rgbd", "--out", out_folder("sequence")],
         "demo": ["demo", "--out", out_folder("demo")],
+        "patterns graycode": ["patterns", "graycode", "--projector", "64x40", "--out", out_folder("patterns")],
+        "patterns phase": ["patterns", "phase", "--projector", "64x40", "--out", out_folder("patterns")],
+        "patterns checker": ["patterns", "checker", "--projector", "64x40", "--out", out_folder("patterns")],
+        "patterns circles": ["patterns", "circles", "--projector", "64x40", "--out", out_folder("patterns")],
+        "capture import": ["capture", "import", str(tmp_path), "--layout", "opencv-graycode", "--projector", "64x40",
+                           "--board", "9x7", "--square", "0.075", "--out", out_folder("capture")],
+        "convert": ["convert", str(tmp_path / "rig.json"), out_file("rig.yaml")],
     }  # fmt: skip
 
 
 COMMANDS = ["warp", "calibrate camera", "calibrate camera --plot", "calibrate procam", "fit direct", "fit trifocal",
-            "decode", "simulate procam", "simulate rgbd", "demo"]  # fmt: skip
+            "decode", "simulate procam", "simulate rgbd", "demo", "patterns graycode", "patterns phase",
+            "patterns checker", "patterns circles", "capture import", "convert"]  # fmt: skip
+OPTIONS = {"calibrate camera --plot": "--plot", "convert": "OUT"}
 
 
 @pytest.mark.parametrize("command", COMMANDS)
@@ -280,7 +289,7 @@ def test_an_output_under_a_file_is_refused_before_any_work(command, tmp_path, ca
     assert main(argv) == 2
     assert time.perf_counter() - start < 5.0  # no calibration, simulation or decoding ran first
     line = error_line(capsys.readouterr().err)
-    option = "--plot" if command.endswith("--plot") else "--out"
+    option = OPTIONS.get(command, "--out")
     assert f"error: {option}: " in line and f"{blocker} is a file, not a folder" in line
     assert sorted(tmp_path.rglob("*")) == before and blocker.read_bytes() == KEEP
 

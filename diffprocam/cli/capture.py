@@ -8,7 +8,7 @@ import json
 import pathlib
 import sys
 
-from .arguments import image_size
+from .arguments import image_size, output_path
 from .calibrate_camera import board_spec
 
 # diffprocam.pipelines.CAPTURE_LAYOUTS, written out so that building the parser does not import the pipelines
@@ -102,6 +102,7 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
+    output_path(args.out, folder=True)
     manifest = import_from_args(args, args.src, args.out, "capture import")
     skipped = manifest.extra["import"]["skipped"]
     if args.json:

@@ -2,6 +2,7 @@
 
 import argparse
 
+from .arguments import output_path
 from .info import add_load_options, load_with_options
 
 # diffprocam.io.TARGETS (tests/test_cli_help.py checks they agree), written out so that building the
@@ -42,6 +43,7 @@ def run(args: argparse.Namespace) -> int:
 
     from ..io import save, target_for
 
+    output_path(args.output, option="OUT")
     jax.config.update("jax_enable_x64", True)  # carry every digit through the conversion
     record = load_with_options(args, args.input)
     to = args.to or target_for(args.output)

@@ -8,7 +8,7 @@ import OpenCV and the pattern generators.
 import argparse
 import pathlib
 
-from .arguments import image_size
+from .arguments import image_size, output_path
 from .patterns_output import print_summary, write_pattern_set
 
 GROUP_EXAMPLES = """\
@@ -100,6 +100,8 @@ def register(subparsers) -> None:
 def run_graycode(args) -> int:
     from ..structured_light import gray_code_patterns
 
+    output_path(args.out, folder=True)
+
     width, height = args.projector
     images, manifest = gray_code_patterns(width, height, tuple(args.axes), args.complementary)
     write_pattern_set(args.out, images, manifest)
@@ -109,6 +111,8 @@ def run_graycode(args) -> int:
 
 def run_circles(args) -> int:
     from . import CommandError
+
+    output_path(args.out, folder=True)
 
     width, height = args.projector
     if args.frames < 1:

@@ -6,7 +6,7 @@ Hooked into ``diffprocam patterns`` (``cli/patterns.py``) through :func:`registe
 import argparse
 import pathlib
 
-from .arguments import image_size
+from .arguments import image_size, output_path
 from .patterns_output import print_summary, write_pattern_set
 
 EXAMPLE = """\
@@ -45,6 +45,8 @@ def register_checker(kinds) -> None:
 
 def run_checker(args) -> int:
     from ..structured_light import checker_pattern
+
+    output_path(args.out, folder=True)
 
     width, height = args.projector
     image, corners, manifest = checker_pattern(width, height, args.inner_corners, args.square)

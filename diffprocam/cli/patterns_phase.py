@@ -6,7 +6,7 @@ Hooked into ``diffprocam patterns`` (``cli/patterns.py``) through :func:`registe
 import argparse
 import pathlib
 
-from .arguments import image_size
+from .arguments import image_size, output_path
 from .patterns_output import print_summary, write_pattern_set
 
 EXAMPLE = """\
@@ -41,6 +41,8 @@ def run_phase(args) -> int:
     import numpy as np
 
     from ..structured_light import PatternManifest, gray_code_patterns, phase_shift_patterns
+
+    output_path(args.out, folder=True)
 
     width, height = args.projector
     gray, gray_manifest = gray_code_patterns(width, height)
