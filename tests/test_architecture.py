@@ -22,6 +22,8 @@ ALLOWED = {
     "diffprocam.sim": {"diffprocam.models", "diffprocam.boards"},
     "diffprocam.boards": {"diffprocam.models"},
     "diffprocam.io": {"diffprocam.models", "diffprocam.structured_light"},
+    "diffprocam.perceive": {"diffprocam.models", "diffprocam.fit", "diffprocam.structured_light"},
+    "diffprocam.control": {"diffprocam.models"},
 }
 FORBIDDEN = {
     "diffprocam.pipelines": {"diffprocam.cli", "runtime"},

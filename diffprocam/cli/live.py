@@ -1,6 +1,7 @@
 """``diffprocam live``: the runtime loop — live depth in, projector frames out (``runtime.LiveLoop``)."""
 
 import argparse
+import importlib
 import json
 import pathlib
 import sys
@@ -37,6 +38,8 @@ Progress lines go to stderr every --log-every seconds.
 """
 
 CONTENTS = ("demo", "spotlight", "grid", "camera", "topic")
+# The live applications, each a module of runtime/apps with run(args, log) -> exit code.
+APPS = ("touch", "follow", "spotlight")
 
 
 def register(subparsers) -> None:
@@ -120,6 +123,12 @@ def register(subparsers) -> None:
         default=10.0,
         help="seconds to wait for the ROS master with a ROS source, sink or content (default 10)",
     )
+    parser.add_argument(
+        "--app",
+        choices=APPS,
+        help="run a live application instead of projecting --content: touch (the projected touch interface), "
+        "follow (follow the user with the mobile base), spotlight (spotlight salient objects with the stereo rig)",
+    )
     parser.add_argument("--json", action="store_true", help="print a one-line JSON summary on stdout")
     parser.set_defaults(handler=run)
 
@@ -180,6 +189,9 @@ def run(args) -> int:
 
     def log(line: str) -> None:
         print(line, file=sys.stderr, flush=True)
+
+    if args.app is not None:
+        return importlib.import_module(f"runtime.apps.{args.app}").run(args, log)
 
     loaded = diffprocam.load(args.calib) if args.calib is not None else None
     if _uses_ros(args):  # before anything opens a topic: rospy alone would wait for the master forever
