@@ -16,6 +16,14 @@ from ._depth import kinect_depth_sigma as kinect_depth_sigma
 from ._depth import render_depth as render_depth
 from ._depth import render_rgbd_frame as render_rgbd_frame
 from ._depth import simulate_depth_measurement as simulate_depth_measurement
+from ._hands import HAND_STATES as HAND_STATES
+from ._hands import Capsule as Capsule
+from ._hands import HandPose as HandPose
+from ._hands import HandRenderer as HandRenderer
+from ._hands import HandTruth as HandTruth
+from ._hands import SurfacePlane as SurfacePlane
+from ._hands import TouchSequence as TouchSequence
+from ._hands import simulate_touch_sequence as simulate_touch_sequence
 from ._imaging import DEFAULT_MODEL as DEFAULT_MODEL
 from ._imaging import ImagingModel as ImagingModel
 from ._imaging import LitSurface as LitSurface
