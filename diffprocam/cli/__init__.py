@@ -22,6 +22,7 @@ _COMMAND_MODULES = (
     "patterns",
     "decode",
     "capture",
+    "touch",
     "live",
     "demo",
 )

@@ -25,17 +25,19 @@ from ..structured_light import decode_gray
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class StripeDisparity:
-    """**Fields:** ``disparity`` ``(H, W)`` float (left pixel minus its right match along u, NaN where
-    no match); ``valid`` ``(H, W)`` bool; ``projector_uv`` ``(H, W, 2)``: the left camera's decoded
-    projector pixel (NaN where undecoded), a camera → projector map for overlays."""
+    """One camera's map. **Fields:** ``disparity`` ``(H, W)`` float (``u_left − u_right`` of the pixel and
+    its match, NaN where no match); ``valid`` ``(H, W)`` bool; ``projector_uv`` ``(H, W, 2)``: the
+    camera's decoded projector pixel (NaN where undecoded), a camera → projector map for overlays."""
 
     disparity: np.ndarray
     valid: np.ndarray
     projector_uv: np.ndarray
 
 
-def stripe_disparity(left_images, right_images, manifest, code_step: int = 2, **decode_options) -> StripeDisparity:
-    """Disparity of the left camera from Gray-stripe images of both cameras.
+def stripe_disparity(
+    left_images, right_images, manifest, code_step: int = 2, **decode_options
+) -> tuple[StripeDisparity, StripeDisparity]:
+    """Disparity maps of both cameras from Gray-stripe images of both cameras.
 
     **Arguments:** ``left_images``, ``right_images``: ``(N, H, W)`` camera images of the manifest's
     patterns (both cameras the same size); ``manifest``: the :class:`~diffprocam.structured_light.PatternManifest`
@@ -43,7 +45,8 @@ def stripe_disparity(left_images, right_images, manifest, code_step: int = 2, **
     be equal (decoding is exact to a projector pixel only where the camera resolves it);
     ``decode_options``: :func:`~diffprocam.structured_light.decode_gray`'s thresholds.
 
-    **Returns:** a :class:`StripeDisparity`. **Raises:** ``ValueError`` for images of different shapes.
+    **Returns:** ``(left, right)`` :class:`StripeDisparity` s; both hold ``u_left − u_right`` of the
+    matched pixels (the right map at the right camera's pixels). **Raises:** ``ValueError`` for images of different shapes.
     """
     left_images, right_images = np.asarray(left_images), np.asarray(right_images)
     if left_images.shape != right_images.shape:
@@ -68,13 +71,27 @@ def stripe_disparity(left_images, right_images, manifest, code_step: int = 2, **
     (cell_l, valid_l), (cell_r, valid_r) = cells(decoded[0]), cells(decoded[1])
     h, w = cell_r.shape
     columns = np.broadcast_to(np.arange(w, dtype=float), (h, w))
-    counts = np.bincount(cell_r[valid_r], minlength=cells_w * cells_h)
-    sums = np.bincount(cell_r[valid_r], weights=columns[valid_r], minlength=cells_w * cells_h)
-    matched = valid_l & (counts[np.maximum(cell_l, 0)] > 0)
-    u_right = np.where(matched, sums[np.maximum(cell_l, 0)] / np.maximum(counts[np.maximum(cell_l, 0)], 1), np.nan)
-    disparity = np.where(matched, columns - u_right, np.nan)
-    uv = np.stack([np.asarray(decoded[0].u), np.asarray(decoded[0].v)], axis=-1)
-    return StripeDisparity(disparity, matched, np.where(valid_l[..., None], uv, np.nan))
+    n_cells = cells_w * cells_h
+
+    def matched_columns(cell_a, valid_a, cell_b, valid_b):
+        """For each pixel of camera a, the mean column of camera b's pixels with its code (NaN: none)."""
+        counts = np.bincount(cell_b[valid_b], minlength=n_cells)
+        sums = np.bincount(cell_b[valid_b], weights=columns[valid_b], minlength=n_cells)
+        index = np.maximum(cell_a, 0)
+        matched = valid_a & (counts[index] > 0)
+        return np.where(matched, sums[index] / np.maximum(counts[index], 1), np.nan), matched
+
+    u_right, matched_l = matched_columns(cell_l, valid_l, cell_r, valid_r)
+    u_left, matched_r = matched_columns(cell_r, valid_r, cell_l, valid_l)
+    out = []
+    for decoding, disparity, matched in (
+        (decoded[0], columns - u_right, matched_l),
+        (decoded[1], u_left - columns, matched_r),
+    ):
+        uv = np.stack([np.asarray(decoding.u), np.asarray(decoding.v)], axis=-1)
+        valid = np.asarray(decoding.valid)
+        out.append(StripeDisparity(np.where(matched, disparity, np.nan), matched, np.where(valid[..., None], uv, np.nan)))
+    return out[0], out[1]
 
 
 def remove_background(

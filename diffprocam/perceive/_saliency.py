@@ -33,6 +33,9 @@ import dataclasses
 import cv2
 import numpy as np
 
+from ._segmentation import DepthColourSegmenter
+from ._stereo_matching import Candidate
+
 ORIENTATIONS_DEG = (0.0, 45.0, 90.0, 135.0)
 
 
@@ -169,3 +172,29 @@ def itti_koch_saliency(
     total = sum(weights[name] * m for name, m in conspicuity.items())
     saliency = _unit(_resize(np.asarray(total, np.float32), rgb.shape[:2]))
     return SaliencyMaps(saliency, conspicuity, weights)
+
+
+def salient_candidates(
+    rgb: np.ndarray,
+    saliency: np.ndarray,
+    disparity: np.ndarray | None = None,
+    segmenter=None,
+    min_solidity: float = 0.6,
+) -> list:
+    """Object candidates of one camera in the order of attention: the salient regions
+    (:class:`~diffprocam.perceive.DepthColourSegmenter` by default, or any segmenter with its call
+    signature) as :class:`~diffprocam.perceive.Candidate` s with centroids, areas and Hu moments.
+
+    A region less convex than ``min_solidity`` (area over its convex hull's) is a sliver of background
+    around an object, not an object, and is dropped.
+    """
+    segmenter = DepthColourSegmenter() if segmenter is None else segmenter
+    out = []
+    for mask, peak in segmenter(rgb, saliency, disparity):
+        candidate = Candidate.from_mask(mask, peak)
+        if candidate is None or len(candidate.contour) < 5:
+            continue
+        hull = cv2.contourArea(cv2.convexHull(candidate.contour.astype(np.float32)))
+        if hull > 0 and candidate.area / hull >= min_solidity:
+            out.append(candidate)
+    return out

@@ -2,10 +2,10 @@
 
 **Depth + colour segmenter.** Itti's model finds *where* something is salient, not its outline. The
 outline is grown from the saliency peaks (winner-take-all, then inhibition of return: the most salient
-pixel not yet explained seeds the next region, Itti et al. 1998): a flood fill over the image in CIE
-L*a*b* that admits a neighbour whose colour differs from the last admitted pixel by less than a
-tolerance (floating range: the gradual shading across a cylinder is admitted, the step to the table or
-to another object of another colour is not), and never crosses a disparity edge (a jump of more than
+pixel not yet explained seeds the next region, Itti et al. 1998): a flood fill over the image's
+chromaticity ``(r, g) / (r + g + b)`` that admits the connected pixels whose chromaticity is within a
+tolerance of the seed's (shading changes brightness, not chromaticity, so the lit and the shaded faces of
+a box join; the table or an object of another colour does not), and never crosses a disparity edge (a jump of more than
 ``disparity_jump`` pixels between neighbours: two objects at different depths stay apart even when
 their colours are alike, the paper's reason for the disparity channel). A region that grows past
 ``max_area`` has leaked into the background (a seed on the table) and is discarded.
@@ -31,41 +31,49 @@ import numpy as np
 from ..models import from_torch
 
 
-def lab_image(rgb: np.ndarray) -> np.ndarray:
-    """8-bit CIE L*a*b* ``(H, W, 3)`` of an RGB image (uint8, or floats in [0, 1]), lightly smoothed
-    against sensor noise."""
-    rgb = np.asarray(rgb)
-    if rgb.dtype != np.uint8:
-        rgb = np.clip(np.round(rgb * 255.0), 0, 255).astype(np.uint8)
-    return cv2.cvtColor(cv2.GaussianBlur(rgb, (5, 5), 0.0), cv2.COLOR_RGB2LAB)
+def chromaticity_image(rgb: np.ndarray) -> np.ndarray:
+    """The chromaticity ``(r, g) / (r + g + b)`` of an RGB image (uint8, or floats in [0, 1]) as an 8-bit
+    3-channel image ``(H, W, 3)`` (the third channel 0), scaled by 1.5 · 255: the colour of a Lambertian
+    surface under white light without its shading, so the lit and the shaded faces of a box agree."""
+    rgb = np.asarray(rgb, np.float32) * (1.0 if np.asarray(rgb).dtype == np.uint8 else 255.0)
+    rgb = cv2.GaussianBlur(rgb, (3, 3), 0.0)
+    chroma = rgb[..., :2] / np.maximum(rgb.sum(axis=-1, keepdims=True), 1.0) * (1.5 * 255.0)
+    return np.clip(np.concatenate([chroma, np.zeros_like(chroma[..., :1])], axis=-1), 0, 255).astype(np.uint8)
 
 
 def disparity_edges(disparity: np.ndarray | None, jump_px: float, shape) -> np.ndarray:
-    """Pixels ``(H, W)`` where the disparity jumps by more than ``jump_px`` to a neighbour (all False
-    without a disparity map)."""
+    """Pixels ``(H, W)`` whose disparity differs by more than ``jump_px`` from a neighbour's, among pixels
+    with a known disparity (all False without a disparity map)."""
     if disparity is None:
         return np.zeros(shape, bool)
-    d = np.nan_to_num(np.asarray(disparity, np.float32))
-    grow = cv2.dilate(d, np.ones((3, 3), np.uint8)) - cv2.erode(d, np.ones((3, 3), np.uint8))
-    return grow > jump_px
+    d = np.asarray(disparity, np.float32)
+    known = np.isfinite(d)
+    # A 5×5 median of the known values first: decoding noise is isolated pixels, an object's edge is not.
+    d = np.where(known, cv2.medianBlur(np.where(known, d, 0.0).astype(np.float32), 5), np.nan)
+    known = np.isfinite(d)
+    kernel = np.ones((3, 3), np.uint8)
+    highest = cv2.dilate(np.where(known, d, -1e9).astype(np.float32), kernel)
+    lowest = cv2.erode(np.where(known, d, 1e9).astype(np.float32), kernel)
+    return known & (highest - lowest > jump_px) & (highest > -1e8) & (lowest < 1e8)
 
 
 @dataclasses.dataclass(frozen=True)
 class DepthColourSegmenter:
     """Regions grown from saliency peaks by colour and depth (module docstring).
 
-    **Fields:** ``lightness_tolerance``, ``chroma_tolerance``: the flood fill's per-neighbour tolerances
-    in 8-bit L*, a*, b* levels; ``disparity_jump``: the disparity edge in pixels; ``min_area``,
-    ``max_area_fraction``: region sizes kept (pixels, fraction of the image); ``stop_fraction``: seeds
+    **Fields:** ``chroma_tolerance``: the flood fill's tolerance around the seed's chromaticity
+    (:func:`chromaticity_image` levels); ``disparity_jump``: the disparity edge in pixels; ``min_area``,
+    ``max_area_fraction``: region sizes kept (pixels, fraction of the image); ``max_width_fraction``: a
+    region wider than this fraction of the image is background (a wall's strip); ``stop_fraction``: seeds
     stop when the most salient unexplained pixel is below this fraction of the maximum;
     ``max_regions``; ``inhibition_radius``: pixels around a rejected seed that no later seed may use.
     """
 
-    lightness_tolerance: float = 14.0
-    chroma_tolerance: float = 3.0
-    disparity_jump: float = 1.5
+    chroma_tolerance: float = 16.0
+    disparity_jump: float = 4.0
     min_area: int = 40
-    max_area_fraction: float = 0.08
+    max_area_fraction: float = 0.05
+    max_width_fraction: float = 0.6
     stop_fraction: float = 0.3
     max_regions: int = 12
     inhibition_radius: int = 6
@@ -79,15 +87,15 @@ class DepthColourSegmenter:
         (:func:`~diffprocam.perceive.itti_koch_saliency`); ``disparity``: the raw disparity ``(H, W)``
         (NaN where unknown) for the depth edges, or ``None``.
         """
-        lab = lab_image(rgb)
-        h, w = lab.shape[:2]
+        chroma = chromaticity_image(rgb)
+        h, w = chroma.shape[:2]
         blocked = disparity_edges(disparity, self.disparity_jump, (h, w))
         remaining = np.asarray(saliency, np.float32).copy()
         top = float(remaining.max()) if remaining.size else 0.0
         regions: list[tuple[np.ndarray, float]] = []
         if not top > 1e-6:
             return regions
-        tol = (self.lightness_tolerance, self.chroma_tolerance, self.chroma_tolerance)
+        tol = (self.chroma_tolerance, self.chroma_tolerance, 0.0)
         for _ in range(4 * self.max_regions):
             if len(regions) == self.max_regions:
                 break
@@ -100,12 +108,15 @@ class DepthColourSegmenter:
             for mask, _ in regions:  # regions already found are not grown into again
                 flood[1:-1, 1:-1] |= mask
             if flood[v + 1, u + 1]:
-                remaining[v, u] = 0.0
+                cv2.circle(remaining, (int(u), int(v)), self.inhibition_radius, 0.0, -1)
                 continue
-            cv2.floodFill(lab, flood, (int(u), int(v)), 0, tol, tol, 8 | cv2.FLOODFILL_MASK_ONLY | (2 << 8))
+            flags = 8 | cv2.FLOODFILL_MASK_ONLY | cv2.FLOODFILL_FIXED_RANGE | (2 << 8)
+            cv2.floodFill(chroma, flood, (int(u), int(v)), 0, tol, tol, flags)
             mask = flood[1:-1, 1:-1] == 2
             area = int(mask.sum())
-            if self.min_area <= area <= self.max_area_fraction * h * w:
+            columns = np.flatnonzero(mask.any(axis=0))
+            narrow = columns.size > 0 and columns[-1] - columns[0] < self.max_width_fraction * w
+            if self.min_area <= area <= self.max_area_fraction * h * w and narrow:
                 mask = cv2.morphologyEx(mask.astype(np.uint8), cv2.MORPH_OPEN, np.ones((3, 3), np.uint8)) > 0
                 regions.append((mask, peak))
                 remaining[cv2.dilate(mask.astype(np.uint8), np.ones((5, 5), np.uint8)) > 0] = 0.0

@@ -23,6 +23,7 @@ the surface. The largest projection area on the plane is :func:`diffprocam.rende
 
 import dataclasses
 
+import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 
@@ -37,13 +38,18 @@ class NoSurfaceError(ValueError):
     """No plane of enough support in view: too little valid depth, or no flat part large enough."""
 
 
+@eqx.filter_jit
+def _normalised_grid(camera: Camera):
+    return camera.normalized_from_pixel(camera.pixel_grid())
+
+
 def pixel_rays(camera: Camera) -> np.ndarray:
     """``(H, W, 3)`` float32 ``(x, y, 1)``: each pixel centre's normalised coordinates through the lens
     distortion (so a pixel's 3-D point is ``depth · ray``, z-depth convention). Cached per camera."""
     key = tuple(np.asarray(v, float).tobytes() for v in (camera.fx, camera.fy, camera.cx, camera.cy,
                                                          camera.dist, camera.skew)) + camera.size  # fmt: skip
     if key not in _RAYS:
-        xy = np.asarray(camera.normalized_from_pixel(camera.pixel_grid()), np.float32)
+        xy = np.asarray(_normalised_grid(camera), np.float32)
         _RAYS[key] = np.concatenate([xy, np.ones_like(xy[..., :1])], axis=-1)
     return _RAYS[key]
 
@@ -138,7 +144,7 @@ def _plane_residual(plane, points):
 
 def _plane_lstsq(points):
     centre = jnp.mean(points, axis=0)
-    n = jnp.linalg.svd(points - centre, full_matrices=False)[2][-1]
+    n = jnp.linalg.svd(points - centre[None], full_matrices=False)[2][-1]
     return jnp.append(n, -n @ centre)
 
 

@@ -233,6 +233,11 @@ class TouchDetector:
 
     def _track(self, candidates: list[Touch]) -> TouchFrame:
         s = self.settings
+        kept: list[Touch] = []  # one fingertip split into two thin parts is still one: keep the lower
+        for c in sorted(candidates, key=lambda c: c.tip_height):
+            if all(np.linalg.norm(c.surface_xy - k.surface_xy) > 2.5 * s.finger_radius_m for k in kept):
+                kept.append(c)
+        candidates = kept
         unmatched = list(range(len(candidates)))
         for track in self._tracks:
             best = min(

@@ -21,6 +21,7 @@ projected onto the surface, in camera-frame metres.
 import dataclasses
 import itertools
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -121,6 +122,12 @@ class HandPose:
         return surface.to_camera(np.array([*self.contact, 0.0]))
 
 
+@eqx.filter_jit
+def _unit_rays(camera: Camera):
+    """Unit rays through every pixel centre (one compiled program, not one per array operation)."""
+    return camera.rays(camera.pixel_grid())
+
+
 def _capsule_hit(origin_a, ba, radius, rays):
     """Ray parameter ``t`` (unit rays from the camera centre; ``inf`` on a miss) and the unit normal."""
     oa = -origin_a
@@ -155,14 +162,15 @@ class HandRenderer:
     """Renders depth (and a colour image on the same pixels) of a surface and hands for one camera.
 
     **Arguments:** ``camera``: the depth camera (rays through every pixel centre, its distortion
-    included); ``surface``: a :class:`SurfacePlane`; ``noise``: the depth camera's
+    included; ``rays``: those unit rays ``(H, W, 3)`` if already computed); ``surface``: a :class:`SurfacePlane`; ``noise``: the depth camera's
     :class:`~diffprocam.sim.KinectNoise`; ``dropout``: fraction of extra pixels without a measurement.
     """
 
     def __init__(self, camera: Camera, surface: SurfacePlane, noise: KinectNoise = DEFAULT_NOISE,
-                 dropout: float = 0.01):  # fmt: skip
+                 dropout: float = 0.01, rays: np.ndarray | None = None):  # fmt: skip
         self.camera, self.surface, self.noise, self.dropout = camera, surface, noise, float(dropout)
-        rays = np.asarray(camera.rays(camera.pixel_grid()), np.float64)  # unit, (H, W, 3)
+        if rays is None:
+            rays = np.asarray(_unit_rays(camera), np.float64)  # (H, W, 3)
         self.rays = rays
         self.shape = rays.shape[:2]
         xn, yn = rays[..., 0] / rays[..., 2], rays[..., 1] / rays[..., 2]
@@ -172,9 +180,14 @@ class HandRenderer:
         denom = rays @ n
         with np.errstate(divide="ignore"):
             t_plane = (surface.origin @ n) / denom
-        self._t_plane = np.where(t_plane > 0, t_plane, np.inf)
-        self._cos_plane = np.abs(denom)
+        self._t_plane = np.where(t_plane > 0, t_plane, np.inf).astype(np.float32)
+        self._cos_plane = np.abs(denom).astype(np.float32)
+        self._z_per_t = rays[..., 2].astype(np.float32)
         self._measure = jax.jit(simulate_depth_measurement)
+
+    def with_surface(self, surface: SurfacePlane) -> "HandRenderer":
+        """The same camera, rays and noise over another surface."""
+        return HandRenderer(self.camera, surface, self.noise, self.dropout, self.rays)
 
     def _bbox(self, capsule: Capsule):
         """Rows and columns whose rays may meet the capsule (conservative)."""
@@ -220,10 +233,7 @@ class HandRenderer:
         colour)``, colour uint8 RGB on the depth pixels, Lambert-shaded skin and table (``projected``:
         what the projector adds on the surface, ``(H, W, 3)`` floats in [0, 1], e.g. a user interface)."""
         t, cos, label = self.render_exact(hands)
-        z = t * self.rays[..., 2]
-        exact = DepthRender(
-            jnp.asarray(z, jnp.float32), jnp.asarray(cos, jnp.float32), jnp.zeros(()), jnp.zeros(())
-        )
+        exact = DepthRender(jnp.asarray(t * self._z_per_t), jnp.asarray(cos), jnp.zeros(()), jnp.zeros(()))
         key = jax.random.PRNGKey(int(rng.integers(2**31)))
         depth = np.array(self._measure(exact, key, self.noise))
         depth[rng.random(self.shape, np.float32) < self.dropout] = 0.0
@@ -275,13 +285,13 @@ def _hand_script(rng, points, surface, hover_range, approach_range, yaw_range, r
         yaw = rng.uniform(*np.deg2rad(yaw_range))
         hover = rng.uniform(*hover_range)
         plan = []  # (contact xy, gap, state)
-        for s in np.linspace(0, 1, 6):
+        for s in np.linspace(0, 1, 5):
             plan.append((previous + s * (point - previous), gap_travel, "away"))
         for g in np.linspace(gap_travel, hover, 4)[1:-1]:
             plan.append((point, g, "transition"))
-        plan += [(point, hover, "hover")] * 5
-        plan += [(point, hover * 0.5, "transition"), (point, 0.0, "touch")]
-        plan += [(point, 0.0, "touch")] * int(rng.integers(7, 11))
+        plan += [(point, hover, "hover")] * 4
+        plan += [(point, hover * 0.5, "transition")]
+        plan += [(point, 0.0, "touch")] * int(rng.integers(6, 10))
         plan += [(point, 0.5 * hover, "transition"), (point, gap_travel, "transition")]
         for xy, gap, state in plan:
             jitter = rng.normal(0.0, 0.0004, 2) if state in ("touch", "hover") else 0.0
