@@ -6,30 +6,11 @@ nothing here opens a device or starts a thread (``runtime`` does). Each capabili
 behind this face.
 """
 
-from ._fingertips import Fingertip as Fingertip
-from ._fingertips import find_fingertips as find_fingertips
-from ._stations import StationPose as StationPose
-from ._stations import aruco_dictionary as aruco_dictionary
-from ._stations import station_in_robot as station_in_robot
-from ._stations import station_pose as station_pose
-from ._surface import NoSurfaceError as NoSurfaceError
-from ._surface import Surface as Surface
-from ._surface import fit_surface as fit_surface
-from ._surface import pixel_rays as pixel_rays
-from ._touch import STATUSES as STATUSES
-from ._touch import Touch as Touch
-from ._touch import TouchDetector as TouchDetector
-from ._touch import TouchFrame as TouchFrame
-from ._touch import TouchSettings as TouchSettings
-from ._touch_colour import ColourTouchDetector as ColourTouchDetector
-from ._ui_drawing import FingerDrawing as FingerDrawing
-from ._ui_sections import SectionEvents as SectionEvents
-from ._ui_sections import UiLayout as UiLayout
-from ._ui_sections import UiSection as UiSection
-
 from ._disparity import StripeDisparity as StripeDisparity
 from ._disparity import remove_background as remove_background
 from ._disparity import stripe_disparity as stripe_disparity
+from ._fingertips import Fingertip as Fingertip
+from ._fingertips import find_fingertips as find_fingertips
 from ._saliency import SaliencyMaps as SaliencyMaps
 from ._saliency import information_weight as information_weight
 from ._saliency import itti_koch_saliency as itti_koch_saliency
@@ -48,8 +29,27 @@ from ._spotlight import region_coverage as region_coverage
 from ._spotlight import spot_pattern as spot_pattern
 from ._spotlight import spotlight_candidates as spotlight_candidates
 from ._spotlight import spotlight_salient_objects as spotlight_salient_objects
+from ._stations import StationPose as StationPose
+from ._stations import aruco_dictionary as aruco_dictionary
+from ._stations import refine_marker_corners as refine_marker_corners
+from ._stations import station_in_robot as station_in_robot
+from ._stations import station_pose as station_pose
 from ._stereo_matching import Candidate as Candidate
 from ._stereo_matching import MatchingThresholds as MatchingThresholds
 from ._stereo_matching import epipolar_distance as epipolar_distance
 from ._stereo_matching import hu_similarity as hu_similarity
 from ._stereo_matching import match_candidates as match_candidates
+from ._surface import NoSurfaceError as NoSurfaceError
+from ._surface import Surface as Surface
+from ._surface import fit_surface as fit_surface
+from ._surface import pixel_rays as pixel_rays
+from ._touch import STATUSES as STATUSES
+from ._touch import Touch as Touch
+from ._touch import TouchDetector as TouchDetector
+from ._touch import TouchFrame as TouchFrame
+from ._touch import TouchSettings as TouchSettings
+from ._touch_colour import ColourTouchDetector as ColourTouchDetector
+from ._ui_drawing import FingerDrawing as FingerDrawing
+from ._ui_sections import SectionEvents as SectionEvents
+from ._ui_sections import UiLayout as UiLayout
+from ._ui_sections import UiSection as UiSection
