@@ -129,6 +129,11 @@ def register(subparsers) -> None:
         help="run a live application instead of projecting --content: touch (the projected touch interface), "
         "follow (follow the user with the mobile base), spotlight (spotlight salient objects with the stereo rig)",
     )
+    parser.add_argument("--touch-ui", choices=("buttons", "drawing"), default="buttons",
+                        help="--app touch: buttons (sections light up when touched; events as JSON lines) or "
+                        "drawing (the finger draws; touch the 'clear' section to wipe); default buttons")  # fmt: skip
+    parser.add_argument("--touch-sections", default="3x2",
+                        help="--app touch: the interface's sections COLUMNSxROWS (default 3x2)")  # fmt: skip
     parser.add_argument("--json", action="store_true", help="print a one-line JSON summary on stdout")
     parser.set_defaults(handler=run)
 

@@ -18,7 +18,7 @@ import cv2
 import numpy as np
 
 from ..models import Camera, ProcamRig
-from ..perceive import SectionEvents, Surface, TouchDetector, TouchFrame, TouchSettings, UiLayout
+from ..perceive import SectionEvents, Surface, TouchDetector, TouchFrame, TouchSettings, UiLayout, UiSection
 from ..render import ProjectionArea, find_projection_area
 from ..sim import (
     HandRenderer,
@@ -153,7 +153,8 @@ class TouchInterface:
     **Arguments:** ``camera``: the depth camera; ``rig``: the camera–projector rig (a
     :class:`~diffprocam.models.ProcamRig` whose camera is ``camera``), or ``None`` for touches alone;
     ``settings``: the detector's; ``surface``: the surface when the arm's kinematics gives it;
-    ``columns``, ``rows``: the interface's sections (the paper's six by default).
+    ``columns``, ``rows``: the interface's sections (the paper's six by default); ``sections``: instead,
+    ``[(name, (x0, y0, x1, y1)), ...]`` as fractions of the interface's width and height.
 
     **Attributes:** ``detector``; ``area`` and ``layout``: the projection area and the sectioned UI on it,
     set once the surface is known (``None`` before, or without a rig); ``layout_error``: why there is no
@@ -161,9 +162,9 @@ class TouchInterface:
     """
 
     def __init__(self, camera: Camera, rig: ProcamRig | None = None, settings: TouchSettings | None = None,
-                 surface: Surface | None = None, columns: int = 3, rows: int = 2):  # fmt: skip
+                 surface: Surface | None = None, columns: int = 3, rows: int = 2, sections=None):  # fmt: skip
         self.detector = TouchDetector(camera, settings or TouchSettings(), surface)
-        self.rig, self.columns, self.rows = rig, columns, rows
+        self.rig, self.columns, self.rows, self.sections = rig, columns, rows, sections
         self.area = self.layout = self._sections = None
         self.layout_error = ""
         self.events: list[dict] = []
@@ -179,6 +180,11 @@ class TouchInterface:
             if surface is not None and self.rig is not None:
                 try:
                     self.area, self.layout = touch_interface(surface, self.rig, self.columns, self.rows)
+                    if self.sections is not None:
+                        w, h = self.layout.size
+                        self.layout = dataclasses.replace(self.layout, sections=tuple(
+                            UiSection(name, (x0 * w, y0 * h, x1 * w, y1 * h)) for name, (x0, y0, x1, y1) in self.sections
+                        ))  # fmt: skip
                     self._sections = SectionEvents(self.layout)
                     self.layout_error = ""
                 except ValueError as error:
