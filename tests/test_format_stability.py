@@ -45,7 +45,8 @@ def test_old_file_loads_and_round_trips(tmp_path):
 @pytest.mark.slow
 def test_todays_pipeline_finds_the_old_calibration(capture, tmp_path):
     old = diffprocam.load(OLD_RIG)
-    new = diffprocam.calibrate_procam(capture)
+    # That release held k3 at 0 on both devices; today the default chooses the terms from the data.
+    new = diffprocam.calibrate_procam(capture, distortion="k1k2p1p2")
     for device in ("camera", "projector"):
         a, b = getattr(new, device), getattr(old, device)
         np.testing.assert_allclose(np.asarray(a.K), np.asarray(b.K), rtol=1e-9, atol=1e-9)
@@ -59,6 +60,6 @@ def test_todays_pipeline_finds_the_old_calibration(capture, tmp_path):
     path = tmp_path / "rig.json"
     diffprocam.save(new, path)
     written, before = json.loads(path.read_text()), json.loads(OLD_RIG.read_text())
-    assert set(written) == set(before)
+    assert set(written) >= set(before)  # new keys may be added, none removed
     assert [set(view) for view in written["views"]] == [set(view) for view in before["views"]]
     assert written["rms_px"] == pytest.approx(before["rms_px"], rel=1e-9)

@@ -22,6 +22,7 @@ examples:
   diffprocam calibrate procam capture/ --out rig.json --cross-validate
   diffprocam calibrate procam capture/ --out rig.json --camera camera.json --json
   diffprocam calibrate procam capture/ --out rig.json --dense-points --corners subpix
+  diffprocam calibrate procam capture/ --out rig.json --distortion camera=k1k2p1p2,projector=auto --next-pose
   diffprocam calibrate procam sample_data/ --layout opencv-graycode --projector 1024x768 --board 9x7 \
       --square 0.075 --out rig.json       # an OpenCV GrayCodePattern capture, as shipped
 
@@ -31,8 +32,33 @@ black, any subset of bits. The board is read from capture.json ("inner_corners",
 With --layout the capture is another tool's, imported on the fly as `diffprocam capture import` does
 (see its --help; --projector, --board and --square are then required).
 --camera keeps a calibrated camera's intrinsics fixed (recommended with few or weakly tilted views).
-Output: rig.json (diffprocam.calibration/1), rig.uncertainty.png, rig.residuals.png.
+Each device's distortion terms are chosen from the data unless --distortion forces them (see
+docs/uncertainty.md); the choice and its evidence are printed and stored in the file.
+Output: rig.json (diffprocam.calibration/1), rig.uncertainty.png (mapping 1σ at three depths; with
+--cross-validate also the disjoint-view difference), rig.residuals.png, rig.next_pose.png (--next-pose).
 """
+
+
+# the names of diffprocam.fit.DISTORTION_MODELS, spelled out so that --help does not import JAX
+_MODELS = ("none", "k1", "k1k2", "k1k2k3", "k1k2p1p2", "k1k2p1p2k3")
+
+
+def _distortion(text: str):
+    """``auto``, a model name, or ``camera=MODEL,projector=MODEL`` (argparse type)."""
+    if "=" not in text:
+        if text != "auto" and text not in _MODELS:
+            raise argparse.ArgumentTypeError(
+                f"expected auto, one of {', '.join(_MODELS)} or camera=MODEL,projector=MODEL"
+            )
+        return text
+    models = {}
+    for part in text.split(","):
+        device, _, model = part.partition("=")
+        if device not in ("camera", "projector") or (model != "auto" and model not in _MODELS):
+            raise argparse.ArgumentTypeError(f"{part!r}: expected camera=MODEL or projector=MODEL, MODEL one of "
+                                             f"auto, {', '.join(_MODELS)}")  # fmt: skip
+        models[device] = model
+    return models
 
 
 def register(subparsers) -> None:
@@ -51,9 +77,28 @@ def register(subparsers) -> None:
     parser.add_argument(
         "--cross-validate",
         action="store_true",
-        help="leave-one-view-out prediction error of the projector corners",
+        help="leave-one-view-out prediction error of the projector corners, and the mapping difference of "
+        "two calibrations from disjoint views against their uncertainties",
     )
-    parser.add_argument("--k3", action="store_true", help="estimate k3 on both devices (default: fixed at 0)")
+    parser.add_argument(
+        "--distortion",
+        type=_distortion,
+        default="auto",
+        metavar="MODEL",
+        help="distortion terms to estimate: auto (default: chosen per device from the data, evidence in the "
+        f"file), one of {', '.join(_MODELS)} for both devices, or camera=MODEL,projector=MODEL",
+    )
+    parser.add_argument(
+        "--criterion",
+        choices=("aic", "bic"),
+        default="aic",
+        help="information criterion of the automatic choice (default aic)",
+    )
+    parser.add_argument(
+        "--next-pose",
+        action="store_true",
+        help="also advise where to hold the board next (a line and <out>.next_pose.png)",
+    )
     parser.add_argument(
         "--window", type=int, help="local homography half-window, camera px (default: 1.1 corner spacings)"
     )
@@ -84,7 +129,7 @@ def register(subparsers) -> None:
 
 def run(args) -> int:
     from ..io import save
-    from ..pipelines import calibrate_procam, procam_figure_paths
+    from ..pipelines import calibrate_procam, next_pose_figure_path, procam_figure_paths
 
     check_import_options(args)
     started = time.perf_counter()
@@ -105,7 +150,9 @@ def run(args) -> int:
     calibration = calibrate_procam(
         capture,
         camera=args.camera,
-        k3=args.k3,
+        distortion=args.distortion,
+        criterion=args.criterion,
+        next_pose=args.next_pose,
         window=args.window,
         corners=args.corners,
         dense_points=args.dense_points,
@@ -118,8 +165,10 @@ def run(args) -> int:
     extra = calibration.extra
     for note in extra["warnings"]:
         print(f"diffprocam calibrate procam: warning: {note}", file=sys.stderr)
-    paths = procam_figure_paths(figures)
-    progress(f"wrote {args.out}, {paths[0].name}, {paths[1].name} in {time.perf_counter() - started:.1f} s")
+    paths = procam_figure_paths(figures) + ((next_pose_figure_path(figures),) if args.next_pose else ())
+    progress(
+        f"wrote {args.out}, {', '.join(path.name for path in paths)} in {time.perf_counter() - started:.1f} s"
+    )
     if args.json:
         projector, std = calibration.projector, calibration.std["parameters"]
         summary = {"out": str(args.out), "views_used": sum(v["used"] for v in calibration.views),
@@ -128,8 +177,15 @@ def run(args) -> int:
                                  "cx": float(projector.cx), "cy": float(projector.cy)},
                    "std": {k: std[k] for k in ("projector.fx", "projector.cy", "camera.fx")},
                    "warnings": list(extra["warnings"]), "figures": [str(f) for f in paths]}  # fmt: skip
+        summary["distortion"] = extra["options"]["distortion"]
         if "cross_validation" in extra:
             summary["cross_validation_px"] = extra["cross_validation"]["held_out_projector_rms_px"]
+            if "difference" in extra["cross_validation"]:
+                summary["cross_validation_difference_ratio"] = extra["cross_validation"]["difference"][
+                    "median_ratio"
+                ]
+        if "next_pose" in extra:
+            summary["next_pose"] = extra["next_pose"]["advice"]
         if args.layout is not None:
             summary["skipped_views"] = [entry["view"] for entry in skipped]
         print(json.dumps(summary))

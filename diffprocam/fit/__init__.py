@@ -34,6 +34,11 @@ from ._lm import BlockProblem as BlockProblem
 from ._lm import LeastSquaresResult as LeastSquaresResult
 from ._lm import make_block_problem as make_block_problem
 from ._lm import solve_block_least_squares as solve_block_least_squares
+from ._model_selection import DISTORTION_MODELS as DISTORTION_MODELS
+from ._model_selection import ModelSelection as ModelSelection
+from ._model_selection import select_distortion as select_distortion
+from ._next_best_pose import NextBestPose as NextBestPose
+from ._next_best_pose import next_best_pose as next_best_pose
 from ._parameters import PoseParameters as PoseParameters
 from ._parameters import parameter_names as parameter_names
 from ._procam import PARAMETER_NAMES as PARAMETER_NAMES
@@ -69,4 +74,9 @@ from ._trifocal_rig import TrifocalRig as TrifocalRig
 from ._trifocal_rig import calibrate_trifocal_rig as calibrate_trifocal_rig
 from ._trifocal_rig import fit_ellipse as fit_ellipse
 from ._trifocal_rig import spotlight_ellipse as spotlight_ellipse
+from ._uncertainty import CrossValidationDifference as CrossValidationDifference
+from ._uncertainty import UncertaintyMaps as UncertaintyMaps
+from ._uncertainty import cross_validation_difference as cross_validation_difference
+from ._uncertainty import mapping_uncertainty_maps as mapping_uncertainty_maps
+from ._uncertainty import monte_carlo_procam as monte_carlo_procam
 from ._zhang import DegenerateViewsError as DegenerateViewsError

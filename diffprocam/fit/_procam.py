@@ -50,11 +50,21 @@ from jaxtyping import Float
 from ..models import Camera, Projector, RigidTransform, so3_exp, so3_log
 from ._camera_calibration import CameraModelOptions, initial_estimate
 from ._lm import LeastSquaresResult, make_block_problem, solve_block_least_squares
+from ._model_selection import (
+    CRITERIA,
+    DISTORTION_MODELS,
+    FULL_MODEL,
+    ModelSelection,
+    check_distortion_model,
+    select_distortion,
+)
 from ._parameters import PoseParameters, parameter_names, split_skew
 from ._robust import HuberLoss
 from ._view_padding import pad_blocks, pad_views
 
 _DENSE_BUCKET = 256
+START_MODEL = "k1k2p1p2"
+"""The first pass's distortion model on a device whose model is chosen from the data."""
 
 
 class _RigParameters(eqx.Module):
@@ -91,9 +101,11 @@ class ProcamOptions:
     """What the procam bundle adjustment estimates.
 
     **Fields:**
-    - ``fix_k3``: keep ``k3 = 0`` on both devices (default: a 6th-order term on 9 views overfits; the
-      upstream OpenCV result of the bundled real data has a projector ``k3 = −24``).
-    - ``zero_tangent``: keep ``p1 = p2 = 0`` on both devices.
+    - ``distortion``: which of each device's ``(k1, k2, p1, p2, k3)`` are estimated: ``"auto"`` (default:
+      chosen per device from the data, :mod:`diffprocam.fit._model_selection`), a model name of
+      :data:`~diffprocam.fit.DISTORTION_MODELS` for both devices (``"k1k2p1p2"``: ``k3`` held at 0), or
+      ``{"camera": ..., "projector": ...}`` per device (a device left out is ``"auto"``).
+    - ``criterion``: the information criterion of the selection, ``"aic"`` (default) or ``"bic"``.
     - ``fix_camera``: keep the camera's intrinsics and distortion at the given camera (``--camera``).
     - ``fix_projector``: keep the projector's intrinsics and distortion at their initial value.
     - ``priors``: ``{name: (mean, std)}`` Gaussian priors on parameters named as in
@@ -105,8 +117,8 @@ class ProcamOptions:
     - ``dense_huber``: Huber threshold of the dense points' residuals, in units of their σ.
     """
 
-    fix_k3: bool = True
-    zero_tangent: bool = False
+    distortion: str | dict = "auto"
+    criterion: str = "aic"
     fix_camera: bool = False
     fix_projector: bool = False
     priors: dict = dataclasses.field(default_factory=dict)
@@ -116,21 +128,43 @@ class ProcamOptions:
     dense_gate_px: float = 2.0
     dense_huber: float = 3.0
 
-    def free_mask(self, rig: _RigParameters) -> _RigParameters:
-        """Which of the fit's parameters ``rig`` are estimated: a pytree shaped as ``rig``, a boolean per
-        intrinsic and per ``dist`` element."""
-        dist = np.ones(5, bool)
-        dist[2:4] = not self.zero_tangent
-        dist[4] = not self.fix_k3
+    def __post_init__(self):
+        for device, model in self.forced_models().items():
+            if model != "auto":
+                check_distortion_model(model, f"{device} distortion model")
+        if self.criterion not in CRITERIA:
+            raise ValueError(f"criterion: expected one of {', '.join(CRITERIA)}, got {self.criterion!r}")
 
-        def device(model, fixed):
+    def forced_models(self) -> dict:
+        """``{"camera": name or "auto", "projector": name or "auto"}`` as the options ask."""
+        if isinstance(self.distortion, str):
+            return {"camera": self.distortion, "projector": self.distortion}
+        unknown = set(self.distortion) - {"camera", "projector"}
+        if unknown:
+            raise ValueError(f"distortion: expected the devices camera and projector, got {sorted(unknown)}")
+        return {device: self.distortion.get(device, "auto") for device in ("camera", "projector")}
+
+    def selected_devices(self) -> tuple[str, ...]:
+        """The devices whose distortion model is chosen from the data (not forced, not fixed)."""
+        fixed = {"camera": self.fix_camera, "projector": self.fix_projector}
+        return tuple(d for d, m in self.forced_models().items() if m == "auto" and not fixed[d])
+
+    def free_mask(self, rig: _RigParameters, models: dict | None = None) -> _RigParameters:
+        """Which of the fit's parameters ``rig`` are estimated: a pytree shaped as ``rig``, a boolean per
+        intrinsic and per ``dist`` element. ``models``: ``{device: model name}`` (default: the forced
+        models, and for a device left to the selection the conventional start ``k1k2p1p2``, which the
+        first pass fits)."""
+        models = {d: (START_MODEL if m == "auto" else m) for d, m in self.forced_models().items()} | (
+            models or {}
+        )
+
+        def device(model, fixed, name):
             free = jax.tree_util.tree_map(lambda _: not fixed, model)
-            return eqx.tree_at(lambda c: c.dist, free, dist & (not fixed))
+            return eqx.tree_at(lambda c: c.dist, free, np.asarray(DISTORTION_MODELS[name]) & (not fixed))
 
         T = jax.tree_util.tree_map(lambda _: True, rig.T)
-        return _RigParameters(
-            device(rig.camera, self.fix_camera), device(rig.projector, self.fix_projector), T
-        )
+        return _RigParameters(device(rig.camera, self.fix_camera, models["camera"]),
+                              device(rig.projector, self.fix_projector, models["projector"]), T)  # fmt: skip
 
 
 @dataclasses.dataclass(frozen=True)
@@ -145,12 +179,17 @@ class ProcamCalibration:
     - ``rms_px``: ``{"camera": …, "projector": …}`` reprojection RMS over all corners (unweighted).
     - ``view_rms``: ``(m, 2)`` per view, camera and projector.
     - ``residuals_camera``, ``residuals_projector``: ``(m, n, 2)`` errors (NaN where not observed).
-    - ``sigma_px``: noise estimates used for the weights (RMS of the 2-D error): ``"camera"``,
-      ``"projector"`` (corners) and, with dense points, ``"dense"``.
+    - ``sigma_px``: noise estimates used for the weights (RMS of the 2-D error, corrected for the
+      degrees of freedom the fit takes, ``RMS / sqrt(1 − P/N)``): ``"camera"``, ``"projector"``
+      (corners) and, with dense points, ``"dense"``.
     - ``warnings``: plain-language warnings (weak geometry, outlier views, non-convergence).
     - ``converged``, ``iterations``.
     - ``dense_used``: ``(m,)`` dense points per view that entered the fit (after the gate; zeros
       without dense points); ``rms_dense_px``: their RMS error (NaN without).
+    - ``distortion_models``: ``{"camera": name, "projector": name}`` of
+      :data:`~diffprocam.fit.DISTORTION_MODELS`, the terms the fit estimated;
+      ``model_selection``: the evidence for them (:class:`~diffprocam.fit.ModelSelection`; ``None``
+      when both were forced or fixed).
     """
 
     camera: Camera
@@ -170,6 +209,8 @@ class ProcamCalibration:
     iterations: int
     dense_used: np.ndarray | None = None
     rms_dense_px: float = float("nan")
+    distortion_models: dict = dataclasses.field(default_factory=dict)
+    model_selection: ModelSelection | None = None
 
 
 def _procam_residuals(rig: _RigParameters, pose: PoseParameters, data):
@@ -200,6 +241,15 @@ def _procam_dense_residuals(rig: _RigParameters, pose: PoseParameters, data):
 
 
 _all_dense_errors = jax.jit(jax.vmap(_dense_errors, in_axes=(None, 0, 0, 0)))
+
+
+def _as_views(boards, camera_corners, projector_corners):
+    """The views as float64 ``(n, 3)``, ``(n, 2)``, ``(n, 2)`` arrays, and where each projector corner
+    decoded."""
+    boards = [np.asarray(b, np.float64).reshape(-1, 3) for b in boards]
+    cam_corners = [np.asarray(c, np.float64).reshape(-1, 2) for c in camera_corners]
+    proj_corners = [np.asarray(p, np.float64).reshape(-1, 2) for p in projector_corners]
+    return boards, cam_corners, proj_corners, [np.all(np.isfinite(p), axis=1) for p in proj_corners]
 
 
 def _average_pose(Rs: np.ndarray, ts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -399,10 +449,7 @@ def calibrate_procam(
     """
     if camera is None and options.fix_camera:
         raise ValueError("fix_camera needs a calibrated camera (pass camera=, or --camera camera.json)")
-    boards = [np.asarray(b, np.float64).reshape(-1, 3) for b in boards]
-    cam_corners = [np.asarray(c, np.float64).reshape(-1, 2) for c in camera_corners]
-    proj_corners = [np.asarray(p, np.float64).reshape(-1, 2) for p in projector_corners]
-    proj_ok = [np.all(np.isfinite(p), axis=1) for p in proj_corners]
+    boards, cam_corners, proj_corners, proj_ok = _as_views(boards, camera_corners, projector_corners)
     shared0, constants, poses0 = _initial(
         boards, cam_corners, proj_corners, proj_ok, camera_size, projector_size, camera
     )
@@ -412,7 +459,8 @@ def calibrate_procam(
     weights = np.ones(2)
     result = _solve(obs, shared0, constants, poses0, free, weights, options.priors, max_steps=max_steps)
     r_cam, r_proj = _split_residuals(result, obs, weights)
-    sigma = {"camera": float(_rms(r_cam)), "projector": float(_rms(r_proj))}
+    dof = _dof_fraction(obs, free)
+    sigma = {"camera": float(_rms(r_cam)) / dof, "projector": float(_rms(r_proj)) / dof}
     dense_used, rms_dense, dense_mask = None, float("nan"), None
     if dense is not None:
         if len(dense) != obs.m:
@@ -421,7 +469,12 @@ def calibrate_procam(
         dense_mask, sigma["dense"] = _dense_gate(
             obs, eqx.combine(result.shared, constants), result.blocks, options
         )
-    if options.reweight or dense is not None:
+    selecting = options.selected_devices()
+    models = {d: (START_MODEL if m == "auto" else m) for d, m in options.forced_models().items()}
+    if selecting:
+        models |= {device: FULL_MODEL for device in selecting}
+        free = options.free_mask(shared0, models)
+    if options.reweight or dense is not None or selecting:
         keys = ("camera", "projector", "dense") if dense is not None else ("camera", "projector")
         if not options.reweight:
             sigma_w = np.ones(len(keys))
@@ -430,7 +483,26 @@ def calibrate_procam(
         weights = 1.0 / np.maximum(sigma_w, 1e-6)
         result = _solve(obs, result.shared, constants, result.blocks, free, weights, options.priors,
                         dense_mask=dense_mask, huber=options.dense_huber, max_steps=max_steps)  # fmt: skip
-        r_cam, r_proj = _split_residuals(result, obs, weights)
+    selection = None
+    if selecting:
+        n_residuals = int(2 * (obs.cam_mask.sum() + obs.proj_mask.sum()))
+        if dense_mask is not None:
+            n_residuals += int(2 * dense_mask.sum())
+        theta = np.asarray(jax.flatten_util.ravel_pytree(result.shared)[0])
+        selection = select_distortion(theta, np.asarray(result.shared_cov), PARAMETER_NAMES, selecting,
+                                      n_residuals, options.criterion)  # fmt: skip
+        chosen = models | selection.chosen
+        delta = 0.0
+        if chosen != models:
+            full_cost, full_sigma2 = float(result.cost), float(result.sigma2)
+            free = options.free_mask(shared0, chosen)
+            start = _restrict_distortion(result.shared, chosen)
+            result = _solve(obs, start, constants, result.blocks, free, weights, options.priors,
+                            dense_mask=dense_mask, huber=options.dense_huber, max_steps=max_steps)  # fmt: skip
+            delta = 2.0 * (float(result.cost) - full_cost) / full_sigma2
+        selection = dataclasses.replace(selection, delta_chi2_refit=delta)
+        models = chosen
+    r_cam, r_proj = _split_residuals(result, obs, weights)
     if dense is not None:
         rig = eqx.combine(result.shared, constants)
         errors = np.asarray(_all_dense_errors(rig, result.blocks, obs.dense_cam, obs.dense_proj))
@@ -440,9 +512,26 @@ def calibrate_procam(
             float(np.sqrt(np.mean(np.sum(errors[: obs.m][used] ** 2, axis=-1)))) if used.any() else np.nan
         )
     calibration = _package(result, constants, obs, r_cam, r_proj, sigma, options)
+    calibration = dataclasses.replace(calibration, distortion_models=models, model_selection=selection)
     if dense is None:
         return calibration
     return dataclasses.replace(calibration, dense_used=dense_used, rms_dense_px=rms_dense)
+
+
+def _dof_fraction(obs: _Observations, free: _RigParameters) -> float:
+    """``sqrt(1 − P/N)``: the RMS residual of a fit of ``P`` parameters to ``N`` scalar residuals is that
+    fraction of the noise (to first order, the residuals live in ``N − P`` dimensions), shared out
+    between the devices in proportion to their residual counts."""
+    n = 2.0 * (obs.cam_mask.sum() + obs.proj_mask.sum())
+    p = sum(float(np.sum(leaf)) for leaf in jax.tree_util.tree_leaves(free)) + 6.0 * obs.m
+    return float(np.sqrt(max(1.0 - p / n, 0.1)))
+
+
+def _restrict_distortion(shared: _RigParameters, models: dict) -> _RigParameters:
+    """``shared`` with the distortion terms that ``models`` do not estimate set to zero."""
+    keep = {d: jnp.asarray(DISTORTION_MODELS[m], float) for d, m in models.items()}
+    return eqx.tree_at(lambda r: (r.camera.dist, r.projector.dist), shared,
+                       (shared.camera.dist * keep["camera"], shared.projector.dist * keep["projector"]))  # fmt: skip
 
 
 def _dense_gate(obs: _Observations, rig: _RigParameters, poses: PoseParameters, options: ProcamOptions):
@@ -516,23 +605,11 @@ def cross_validate(
     measures how well the calibration maps camera observations to projector pixels on data it has not
     seen: the number to trust.
     """
-    boards = [np.asarray(b, np.float64).reshape(-1, 3) for b in boards]
-    cam_corners = [np.asarray(c, np.float64).reshape(-1, 2) for c in camera_corners]
-    proj_corners = [np.asarray(p, np.float64).reshape(-1, 2) for p in projector_corners]
-    proj_ok = [np.all(np.isfinite(p), axis=1) for p in proj_corners]
+    boards, cam_corners, proj_corners, proj_ok = _as_views(boards, camera_corners, projector_corners)
     obs = _Observations(boards, cam_corners, proj_corners, proj_ok, dense)
     if obs.m < 3:
         raise ValueError(f"cross-validation needs at least 3 views, got {obs.m}")
-    s = calibration.sigma_px
-    keys = ("camera", "projector", "dense") if dense is not None else ("camera", "projector")
-    weights = 1.0 / np.maximum(np.array([s[k] for k in keys]) / np.sqrt(2.0), 1e-6)
-    if not options.reweight:
-        weights = np.ones(len(keys))
-    poses = pad_blocks(PoseParameters.from_vector(calibration.T_camera_board), obs.m_pad)
-    shared, constants = _calibrated_rig(calibration)
-    rig = eqx.combine(shared, constants)
-    dense_mask = _dense_gate(obs, rig, poses, options)[0] if dense is not None else None
-    free = options.free_mask(shared)
+    weights, poses, shared, constants, dense_mask, free = _refit_setup(obs, calibration, options, dense)
     fixed = jax.tree_util.tree_map(lambda _: False, free)
     errors = np.full(obs.m, np.nan)
     for i in range(obs.m):
@@ -551,6 +628,23 @@ def cross_validate(
         e = (pred - obs.proj[i])[obs.proj_mask[i] > 0]
         errors[i] = float(np.sqrt(np.mean(np.sum(e**2, axis=1))))
     return errors
+
+
+def _refit_setup(obs: _Observations, calibration: ProcamCalibration, options: ProcamOptions, dense):
+    """What a refit of ``calibration`` on a subset of its views starts from: the noise weights of the
+    final pass, the board poses (padded), the shared parameters and constants, the dense points' gate
+    and the free mask of the calibration's lens models."""
+    s = calibration.sigma_px
+    keys = ("camera", "projector", "dense") if dense is not None else ("camera", "projector")
+    weights = 1.0 / np.maximum(np.array([s[k] for k in keys]) / np.sqrt(2.0), 1e-6)
+    if not options.reweight:
+        weights = np.ones(len(keys))
+    poses = pad_blocks(PoseParameters.from_vector(calibration.T_camera_board), obs.m_pad)
+    shared, constants = _calibrated_rig(calibration)
+    rig = eqx.combine(shared, constants)
+    dense_mask = _dense_gate(obs, rig, poses, options)[0] if dense is not None else None
+    free = options.free_mask(shared, calibration.distortion_models or None)
+    return weights, poses, shared, constants, dense_mask, free
 
 
 @jax.jit
@@ -588,10 +682,22 @@ def projector_uncertainty_map(
     point falls outside the camera image. Small in the middle of the calibrated volume, growing towards
     the corners the boards never covered: where to expect the warp to drift.
     """
-    proj, cam, T = calibration.projector, calibration.camera, calibration.T_projector_camera
     if depth_m is None:
+        T = calibration.T_projector_camera
         board_centres = calibration.T_camera_board[:, 3:] @ np.asarray(T.R).T + np.asarray(T.t)
         depth_m = float(np.median(board_centres[:, 2]))
+    (h, w), uv_c, z_c, inside = projector_grid(calibration, depth_m, step_px)
+    shared, constants = _calibrated_rig(calibration)
+    sigma = np.asarray(_mapping_std(shared, constants, jnp.asarray(calibration.cov), jnp.asarray(uv_c),
+                                    jnp.asarray(z_c)))  # fmt: skip
+    return np.where(inside, sigma, np.nan).reshape(h, w)
+
+
+def projector_grid(calibration: ProcamCalibration, depth_m: float, step_px: int):
+    """The camera pixels and depths of the points that a grid of projector pixels (every ``step_px``)
+    lights at projector z-depth ``depth_m``, by ``calibration``: ``((h, w), uv_c (h·w, 2), z_c (h·w,),
+    inside (h·w,))``, ``inside`` where the point falls inside the camera image."""
+    proj, cam, T = calibration.projector, calibration.camera, calibration.T_projector_camera
     us = np.arange(step_px / 2, proj.width, step_px)
     vs = np.arange(step_px / 2, proj.height, step_px)
     grid = np.stack(np.meshgrid(us, vs), axis=-1).reshape(-1, 2)
@@ -601,7 +707,4 @@ def projector_uncertainty_map(
     inside = (
         (uv_c[:, 0] >= 0) & (uv_c[:, 0] <= cam.width - 1) & (uv_c[:, 1] >= 0) & (uv_c[:, 1] <= cam.height - 1)
     )
-    shared, constants = _calibrated_rig(calibration)
-    sigma = np.asarray(_mapping_std(shared, constants, jnp.asarray(calibration.cov), jnp.asarray(uv_c),
-                                    jnp.asarray(p[:, 2])))  # fmt: skip
-    return np.where(inside, sigma, np.nan).reshape(len(vs), len(us))
+    return (len(vs), len(us)), uv_c, p[:, 2], inside

@@ -25,6 +25,7 @@ from ._fit_trifocal import fit_trifocal as fit_trifocal
 from ._images import CaptureImageError as CaptureImageError
 from ._images import read_grey as read_grey
 from ._images import read_view_images as read_view_images
+from ._procam_figures import next_pose_figure_path as next_pose_figure_path
 from ._procam_figures import procam_figure_paths as procam_figure_paths
 from ._procam_figures import write_procam_figures as write_procam_figures
 from ._refine import FrameError as FrameError

@@ -6,8 +6,13 @@ bias), Gray-code decoding refined by phase shift where the capture has it (:func
 projector pixels of the corners by local homographies with RANSAC
 (:func:`diffprocam.fit.projector_corners`), optionally dense board points
 (:func:`diffprocam.fit.dense_board_points`); then one joint bundle adjustment of both devices and every
-board pose (:func:`diffprocam.fit.calibrate_procam`), its covariance, and the projector-space
-uncertainty of the camera pixel + depth → projector pixel mapping.
+board pose (:func:`diffprocam.fit.calibrate_procam`) with each device's distortion model chosen from
+the data (:mod:`diffprocam.fit._model_selection`), its covariance, and the projector-space uncertainty
+of the camera pixel + depth → projector pixel mapping at three depths
+(:func:`diffprocam.fit.mapping_uncertainty_maps`). On request, the leave-one-view-out error and the
+mapping difference of two calibrations from disjoint halves of the views against their uncertainties
+(:func:`diffprocam.fit.cross_validation_difference`), and where to hold the board next
+(:func:`diffprocam.fit.next_best_pose`).
 """
 
 import pathlib
@@ -22,10 +27,12 @@ from ..fit import (
     PARAMETER_NAMES,
     ProcamOptions,
     cross_validate,
+    cross_validation_difference,
     default_half_window,
     dense_board_points,
+    mapping_uncertainty_maps,
+    next_best_pose,
     projector_corners,
-    projector_uncertainty_map,
     refine_chessboard_corners,
 )
 from ..fit import calibrate_procam as bundle_adjust_procam
@@ -77,12 +84,14 @@ def calibrate_procam(
     capture: str | pathlib.Path,
     *,
     camera: Camera | Calibration | str | pathlib.Path | None = None,
-    k3: bool = False,
+    distortion: str | dict = "auto",
+    criterion: str = "aic",
     window: int | None = None,
     corners: str = "xjunction",
     dense_points: bool | None = None,
     min_contrast: float = 3.0,
     cross_validation: bool = False,
+    next_pose: bool = False,
     figures: str | pathlib.Path | None = None,
     progress: Callable[[str], None] | None = None,
 ) -> Calibration:
@@ -93,7 +102,11 @@ def calibrate_procam(
       pose); the board is read from its manifest.
     - ``camera``: a calibrated camera (a :class:`~diffprocam.models.Camera`, a calibration, or a file
       :func:`diffprocam.load` reads), whose intrinsics are then kept fixed.
-    - ``k3``: estimate the 6th-order radial term on both devices (default: fixed at 0).
+    - ``distortion``: which distortion terms each device estimates: ``"auto"`` (default: chosen per
+      device by ``criterion``, the evidence in ``extra["model_selection"]``), a model of
+      :data:`~diffprocam.fit.DISTORTION_MODELS` for both (``"k1k2p1p2"``: ``k3`` held at 0, the
+      convention of earlier releases), or ``{"camera": ..., "projector": ...}``.
+    - ``criterion``: ``"aic"`` or ``"bic"`` (:func:`~diffprocam.fit.select_distortion`).
     - ``window``: half-window of the local homographies, camera px (default: :func:`auto_window`).
     - ``corners``: ``"xjunction"`` (blurred X-junction fit after cornerSubPix, unbiased) or
       ``"subpix"`` (OpenCV's cornerSubPix alone).
@@ -101,9 +114,12 @@ def calibrate_procam(
       the capture has phase-shift images, whose codes are sub-pixel; integer Gray codes of neighbouring
       pixels share one quantisation pattern and add no independent information).
     - ``min_contrast``: smallest bit contrast that decodes, 8-bit grey levels.
-    - ``cross_validation``: also the leave-one-view-out prediction error of the projector corners.
+    - ``cross_validation``: also the leave-one-view-out prediction error of the projector corners and,
+      with at least 4 views, the mapping difference of the calibrations from the even and the odd
+      views against the sum of their uncertainties (``extra["cross_validation"]``).
+    - ``next_pose``: also advise where to hold the board next (``extra["next_pose"]``).
     - ``figures``: a path prefix; when given, ``<prefix>.uncertainty.png`` and ``<prefix>.residuals.png``
-      are written (:func:`write_procam_figures`).
+      are written, and ``<prefix>.next_pose.png`` with ``next_pose`` (:func:`write_procam_figures`).
     - ``progress``: called with one line of text per step.
 
     **Returns:** the :class:`~diffprocam.io.Calibration` that :func:`diffprocam.save` writes, with
@@ -116,6 +132,7 @@ def calibrate_procam(
     say = progress or (lambda text: None)
     if corners not in CORNER_METHODS:
         raise ValueError(f"corners: expected one of {', '.join(CORNER_METHODS)}, got {corners!r}")
+    options = ProcamOptions(distortion=distortion, criterion=criterion, fix_camera=camera is not None)
     capture = pathlib.Path(capture)
     manifest = load(capture)
     if not isinstance(manifest, CaptureManifest):
@@ -174,7 +191,6 @@ def calibrate_procam(
     if camera is not None and camera.size != camera_size:
         raise CaptureError(f"--camera: calibrated for {camera.size[0]}x{camera.size[1]}, images are "
                            f"{camera_size[0]}x{camera_size[1]}")  # fmt: skip
-    options = ProcamOptions(fix_k3=not k3, fix_camera=camera is not None)
     projector_size = (manifest.projector_width, manifest.projector_height)
     with_dense = " with dense board points" if dense is not None else " (corners only, no dense board points)"
     say(f"bundle adjustment of {len(boards)} views{with_dense} ...")
@@ -186,13 +202,26 @@ def calibrate_procam(
                  if dense is not None else "")  # fmt: skip
     say(f"RMS camera {result.rms_px['camera']:.3f} px, projector {result.rms_px['projector']:.3f} px"
         f"{dense_rms} ({result.iterations} iterations)")  # fmt: skip
-    cv_errors = None
+    if result.model_selection is not None:
+        for line in result.model_selection.lines():
+            say(line)
+    cv_errors = difference = None
     if cross_validation:
         if len(boards) < 3:
             raise CaptureError("--cross-validate needs at least 3 views with the board found")
         say("leave-one-view-out cross-validation ...")
         cv_errors = cross_validate(boards, cam_corners, proj_corners, result, options, dense=dense)
         say(f"held-out projector corners: RMS {np.sqrt(np.nanmean(cv_errors**2)):.3f} px")
+        if len(boards) >= 4:
+            difference = cross_validation_difference(
+                boards, cam_corners, proj_corners, result, options, dense=dense
+            )
+            summary = difference.to_json()
+            say(f"two calibrations from disjoint views ({len(difference.views[0])} + {len(difference.views[1])}): "
+                f"mapping difference {summary['median_difference_px'][1]:.3f} px against their joint 1σ "
+                f"{summary['median_sigma_px'][1]:.3f} px at {difference.depths_m[1]:.2f} m (median ratio over "
+                f"three depths {difference.ratio:.2f}; about 0.8 when the models are right, well above 1 with "
+                "model error)")  # fmt: skip
     used = iter(range(len(names)))
     for entry in views:
         if entry["used"]:
@@ -205,19 +234,32 @@ def calibrate_procam(
                                        "tvec": result.T_camera_board[i, 3:].tolist()}  # fmt: skip
             if cv_errors is not None:
                 entry["held_out_projector_rms_px"] = float(cv_errors[i])
-    say("uncertainty map ...")
+    say("uncertainty maps ...")
     step = max(4, manifest.projector_width // 64)
-    umap = projector_uncertainty_map(result, step_px=step)
+    maps = mapping_uncertainty_maps(result, step_px=step)
+    middle = maps.sigma_px[1]
     std = {"parameters": dict(result.std), "T_projector_camera_units": "rvec radians, t metres",
-           "mapping_px": {"median": float(np.nanmedian(umap)), "max": float(np.nanmax(umap))}}  # fmt: skip
+           "mapping_px": {"median": float(np.nanmedian(middle)), "max": float(np.nanmax(middle)),
+                          "depth_m": float(maps.depths_m[1]), "maps": maps.to_json()}}  # fmt: skip
     extra = {"warnings": list(result.warnings), "noise_sigma_px": result.sigma_px,
-             "options": {"fix_k3": options.fix_k3, "fix_camera": options.fix_camera, "window_px": window,
-                         "corners": corners, "dense_points": dense is not None},
+             "options": {"distortion": dict(result.distortion_models), "fix_camera": options.fix_camera,
+                         "window_px": window, "corners": corners, "dense_points": dense is not None},
              "parameter_names": list(PARAMETER_NAMES), "covariance": result.cov.tolist()}  # fmt: skip
+    if result.model_selection is not None:
+        extra["model_selection"] = result.model_selection.to_json()
     if cv_errors is not None:
         extra["cross_validation"] = {"held_out_projector_rms_px": float(np.sqrt(np.nanmean(cv_errors**2))),
                                      "per_view_px": [float(e) for e in cv_errors]}  # fmt: skip
+        if difference is not None:
+            extra["cross_validation"]["difference"] = difference.to_json()
+    advice = None
+    if next_pose:
+        advice = next_best_pose(result, board_points, options)
+        say(advice.advice)
+        extra["next_pose"] = {"advice": advice.advice, "rms_sigma_px": list(advice.rms_sigma_px),
+                              "T_camera_board": np.asarray(advice.T_camera_board.matrix()).tolist(),
+                              "corners_camera_px": advice.corners_camera.tolist()}  # fmt: skip
     if figures is not None:
-        write_procam_figures(figures, result, umap)
+        write_procam_figures(figures, result, maps, difference, advice)
     return Calibration(result.camera, result.projector, result.T_projector_camera, rms_px=result.rms_px,
                        std=std, views=views, extra=extra)  # fmt: skip

@@ -38,6 +38,8 @@ from ._imaging import render_procam as render_procam
 from ._imaging import shade as shade
 from ._imaging import trace_geometry as trace_geometry
 from ._imaging import trace_procam_geometry as trace_procam_geometry
+from ._lens_rigs import LENS_RIGS as LENS_RIGS
+from ._lens_rigs import lens_procam_rig as lens_procam_rig
 from ._motion import MovingScene as MovingScene
 from ._rigs import RgbdRig as RgbdRig
 from ._rigs import board_scene as board_scene
