@@ -23,8 +23,11 @@ _COMMAND_MODULES = (
     "decode",
     "capture",
     "touch",
+    "track",
+    "spotlight",
     "live",
     "demo",
+    "refine",
 )
 
 

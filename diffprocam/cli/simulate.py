@@ -13,12 +13,16 @@ examples:
   diffprocam simulate procam --out capture/ --views 9 --seed 0
   diffprocam calibrate procam capture/ --out rig.json        # compare with capture/truth.json
   diffprocam simulate rgbd --out seq/ --frames 60 --seed 1
+  diffprocam simulate refine --out frames/
 
 procam renders a calibration board held in --views poses (0.5-1 m, tilted up to 35 deg, whole sheet
 inside the camera and the projector) lit by each image of a pattern set (the project's Gray code, or
 the images described by --patterns DIR/patterns.json) on the default 1280x960 camera + 1280x800
 projector rig, and writes a diffprocam.capture/1 set (capture.json, view_XX/<pattern file>.png) and
 truth.json (diffprocam.calibration/1 of the true rig; the board pose of every view in "views").
+refine renders frames of 1/f-noise content projected onto a table with boxes (640x480 RGB-D camera,
+1280x800 projector): NNN/projector.png, NNN/camera.png, NNN/depth.png, truth.json and stale.json (the
+projector bumped by --bump-deg and --bump-mm, its focal length 1 % off), the input of `diffprocam refine`.
 rgbd renders a ball, a box and a person-sized cylinder moving in front of a wall on a Kinect-v2-like
 depth camera: depth/NNNNNN.png (uint16 millimetres, 0 = no measurement), colour/NNNNNN.png
 (1920x1080), registered/NNNNNN.png (colour on the depth pixels) and truth.json.
@@ -60,6 +64,36 @@ def register(subparsers) -> None:
     rgbd.add_argument("--seed", type=int, default=0, help="object paths and noise (default 0)")
     _common(rgbd, supersample=1)
     rgbd.set_defaults(handler=run_rgbd)
+    follow = kinds.add_parser(
+        "follow",
+        help="the person follower in closed loop on the simulated mobile robot (5 scripted walks)",
+        description="Drive the simulated mobile robot after a person on scripted walks past obstacles: depth "
+        "person tracker, follower on a 1 m target circle, laser corridor. Reports the distance error to the "
+        "circle, collisions and the time without a track.",
+        epilog="example:\n  diffprocam simulate follow --walks 5 --json\n"
+        "--json prints one line: {\"walks\": [per walk], \"frames\", \"mean_distance_error_m\", \"collisions\", "
+        "\"min_clearance_m\", \"track_kept\", \"lost_track_s\"}.",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    follow.add_argument("--walks", type=int, default=5, help="how many of the 5 scripted walks (default 5)")
+    follow.add_argument("--scale", type=float, default=1.0, help="depth image scale (default 1: 512x424)")
+    follow.add_argument("--seed", type=int, default=0, help="depth noise (default 0)")
+    follow.add_argument("--json", action="store_true", help="print the summary as one JSON line")
+    follow.set_defaults(handler=run_follow)
+    refine = kinds.add_parser(
+        "refine",
+        help="frames of ordinary content on a table with boxes, a bumped stale.json and truth.json (for refine)",
+        epilog=EXAMPLE,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    refine.add_argument("--out", type=pathlib.Path, required=True, help="output frames folder")
+    refine.add_argument("--frames", type=int, default=4, help="content frames (default 4)")
+    refine.add_argument("--seed", type=int, default=0, help="scene, content, bump and noise (default 0)")
+    refine.add_argument("--scale", type=float, default=1.0, help="image size factor (default 1: 640x480 camera)")
+    refine.add_argument("--bump-deg", type=float, default=0.8, help="stale.json's projector rotation (default 0.8)")
+    refine.add_argument("--bump-mm", type=float, default=8.0, help="stale.json's projector shift (default 8)")
+    refine.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
+    refine.set_defaults(handler=run_refine)
 
 
 def _common(parser, supersample: int) -> None:
@@ -129,4 +163,39 @@ def run_rgbd(args) -> int:
         print(json.dumps({"out": str(args.out), "frames": args.frames}))
     else:
         print(f"wrote {args.frames} depth, colour and registered colour frames and truth.json to {args.out}")
+    return 0
+
+
+def run_refine(args) -> int:
+    from ..pipelines import simulate_refine_frames
+
+    output_path(args.out, folder=True)
+    if args.frames < 3:
+        raise CommandError(f"--frames: expected at least 3 frames, got {args.frames}")
+    summary = simulate_refine_frames(args.out, frames=args.frames, seed=args.seed, scale=args.scale,
+                                     bump_deg=args.bump_deg, bump_mm=args.bump_mm, progress=_say)  # fmt: skip
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        error = summary["stale_error_px"]
+        print(f"wrote {args.frames} frames, stale.json (mapping error {error['mean']:.1f} px mean) and truth.json "
+              f"to {args.out}")  # fmt: skip
+    return 0
+
+
+def run_follow(args) -> int:
+    from ..pipelines import simulate_follow
+
+    try:
+        summary, _ = simulate_follow(walks=args.walks, scale=args.scale, seed=args.seed, progress=_say)
+    except ValueError as error:
+        raise CommandError(f"--{error}") from None
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        for walk in summary["walks"]:
+            print(f"{walk['walk']}: distance error {walk['mean_distance_error_m']:.3f} m, "
+                  f"{walk['collisions']} collisions, track kept {100 * walk['track_kept']:.1f} %")  # fmt: skip
+        print(f"all: distance error {summary['mean_distance_error_m']:.3f} m, {summary['collisions']} collisions, "
+              f"track kept {100 * summary['track_kept']:.1f} %, {summary['lost_track_s']} s without a track")  # fmt: skip
     return 0

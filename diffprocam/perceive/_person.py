@@ -19,8 +19,13 @@ The paper's tracker, step by step, and where it is made robust:
    front does not capture the tracker.
 3. **Seed (eq. 9) and region growing.** Near the predicted centroid ``c``, the seed is the pixel whose
    depth is closest to the last depth, ``s = argmin_{[i,j] ∈ N} |d(i,j) − d_last|``; from it a region
-   grows over 4-connected pixels whose inverse depths differ by less than ``grow_tolerance`` (inverse
-   depth, because a Kinect's noise is nearly constant in it: one tolerance holds from 1 m to 4.5 m).
+   grows over 4-connected pixels whose depths differ by less than ``τ(z) = grow_step_m +
+   grow_step_quadratic · z²``: the steps between body parts (torso to legs, to neck: a few centimetres)
+   plus a margin for the sensor's noise, which grows with the square of the distance. The growing runs
+   on ``g(z) = ∫ dz / τ(z) = atan(z √(b/a)) / √(a b)`` (``a``, ``b`` the two coefficients), in which one
+   unit is that tolerance at every depth, so one fixed-range ``cv2.floodFill`` does it. Parts that the
+   growing cannot reach (a leg behind a depth edge, the head above a thin neck) stand on the same spot
+   of the floor: the region takes every point within ``body_radius_m`` of its footprint's median.
 4. **Verification by PCA.** The region's points are checked to be a person: upright (the principal
    axis of their covariance within ``max_tilt_deg`` of vertical), tall (``min_extent_m`` of height,
    the top between ``min_top_m`` and ``max_height_m`` unless cut by the image), narrow (the chest band
@@ -85,12 +90,14 @@ class PersonTrackerConfig:
     stride: int = 2
     min_valid_fraction: float = 0.02
     histogram_bin_m: float = 0.1
-    grow_tolerance: float = 0.012  # 1/m
+    grow_step_m: float = 0.07
+    grow_step_quadratic: float = 0.006  # 1/m
     seed_radius_m: float = 0.25
+    body_radius_m: float = 0.35
     max_candidates: int = 6
     min_points: int = 60
     max_tilt_deg: float = 25.0
-    min_extent_m: float = 0.8
+    min_extent_m: float = 0.6
     min_top_m: float = 1.25
     min_width_m: float = 0.16
     max_width_m: float = 0.8
@@ -105,7 +112,9 @@ class PersonTrackerConfig:
 
     def __post_init__(self):
         tilt = math.degrees(
-            math.acos(math.cos(math.radians(self.camera_pitch_deg)) * math.cos(math.radians(self.camera_roll_deg)))
+            math.acos(
+                math.cos(math.radians(self.camera_pitch_deg)) * math.cos(math.radians(self.camera_roll_deg))
+            )
         )
         if tilt >= 60.0:
             raise ValueError(
@@ -114,7 +123,9 @@ class PersonTrackerConfig:
                 "the tracker needs a camera that looks roughly horizontally"
             )
         if not self.camera_height_m > self.floor_clearance_m:
-            raise ValueError(f"camera_height_m: expected a height above the floor, got {self.camera_height_m}")
+            raise ValueError(
+                f"camera_height_m: expected a height above the floor, got {self.camera_height_m}"
+            )
         if self.stride < 1:
             raise ValueError(f"stride: expected a positive integer, got {self.stride}")
 
@@ -219,7 +230,12 @@ def seed_point(depth: np.ndarray, allowed: np.ndarray, centre, d_last: float, ra
     ``d_last``, among the ``allowed`` pixels; ``None`` when none is allowed there."""
     h, w = depth.shape
     i_c, j_c = int(round(centre[0])), int(round(centre[1]))
-    i0, i1, j0, j1 = max(i_c - radius, 0), min(i_c + radius + 1, h), max(j_c - radius, 0), min(j_c + radius + 1, w)
+    i0, i1, j0, j1 = (
+        max(i_c - radius, 0),
+        min(i_c + radius + 1, h),
+        max(j_c - radius, 0),
+        min(j_c + radius + 1, w),
+    )
     if i0 >= i1 or j0 >= j1:
         return None
     window = np.where(allowed[i0:i1, j0:j1], np.abs(depth[i0:i1, j0:j1] - d_last), np.inf)
@@ -229,14 +245,22 @@ def seed_point(depth: np.ndarray, allowed: np.ndarray, centre, d_last: float, ra
     return i0 + k // window.shape[1], j0 + k % window.shape[1]
 
 
-def grow_region(inverse_depth: np.ndarray, allowed: np.ndarray, seed, tolerance: float) -> np.ndarray:
+def tolerance_depth(depth: np.ndarray, step_m: float, quadratic: float) -> np.ndarray:
+    """``g(z) = atan(z √(b/a)) / √(a b)`` with ``a = step_m``, ``b = quadratic``: depth re-scaled so that a
+    step of one unit is a step of ``τ(z) = a + b z²`` metres at every depth (float32, 0 stays 0)."""
+    a, b = float(step_m), float(quadratic)
+    return (np.arctan(depth * math.sqrt(b / a)) / math.sqrt(a * b)).astype(np.float32)
+
+
+def grow_region(scaled_depth: np.ndarray, allowed: np.ndarray, seed, tolerance: float = 1.0) -> np.ndarray:
     """The 4-connected region of ``allowed`` pixels reachable from ``seed`` ``(i, j)`` through steps whose
-    inverse depths differ by at most ``tolerance`` (``cv2.floodFill`` with a floating range)."""
-    h, w = inverse_depth.shape
+    values differ by at most ``tolerance`` (``cv2.floodFill`` with a floating range; on
+    :func:`tolerance_depth`'s image one unit is the depth tolerance)."""
+    h, w = scaled_depth.shape
     mask = np.ones((h + 2, w + 2), np.uint8)
     mask[1:-1, 1:-1] = ~allowed
     flags = 4 | cv2.FLOODFILL_MASK_ONLY | (2 << 8)
-    cv2.floodFill(inverse_depth, mask, (int(seed[1]), int(seed[0])), 0, tolerance, tolerance, flags)
+    cv2.floodFill(scaled_depth, mask, (int(seed[1]), int(seed[0])), 0, tolerance, tolerance, flags)
     return mask[1:-1, 1:-1] == 2
 
 
@@ -275,7 +299,9 @@ def shape_failure(shape: BodyShape, config: PersonTrackerConfig, previous: BodyS
         return f"{shape.chest_width:.2f} m wide"
     if not shape.cut_top and shape.head_width > c.max_head_width_m:
         return f"no head ({shape.head_width:.2f} m wide at the top)"
-    if previous is not None and not (shape.cut_side or previous.cut_side or shape.cut_top != previous.cut_top):
+    if previous is not None and not (
+        shape.cut_side or previous.cut_side or shape.cut_top != previous.cut_top
+    ):
         change = abs(shape.extent - previous.extent) / max(previous.extent, 1e-6)
         if change > c.max_extent_change:
             return f"height changed by {100 * change:.0f} %"
@@ -296,7 +322,9 @@ class PersonTracker:
         self.camera = camera
         s = self.config.stride
         self.size = (int(camera.width), int(camera.height))
-        u, v = np.meshgrid(np.arange(0, camera.width, s, dtype=float), np.arange(0, camera.height, s, dtype=float))
+        u, v = np.meshgrid(
+            np.arange(0, camera.width, s, dtype=float), np.arange(0, camera.height, s, dtype=float)
+        )
         xy = np.asarray(camera.normalized_from_pixel(np.stack([u, v], axis=-1)), float)
         self._xy = xy.astype(np.float32)  # undistorted (x/z, y/z) of every stride-th pixel
         self._K = np.asarray(camera.K, float)
@@ -345,7 +373,10 @@ class PersonTracker:
                 f"{c.max_floor_tilt_deg:g}): check the camera's pitch and roll"
             )
         if abs(height - c.camera_height_m) > c.max_floor_shift_m:
-            return NO_FLOOR, f"the floor found is {height:.2f} m below the camera, not {c.camera_height_m:g} m"
+            return (
+                NO_FLOOR,
+                f"the floor found is {height:.2f} m below the camera, not {c.camera_height_m:g} m",
+            )
         self._R, self._h = level_rotation(normal), float(height)
         return "", ""
 
@@ -375,9 +406,16 @@ class PersonTracker:
         return normal, float(-(normal @ centroid))  # the camera (origin) lies above the plane
 
     # -- segmentation and verification -----------------------------------------------------------
-    def _candidate(self, allowed, depth, inverse, level, seed):
+    def _candidate(self, allowed, depth, scaled, level, seed):
         """Grow, measure and verify the region from ``seed``; ``(region, shape, failure)``."""
-        region = grow_region(inverse, allowed, seed, self.config.grow_tolerance)
+        grown = grow_region(scaled, allowed, seed)
+        if grown.sum() < self.config.min_points:
+            return grown, None, f"{int(grown.sum())} points"
+        # body parts the growing did not reach (a leg seen past a depth edge, the head above the neck)
+        # stand on the same spot of the floor: gather every point within body_radius_m of it
+        footprint = np.median(level[grown][:, [0, 2]], axis=0)
+        near = (level[..., 0] - footprint[0]) ** 2 + (level[..., 2] - footprint[1]) ** 2
+        region = grown | (allowed & (near < self.config.body_radius_m**2))
         pts = level[region]
         if len(pts) < self.config.min_points:
             return region, None, f"{len(pts)} points"
@@ -433,7 +471,9 @@ class PersonTracker:
         valid = np.isfinite(d) & (d > 0)
         d = np.where(valid, d, 0.0).astype(np.float32)
         if valid.mean() < c.min_valid_fraction:
-            return self._fault(NO_DEPTH, f"only {100 * valid.mean():.1f} % of the depth pixels hold a measurement")
+            return self._fault(
+                NO_DEPTH, f"only {100 * valid.mean():.1f} % of the depth pixels hold a measurement"
+            )
         points = np.concatenate([self._xy * d[..., None], d[..., None]], axis=-1)
         status, message = self._fit_floor(points)
         if status:
@@ -443,11 +483,11 @@ class PersonTracker:
         horizontal = np.hypot(level[..., 0], level[..., 2])
         allowed = valid & (heights > c.floor_clearance_m) & (heights < c.max_height_m + 0.3)
         allowed &= horizontal < c.max_range_m
-        inverse = np.where(valid, 1.0 / np.maximum(d, 1e-3), 0.0).astype(np.float32)
+        scaled = tolerance_depth(d, c.grow_step_m, c.grow_step_quadratic)
 
-        found = self._track(allowed, d, inverse, level, timestamp) if self._filter is not None else None
+        found = self._track(allowed, d, scaled, level, timestamp) if self._filter is not None else None
         if found is None:
-            found = self._initialise(allowed, d, inverse, level, timestamp)
+            found = self._initialise(allowed, d, scaled, level, timestamp)
         if found is not None:
             region, shape, z = found
             self._shape, self._last_seen = shape, timestamp
@@ -521,7 +561,7 @@ class PersonTracker:
         s = self.config.stride
         return (uv[1] / s, uv[0] / s), float(cam[2]), r
 
-    def _track(self, allowed, d, inverse, level, timestamp):
+    def _track(self, allowed, d, scaled, level, timestamp):
         """Seed at the prediction (eq. 9), grow, verify, gate."""
         predicted = self._predicted_pixel()
         if predicted is not None:
@@ -530,14 +570,14 @@ class PersonTracker:
             radius = max(int(self.config.seed_radius_m * float(self.camera.fx) / (s * max(r, 0.5))), 2)
             seed = seed_point(d, allowed, centre, d_last, radius)
             if seed is not None and abs(d[seed] - d_last) < 0.5:
-                region, shape, failure = self._candidate(allowed, d, inverse, level, seed)
+                region, shape, failure = self._candidate(allowed, d, scaled, level, seed)
                 if shape is not None and not failure and not shape_failure(shape, self.config, self._shape):
                     z = self._accept(region, shape, level, gate=True)
                     if z is not None:
                         return region, shape, z
-        return self._initialise(allowed, d, inverse, level, timestamp, gate=True)
+        return self._initialise(allowed, d, scaled, level, timestamp, gate=True)
 
-    def _initialise(self, allowed, d, inverse, level, timestamp, gate: bool = False):
+    def _initialise(self, allowed, d, scaled, level, timestamp, gate: bool = False):
         """Eqs. 6–8 and 9 on what is left, candidate after candidate, until one is a person."""
         c = self.config
         left = allowed.copy()
@@ -559,7 +599,7 @@ class PersonTracker:
             if seed is None:  # the centroid fell between objects: the nearest pixel of the near set
                 nearest = np.argmin((rows - centre[0]) ** 2 + (cols - centre[1]) ** 2)
                 seed = (rows[nearest], cols[nearest])
-            region, shape, failure = self._candidate(left, d, inverse, level, seed)
+            region, shape, failure = self._candidate(left, d, scaled, level, seed)
             if shape is not None and not failure:
                 z = self._accept(region, shape, level, gate=gate)
                 if z is not None:
