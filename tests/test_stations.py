@@ -20,7 +20,9 @@ SIDE = 0.08  # metres: the black square of the printed marker
 def _render(T_camera_marker: np.ndarray, marker_id: int = 7, supersample: int = 4) -> np.ndarray:
     cells = 6  # 4x4 bits + the black border; the printed white margin around it is one cell
     px = 60 * cells
-    marker = cv2.aruco.generateImageMarker(cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_4X4_50), marker_id, px)
+    marker = cv2.aruco.generateImageMarker(
+        cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_4X4_50), marker_id, px
+    )
     margin = px // cells
     sheet = cv2.copyMakeBorder(marker, margin, margin, margin, margin, cv2.BORDER_CONSTANT, value=255)
     metres_per_px = SIDE / px
@@ -44,8 +46,11 @@ def _pose(rvec, t) -> np.ndarray:
 
 @pytest.mark.parametrize(
     "rvec, t",
-    [([0.0, 0.0, 0.1], [0.02, -0.01, 0.55]), ([0.45, -0.2, 0.3], [-0.06, 0.04, 0.7]),
-     ([-0.6, 0.35, -1.2], [0.08, 0.05, 0.8])],  # fmt: skip
+    [
+        ([0.0, 0.0, 0.1], [0.02, -0.01, 0.55]),
+        ([0.45, -0.2, 0.3], [-0.06, 0.04, 0.7]),
+        ([-0.6, 0.35, -1.2], [0.08, 0.05, 0.8]),
+    ],  # fmt: skip
 )
 def test_station_pose_from_a_rendered_marker(rvec, t):
     truth = _pose(rvec, t)

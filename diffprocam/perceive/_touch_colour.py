@@ -24,7 +24,7 @@ class ColourTouchDetector:
     ``learning_rate``: MOG2's rate once learnt (small, so that a resting hand is not learnt away).
     """
 
-    def __init__(self, outlines: dict, shape, cover: float = 0.25, onset_frames: int = 2, learn_frames: int = 30,
+    def __init__(self, outlines: dict, shape, cover: float = 0.05, onset_frames: int = 2, learn_frames: int = 30,
                  skin_hsv=((0, 60, 60), (25, 200, 255)), learning_rate: float = 0.002):  # fmt: skip
         self.cover, self.onset_frames, self.learn_frames = cover, onset_frames, learn_frames
         self.skin_low, self.skin_high = (np.array(v, np.uint8) for v in skin_hsv)

@@ -130,7 +130,7 @@ class SectionEvents:
     def update(self, touches: dict) -> list[dict]:
         events = []
         now = {i: self.layout.section_at(xy) for i, xy in touches.items()}
-        for i, section in list(self.active.items()):
+        for i, section in sorted(self.active.items()):
             if now.get(i) != section:
                 events.append({"event": "release", "section": section, "touch": i})
                 del self.active[i]
