@@ -24,6 +24,7 @@ if TYPE_CHECKING:  # what type checkers and editors see; at run time, __getattr_
     from .pipelines import decode_capture as decode_capture
     from .pipelines import fit_direct as fit_direct
     from .pipelines import fit_trifocal as fit_trifocal
+    from .pipelines import refine as refine
     from .pipelines import simulate_procam_capture as simulate_procam_capture
     from .pipelines import simulate_rgbd_sequence as simulate_rgbd_sequence
     from .render import Warper as Warper
@@ -47,6 +48,7 @@ _LAZY = {
     "decode_capture": "diffprocam.pipelines",
     "fit_direct": "diffprocam.pipelines",
     "fit_trifocal": "diffprocam.pipelines",
+    "refine": "diffprocam.pipelines",
     "simulate_procam_capture": "diffprocam.pipelines",
     "simulate_rgbd_sequence": "diffprocam.pipelines",
 }

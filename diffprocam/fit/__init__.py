@@ -41,6 +41,12 @@ from ._next_best_pose import NextBestPose as NextBestPose
 from ._next_best_pose import next_best_pose as next_best_pose
 from ._parameters import PoseParameters as PoseParameters
 from ._parameters import parameter_names as parameter_names
+from ._photometric_refine import LevelReport as LevelReport
+from ._photometric_refine import PhotometricOptions as PhotometricOptions
+from ._photometric_refine import PhotometricRefinement as PhotometricRefinement
+from ._photometric_refine import eliminate_affine as eliminate_affine
+from ._photometric_refine import photometric_parameter_names as photometric_parameter_names
+from ._photometric_refine import refine_photometric as refine_photometric
 from ._procam import PARAMETER_NAMES as PARAMETER_NAMES
 from ._procam import ProcamCalibration as ProcamCalibration
 from ._procam import ProcamOptions as ProcamOptions
