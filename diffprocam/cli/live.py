@@ -16,6 +16,7 @@ examples:
   diffprocam live --source dir:recording --calib rig.json --sink window:1
   diffprocam live --source realsense --calib direct.json --sink video:out.mp4 --content spotlight
   diffprocam live --source ros --content topic --sink ros --calib direct.json   # the ROS 1 projector node
+  diffprocam live --refine --frames 400 --json           # knock the simulated projector, watch it recover
 
 --source: sim (the simulated Kinect-v2-like rig watching a moving scene, pre-rendered as a looped cycle),
 dir:PATH (depth PNGs, uint16 x --depth-scale metres, with optional colour images: depth/*.png + colour/*.png
@@ -134,6 +135,20 @@ def register(subparsers) -> None:
                         "drawing (the finger draws; touch the 'clear' section to wipe); default buttons")  # fmt: skip
     parser.add_argument("--touch-sections", default="3x2",
                         help="--app touch: the interface's sections COLUMNSxROWS (default 3x2)")  # fmt: skip
+    parser.add_argument("--follow-radius", type=float, default=1.0,
+                        help="--app follow: the target circle around the person, m (default 1)")  # fmt: skip
+    parser.add_argument("--follow-mount", default="0.9,0",
+                        help="--app follow: the depth camera's HEIGHT,PITCH (m, degrees down; default 0.9,0); "
+                        "with --source sim the simulated robot drives the commands (5 scripted walks)")  # fmt: skip
+    parser.add_argument(
+        "--refine",
+        action="store_true",
+        help="keep the calibration true: refine it photometrically in the background from the camera images of "
+        "what is projected, swapping it in when it predicts held-back pixels better (with --source sim: a "
+        "closed loop on a table whose projector is knocked at --bump-at; --sim-scale 0.5 by default there)",
+    )
+    parser.add_argument("--bump-at", type=int, default=100, help="with --refine --source sim: the frame at which "
+                        "the simulated projector is knocked by 0.8 deg and 8 mm (default 100)")  # fmt: skip
     parser.add_argument("--json", action="store_true", help="print a one-line JSON summary on stdout")
     parser.set_defaults(handler=run)
 
@@ -197,6 +212,10 @@ def run(args) -> int:
 
     if args.app is not None:
         return importlib.import_module(f"runtime.apps.{args.app}").run(args, log)
+    if args.refine:
+        if args.source == "sim" and args.sim_scale == 1.0:
+            args.sim_scale = 0.5  # the closed loop renders every frame: half size keeps 30 fps on a CPU
+        return importlib.import_module("runtime.refine").run(args, log)
 
     loaded = diffprocam.load(args.calib) if args.calib is not None else None
     if _uses_ros(args):  # before anything opens a topic: rospy alone would wait for the master forever
