@@ -64,7 +64,10 @@ def stripe_disparity(
         u, v = np.asarray(decoding.u), np.asarray(decoding.v)
         valid = np.asarray(decoding.valid)
         cell = np.where(
-            valid, (np.nan_to_num(v) // code_step).astype(int) * cells_w + (np.nan_to_num(u) // code_step).astype(int), -1
+            valid,
+            (np.nan_to_num(v) // code_step).astype(int) * cells_w
+            + (np.nan_to_num(u) // code_step).astype(int),
+            -1,
         )
         return cell, valid
 
@@ -90,7 +93,11 @@ def stripe_disparity(
     ):
         uv = np.stack([np.asarray(decoding.u), np.asarray(decoding.v)], axis=-1)
         valid = np.asarray(decoding.valid)
-        out.append(StripeDisparity(np.where(matched, disparity, np.nan), matched, np.where(valid[..., None], uv, np.nan)))
+        out.append(
+            StripeDisparity(
+                np.where(matched, disparity, np.nan), matched, np.where(valid[..., None], uv, np.nan)
+            )
+        )
     return out[0], out[1]
 
 

@@ -154,9 +154,9 @@ def itti_koch_saliency(
     gr_s = [b_ - a for a, b_ in zip(pyr_r, pyr_g, strict=True)]
     by_c = [a - b_ for a, b_ in zip(pyr_b, pyr_y, strict=True)]
     yb_s = [b_ - a for a, b_ in zip(pyr_b, pyr_y, strict=True)]
-    conspicuity["colour"] = _centre_surround(rg_c, gr_s, centres, deltas, map_level, shape) + _centre_surround(
-        by_c, yb_s, centres, deltas, map_level, shape
-    )
+    conspicuity["colour"] = _centre_surround(
+        rg_c, gr_s, centres, deltas, map_level, shape
+    ) + _centre_surround(by_c, yb_s, centres, deltas, map_level, shape)
     orientation = np.zeros(shape, np.float32)
     for theta in ORIENTATIONS_DEG:
         kernel = cv2.getGaborKernel((9, 9), 2.0, np.radians(theta), 5.0, 1.0, 0.0)
@@ -166,7 +166,7 @@ def itti_koch_saliency(
     conspicuity["orientation"] = orientation
     if disparity is not None:
         d = np.nan_to_num(np.asarray(disparity, np.float32))
-        conspicuity["disparity"] = _resize(cv2.GaussianBlur(d, (0, 0), 2.0 ** map_level / 2), shape)
+        conspicuity["disparity"] = _resize(cv2.GaussianBlur(d, (0, 0), 2.0**map_level / 2), shape)
     conspicuity = {name: _unit(itti_normalise(m)) for name, m in conspicuity.items()}
     weights = {name: information_weight(m, tau) for name, m in conspicuity.items()}
     total = sum(weights[name] * m for name, m in conspicuity.items())

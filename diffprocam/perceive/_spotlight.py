@@ -12,7 +12,9 @@ If ``c ↔ c′`` is the right pair, the ray of ``c″`` passes through the obje
 lands on the object in *both* cameras; a wrong pair puts the 3-D point off the surface, and the spot
 lands elsewhere in at least one of them (a left object that the right camera does not see cannot be
 lit inside a right region it is not in). The pair is accepted when the centroid of the lit spot lies
-inside the candidate's region in each camera and enough of the spot falls on it. The paper checks the
+inside the candidate's region in each camera and most of the spot falls on it, and when the feedback
+ellipse below lights a good part of both regions (a spot that straddles an occlusion edge can land on
+two neighbouring objects, one per camera; their ellipse lights one of them only). The paper checks the
 left camera only; checking both is what keeps one-camera objects out.
 
 **Feedback** (§IV-C). A verified object gets the projector ellipse of its two outlines
@@ -28,6 +30,7 @@ import dataclasses
 from collections.abc import Callable
 
 import cv2
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -35,7 +38,7 @@ from ..fit import Ellipse, spotlight_ellipse
 from ..models import fundamental_from_trifocal, transfer_point
 from ._disparity import remove_background
 from ._saliency import itti_koch_saliency, salient_candidates
-from ._stereo_matching import Candidate, MatchingThresholds, match_candidates
+from ._stereo_matching import DEFAULT_THRESHOLDS, Candidate, MatchingThresholds, match_candidates
 
 # The paper's spotlight: a 30-pixel disc on a 1024-pixel-wide projector.
 SPOT_DIAMETER_FRACTION = 30.0 / 1024.0
@@ -101,7 +104,7 @@ class SpotCheck:
     on_region_px: int
     centroid: np.ndarray
 
-    def lands_on(self, region: np.ndarray, min_fraction: float = 0.5, min_px: int = 6) -> bool:
+    def lands_on(self, region: np.ndarray, min_fraction: float = 0.6, min_px: int = 6) -> bool:
         """Whether the spot's centroid is on ``region`` (dilated by 2 px) with at least ``min_fraction``
         of the lit pixels and ``min_px`` pixels on it."""
         if self.lit_px == 0 or not np.all(np.isfinite(self.centroid)):
@@ -112,7 +115,9 @@ class SpotCheck:
         return inside and self.on_region_px >= max(min_px, min_fraction * self.lit_px)
 
 
-def check_spot(before: np.ndarray, after: np.ndarray, region: np.ndarray, threshold: float = 25.0) -> SpotCheck:
+def check_spot(
+    before: np.ndarray, after: np.ndarray, region: np.ndarray, threshold: float = 25.0
+) -> SpotCheck:
     """Compare a camera's images without and with a spot (grey levels) on a candidate's ``region``."""
     lit = (_grey(after) - _grey(before)) > threshold
     lit = cv2.morphologyEx(lit.astype(np.uint8), cv2.MORPH_OPEN, np.ones((2, 2), np.uint8)) > 0
@@ -121,7 +126,9 @@ def check_spot(before: np.ndarray, after: np.ndarray, region: np.ndarray, thresh
     return SpotCheck(int(u.size), int(np.count_nonzero(lit & region)), centroid)
 
 
-def region_coverage(before: np.ndarray, after: np.ndarray, region: np.ndarray, threshold: float = 25.0) -> float:
+def region_coverage(
+    before: np.ndarray, after: np.ndarray, region: np.ndarray, threshold: float = 25.0
+) -> float:
     """The fraction of ``region`` that a projected pattern lit (the ellipse feedback)."""
     lit = (_grey(after) - _grey(before)) > threshold
     area = int(np.count_nonzero(region))
@@ -135,15 +142,32 @@ def _inside_ellipse(ellipse: Ellipse, point: np.ndarray) -> bool:
     return (x / max(a, 1e-9)) ** 2 + (y / max(b, 1e-9)) ** 2 <= 1.0
 
 
+_transfer_jit = jax.jit(transfer_point)
+_fundamental_jit = jax.jit(fundamental_from_trifocal)
+
+
+def _transfer(T: np.ndarray, x1: np.ndarray, x2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`~diffprocam.models.transfer_point` of ``n`` pairs, compiled once per power-of-two batch
+    (the pairs are padded with copies of the first)."""
+    n = len(x1)
+    size = 1 << max(n - 1, 1).bit_length()
+    pad = np.repeat(x1[:1], size - n, axis=0), np.repeat(x2[:1], size - n, axis=0)
+    x3, valid = _transfer_jit(
+        jnp.asarray(T), jnp.asarray(np.concatenate([x1, pad[0]])), jnp.asarray(np.concatenate([x2, pad[1]]))
+    )
+    return np.asarray(x3)[:n], np.asarray(valid)[:n]
+
+
 def spotlight_candidates(
     left: list[Candidate],
     right: list[Candidate],
     T: np.ndarray,
     projector_size: tuple[int, int],
     observe: Observe | None = None,
-    thresholds: MatchingThresholds = MatchingThresholds(),
+    thresholds: MatchingThresholds = DEFAULT_THRESHOLDS,
     spot_radius: float | None = None,
     margin_px: float = 2.0,
+    min_coverage: float = 0.3,
 ) -> list[SpotlitObject]:
     """Match the candidates of the two cameras and spotlight each matched object (module docstring).
 
@@ -152,30 +176,36 @@ def spotlight_candidates(
     - ``left``, ``right``: candidates in each camera's order of attention
       (:func:`~diffprocam.perceive.salient_candidates`).
     - ``T``: the trifocal tensor of (left, right, projector), pixels, ``T[i, j, k] = T_i^{jk}``.
-    - ``projector_size``: ``(width, height)``.
+    - ``projector_size``: ``(width, height)``; ``None`` (only without ``observe``) keeps transfers that
+      land anywhere.
     - ``observe``: shows a projector image and returns both cameras' images under it; ``None`` matches by
-      the pre-filter and the epipolar constraint alone (the best remaining right candidate, unverified).
+      the pre-filter and the epipolar constraint alone, unverified: pairs that are each other's best
+      candidate both ways.
     - ``thresholds``: the pre-filter's; ``spot_radius``: the verification disc's radius in projector
       pixels (default: the paper's 30 px at 1024 wide, scaled, at least 4 px); ``margin_px``: how far
-      inside the projector image ``c″`` must land.
+      inside the projector image ``c″`` must land; ``min_coverage``: the smallest fraction of the region
+      that the feedback ellipse must light in each camera for the match to stand.
 
     **Returns:** :class:`SpotlitObject` s, most salient first, each object once.
     """
     T = np.asarray(T, np.float64)
-    width, height = projector_size
+    if projector_size is None and observe is not None:
+        raise ValueError("projector_size: needed to draw the spotlights that observe shows")
+    width, height = projector_size if projector_size is not None else (np.inf, np.inf)
     radius = max(4.0, 0.5 * SPOT_DIAMETER_FRACTION * width) if spot_radius is None else float(spot_radius)
-    F21 = np.asarray(fundamental_from_trifocal(jnp.asarray(T))[0])
+    F21 = np.asarray(_fundamental_jit(jnp.asarray(T))[0])
     options = match_candidates(left, right, F21, thresholds)
+    if observe is None:  # no spot to check with: keep mutual best matches only
+        reverse = match_candidates(right, left, F21.T, thresholds)
+        options = [[j for j in js if reverse[j][:1] == [i]] for i, js in enumerate(options)]
     pairs = [(i, j) for i, js in enumerate(options) for j in js]
     if not pairs:
         return []
-    x3, valid = transfer_point(
-        jnp.asarray(T),
-        jnp.asarray(np.array([left[i].centroid for i, _ in pairs])),
-        jnp.asarray(np.array([right[j].centroid for _, j in pairs])),
+    x3, valid = _transfer(
+        T, np.array([left[i].centroid for i, _ in pairs]), np.array([right[j].centroid for _, j in pairs])
     )
-    transfers = {pair: np.asarray(x3[k]) for k, pair in enumerate(pairs) if bool(valid[k])}
-    dark = observe(np.zeros((height, width), np.uint8)) if observe is not None else None
+    transfers = {pair: x3[k] for k, pair in enumerate(pairs) if valid[k]}
+    dark = observe(np.zeros((int(height), int(width)), np.uint8)) if observe is not None else None
     used: set[int] = set()
     found: list[SpotlitObject] = []
     for i, js in enumerate(options):
@@ -183,15 +213,21 @@ def spotlight_candidates(
             c3 = transfers.get((i, j))
             if j in used or c3 is None:
                 continue
-            if not (margin_px <= c3[0] <= width - 1 - margin_px and margin_px <= c3[1] <= height - 1 - margin_px):
+            if not (
+                margin_px <= c3[0] <= width - 1 - margin_px and margin_px <= c3[1] <= height - 1 - margin_px
+            ):
                 continue
             if any(o.ellipse is not None and _inside_ellipse(o.ellipse, c3) for o in found):
                 used.add(j)  # a second region of an object already spotlit
                 break
             if observe is not None:
                 lit = observe(spot_pattern(projector_size, c3, radius))
-                checks = [check_spot(b, a, c.mask) for b, a, c in zip(dark, lit, (left[i], right[j]), strict=True)]
-                if not all(check.lands_on(c.mask) for check, c in zip(checks, (left[i], right[j]), strict=True)):
+                checks = [
+                    check_spot(b, a, c.mask) for b, a, c in zip(dark, lit, (left[i], right[j]), strict=True)
+                ]
+                if not all(
+                    check.lands_on(c.mask) for check, c in zip(checks, (left[i], right[j]), strict=True)
+                ):
                     continue
             try:
                 ellipse = spotlight_ellipse(T, left[i].contour, right[j].contour)
@@ -201,8 +237,11 @@ def spotlight_candidates(
             if observe is not None and ellipse is not None:
                 lit = observe(ellipse_pattern(projector_size, ellipse))
                 coverage = tuple(
-                    region_coverage(b, a, c.mask) for b, a, c in zip(dark, lit, (left[i], right[j]), strict=True)
+                    region_coverage(b, a, c.mask)
+                    for b, a, c in zip(dark, lit, (left[i], right[j]), strict=True)
                 )
+                if min(coverage) < min_coverage:  # the ellipse lights one view's region, not the other's
+                    continue
             found.append(SpotlitObject(left[i], right[j], c3, ellipse, observe is not None, coverage))
             used.add(j)
             break
@@ -256,7 +295,7 @@ def spotlight_salient_objects(
     disparity: tuple | None = None,
     observe: Observe | None = None,
     segmenter=None,
-    thresholds: MatchingThresholds = MatchingThresholds(),
+    thresholds: MatchingThresholds = DEFAULT_THRESHOLDS,
 ) -> list[SpotlitObject]:
     """The whole of §IV-A–C on one stereo pair: saliency (with the disparity channel when given), candidates
     in each camera, matching and spotlighting.

@@ -80,14 +80,20 @@ class MatchingThresholds:
     """``area``: ``T_a`` (relative area difference); ``hu``: ``T_s``; ``epipolar_slack``, ``epipolar_px``:
     the epipolar test (module docstring)."""
 
-    area: float = 0.6
+    area: float = 0.7
     hu: float = 2.0
     epipolar_slack: float = 1.5
     epipolar_px: float = 3.0
 
 
+DEFAULT_THRESHOLDS = MatchingThresholds()
+
+
 def match_candidates(
-    left: list[Candidate], right: list[Candidate], F21: np.ndarray, thresholds: MatchingThresholds = MatchingThresholds()
+    left: list[Candidate],
+    right: list[Candidate],
+    F21: np.ndarray,
+    thresholds: MatchingThresholds = DEFAULT_THRESHOLDS,
 ) -> list[list[int]]:
     """For each left candidate, the indices of the right candidates that pass the pre-filter and the
     epipolar test, best first (by epipolar distance in units of the allowance, plus ``S``).
@@ -106,7 +112,9 @@ def match_candidates(
             s = hu_similarity(a.hu, b.hu)
             if s >= thresholds.hu:
                 continue
-            allowance = thresholds.epipolar_slack * np.sqrt(normal @ b.covariance @ normal) + thresholds.epipolar_px
+            allowance = (
+                thresholds.epipolar_slack * np.sqrt(normal @ b.covariance @ normal) + thresholds.epipolar_px
+            )
             distance = epipolar_distance(F21, a.centroid, b.centroid)
             if distance < allowance:
                 scored.append((distance / allowance + s, j))
