@@ -97,11 +97,11 @@ def test_largest_projection_area_lies_on_the_surface_inside_the_projector(scene)
 
 
 def test_pinhole_plane_fit_is_exact_without_noise():
-    camera = Camera(300.0, 300.0, 159.5, 119.5, 320, 240)
+    camera = Camera(365.0, 365.0, 255.5, 211.5, 512, 424, dist=[0.0] * 5)  # the Kinect's size: compiled once
     n = np.array([0.2, -0.4, -1.0])
     n /= np.linalg.norm(n)
-    u, v = np.meshgrid(np.arange(320), np.arange(240))
-    rays = np.stack([(u - 159.5) / 300, (v - 119.5) / 300, np.ones_like(u, float)], -1)
+    u, v = np.meshgrid(np.arange(512), np.arange(424))
+    rays = np.stack([(u - 255.5) / 365, (v - 211.5) / 365, np.ones_like(u, float)], -1)
     d0 = 0.9  # the plane n·p = −0.9 (n points at the camera)
     depth = (-d0 / (rays @ n)).astype(np.float32)
     surface = fit_surface(depth, camera)

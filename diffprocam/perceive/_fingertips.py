@@ -24,7 +24,7 @@ import numpy as np
 class Fingertip:
     """A fingertip candidate. **Fields:** ``pixel (2,)``: ``(u, v)`` of the tip pixel; ``tip_pixels
     (n, 2)``: ``(v, u)`` indices of the finger's pixels within ``tip_radius`` of the tip;
-    ``base (2,)``: ``(u, v)`` where the finger joins the palm (``nan`` for a finger seen alone);
+    ``base (2,)``: ``(u, v)`` where the finger joins the palm;
     ``hand``: index of the hand it belongs to in this frame."""
 
     pixel: np.ndarray
@@ -92,23 +92,24 @@ def find_fingertips(
         thin = blob & (1 - near_palm)
         f, finger_labels, finger_stats, _ = cv2.connectedComponentsWithStats(thin, connectivity=8)
         joint = cv2.dilate(palm, _disc(5)) & (1 - palm)
+        min_tip_px = max(4, int(0.5 * (tip_radius_m * px_per_m) ** 2))  # a real tip fills about twice that
         for j in range(1, f):
-            if finger_stats[j, cv2.CC_STAT_AREA] < (min_finger_m * px_per_m) * 2:
+            fx, fy, fw, fh, farea = finger_stats[j]
+            if farea < (min_finger_m * px_per_m) * 2:
                 continue
-            vv, uu = np.nonzero(finger_labels == j)
+            vv, uu = np.nonzero(finger_labels[fy : fy + fh, fx : fx + fw] == j)
+            vv, uu = vv + fy, uu + fx
             at_joint = joint[vv, uu] > 0
-            if at_joint.any():
-                base = np.array([uu[at_joint].mean(), vv[at_joint].mean()])
-            else:
-                ys, xs = np.nonzero(palm) if palm.any() else (vv, uu)
-                base = np.array([xs.mean(), ys.mean()]) if palm.any() else np.array([np.nan, np.nan])
-            if np.isnan(base[0]):
+            if not at_joint.any():  # a thin part that does not join the palm: not a finger of this hand
                 continue
+            base = np.array([uu[at_joint].mean(), vv[at_joint].mean()])
             reach = np.hypot(uu - base[0], vv - base[1])
             t = int(np.argmax(reach))
             if reach[t] < min_finger_m * px_per_m:
                 continue
             close = np.hypot(uu - uu[t], vv - vv[t]) <= tip_radius_m * px_per_m
+            if np.count_nonzero(close) < min_tip_px:  # a sliver, not a fingertip
+                continue
             tip_pixels = np.stack([vv[close] + y0, uu[close] + x0], axis=1)
             tips.append(Fingertip(np.array([uu[t] + x0, vv[t] + y0], float), tip_pixels,
                                   base + np.array([x0, y0]), hand))  # fmt: skip

@@ -211,24 +211,29 @@ class TouchDetector:
     def _measure(self, tips, height, depth) -> list[Touch]:
         """Each fingertip's contact point and low height."""
         s, surface = self.settings, self.surface
+        R2, origin = surface.R_surface_camera[:2], surface.origin
         found = []
         for tip in tips:
             vv, uu = tip.tip_pixels[:, 0], tip.tip_pixels[:, 1]
-            measured = depth[vv, uu] > 0  # the closed outline fills single missing pixels
+            d = depth[vv, uu]
+            measured = d > 0  # the closed outline fills single missing pixels
             if not measured.any():
                 continue
-            vv, uu = vv[measured], uu[measured]
-            low = float(np.quantile(height[vv, uu], s.tip_quantile))
-            xy = surface.to_surface(self.rays[vv, uu] * depth[vv, uu, None])[:, :2]
-            ends = np.stack([tip.base, tip.pixel]).astype(int)
-            ends_xy = surface.to_surface(surface.ray_hit(self.rays[ends[:, 1], ends[:, 0]]))[:, :2]
-            axis = ends_xy[1] - ends_xy[0]
-            axis = axis / max(np.linalg.norm(axis), 1e-9)
+            vv, uu, d = vv[measured], uu[measured], d[measured]
+            h = height[vv, uu]
+            rank = int(s.tip_quantile * (h.size - 1))
+            low = float(np.partition(h, rank)[rank])
+            xy = (self.rays[vv, uu] * d[:, None] - origin) @ R2.T
+            ends = surface.ray_hit(self.rays[np.array([tip.base[1], tip.pixel[1]], int),
+                                             np.array([tip.base[0], tip.pixel[0]], int)])  # fmt: skip
+            axis = (ends[1] - ends[0]) @ R2.T
+            axis = axis / max(float(np.hypot(*axis)), 1e-9)
             across = np.array([-axis[1], axis[0]])
-            front = float(np.quantile(xy @ axis, 0.9))
+            along = xy @ axis
+            rank = int(0.9 * (along.size - 1))
+            front = float(np.partition(along, rank)[rank])
             centre = (front - s.finger_radius_m) * axis + float(np.median(xy @ across)) * across
-            point = surface.to_camera(centre)
-            found.append(Touch(-1, point, centre, tip.pixel, low))
+            found.append(Touch(-1, surface.to_camera(centre), centre, tip.pixel, low))
         return found
 
     def _track(self, candidates: list[Touch]) -> TouchFrame:

@@ -32,6 +32,7 @@ from ._depth import DEFAULT_NOISE, DepthRender, KinectNoise, simulate_depth_meas
 SKIN_RGB = (0.80, 0.55, 0.45)
 TABLE_RGB = (0.55, 0.55, 0.57)
 HAND_STATES = ("away", "hover", "transition", "touch")
+_SKIN, _TABLE = np.float32(SKIN_RGB), np.float32(TABLE_RGB)
 _BOX_CORNERS = np.array(list(itertools.product((-1.0, 1.0), repeat=3)))
 
 
@@ -239,12 +240,12 @@ class HandRenderer:
         depth[rng.random(self.shape, np.float32) < self.dropout] = 0.0
         if not colour:
             return depth
-        albedo = np.where((label >= 0)[..., None], np.asarray(SKIN_RGB), np.asarray(TABLE_RGB))
-        light = 0.35 + 0.65 * cos[..., None]
+        albedo = np.where((label >= 0)[..., None], np.float32(255) * _SKIN, np.float32(255) * _TABLE)
+        light = np.float32(0.35) + np.float32(0.65) * cos[..., None]
         if projected is not None:
-            light = light + np.where((label < 0)[..., None], projected, 0.0)
-        image = albedo * light + rng.normal(0.0, 0.01, (*self.shape, 3))
-        return depth, np.clip(np.round(255 * image), 0, 255).astype(np.uint8)
+            light = light + np.where((label < 0)[..., None], projected, 0.0).astype(np.float32)
+        image = albedo * light + rng.standard_normal((*self.shape, 3), np.float32) * np.float32(2.5)
+        return depth, np.clip(image, 0, 255).astype(np.uint8)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -311,13 +312,15 @@ def simulate_touch_sequence(
     hover_range=(0.015, 0.040),
     approach_deg=(20.0, 70.0),
     yaw_deg=(-35.0, 35.0),
+    points=None,
 ) -> TouchSequence:
     """A scripted touch sequence: ``empty_frames`` of the bare surface, then each hand taps ``n_points``
     points drawn in an ``area`` ``(w, h)`` metres centred on the surface origin, hovering 15–40 mm above
     each before touching it, at approach angles ``approach_deg`` and pointing directions ``yaw_deg``.
 
     Two hands work side by side (left and right halves of the area) at the same time, so their touches
-    overlap in time: multi-touch. The hand with fewer frames waits out of view.
+    overlap in time: multi-touch. The hand with fewer frames waits out of view. ``points``: the surface
+    ``(x, y)`` points ``(n, 2)`` one hand taps in this order, instead of random ones.
     """
     if hands not in (1, 2):
         raise ValueError(f"hands: expected 1 or 2, got {hands}")
@@ -326,9 +329,14 @@ def simulate_touch_sequence(
     scripts = []
     for k in range(hands):
         x0, x1 = (-w / 2, w / 2) if hands == 1 else ((-w / 2, -0.04) if k == 0 else (0.04, w / 2))
-        points = np.stack([rng.uniform(x0, x1, n_points), rng.uniform(-h / 2, h / 2, n_points)], axis=1)
+        if points is not None:
+            if hands != 1:
+                raise ValueError("points: give the points of one hand (hands=1)")
+            chosen = np.asarray(points, float)
+        else:
+            chosen = np.stack([rng.uniform(x0, x1, n_points), rng.uniform(-h / 2, h / 2, n_points)], axis=1)
         radius = rng.uniform(0.007, 0.009)
-        scripts.append(_hand_script(rng, points, surface, hover_range, approach_deg, yaw_deg, radius))
+        scripts.append(_hand_script(rng, chosen, surface, hover_range, approach_deg, yaw_deg, radius))
     length = max(len(p) for p, _ in scripts)
     poses = [[] for _ in range(empty_frames)]
     truth = [[] for _ in range(empty_frames)]
