@@ -10,7 +10,7 @@ each at the same time; every touch preceded by a hover 15–40 mm above the poin
 import numpy as np
 import pytest
 
-from diffprocam.perceive import TouchDetector, TouchSettings
+from diffprocam.perceive import Surface, TouchDetector, TouchSettings
 from diffprocam.pipelines import detect_touches, evaluate_touches, simulate_touch
 
 
@@ -113,3 +113,20 @@ def test_bad_input_gives_a_status_and_never_a_touch(one_hand):
     assert frames[-1].status in ("learning", "surface moved")
     with pytest.raises(ValueError, match="camera's size"):
         detector.update(np.zeros((10, 10), np.float32))
+
+
+def test_a_surface_from_the_arm_kinematics_replaces_the_fit(one_hand):
+    session, _, depth = one_hand
+    truth = session.surface
+    T = np.eye(4)
+    T[:3, :3], T[:3, 3] = truth.R_camera_surface, truth.origin
+    detector = TouchDetector(session.camera, surface=Surface.from_pose(T))
+    frames = [detector.update(d) for d in depth[:130]]
+    assert detector.surface.normal @ truth.normal == pytest.approx(1.0)
+    errors = [
+        min(np.linalg.norm(t.point - hand.contact) for t in frame.touches)
+        for frame, hands in zip(frames, session.sequence.truth[:130], strict=True)
+        for hand in hands
+        if hand.state == "touch" and frame.touches
+    ]
+    assert len(errors) >= 15 and np.mean(errors) < 0.005
