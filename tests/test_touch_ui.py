@@ -67,19 +67,19 @@ def test_finger_drawing_draws_where_the_finger_moves_and_clears():
 
 
 def test_colour_route_presses_the_section_under_the_hand():
-    session = simulate_touch(seed=4, hands=1, n_points=1, empty_frames=30)
+    session = simulate_touch(seed=4, hands=1, n_points=1, empty_frames=12)
     renderer, camera = session.renderer, session.camera
     point = session.sequence.truth[-8][0].contact  # the tap's point, camera frame
     uv = np.asarray(camera.project(point))
     outlines = {"tap": np.array([uv + d for d in ([-15, -15], [15, -15], [15, 15], [-15, 15])]),
                 "far": np.array([uv + d for d in ([150, -15], [180, -15], [180, 15], [150, 15])])}  # fmt: skip
-    detector = ColourTouchDetector(outlines, camera.size[::-1])
+    detector = ColourTouchDetector(outlines, camera.size[::-1], learn_frames=12)
     rng = np.random.default_rng(0)
     pressed = []
     for hands, truth in zip(session.sequence.poses, session.sequence.truth, strict=True):
         _, colour = renderer.render(hands, rng, colour=True)
         pressed.append((detector.update(colour), truth[0].state if truth else None))
-    assert all(p == set() for p, _ in pressed[:30])
+    assert all(p == set() for p, _ in pressed[:12])
     touching = [p for p, state in pressed if state == "touch"]
     assert sum("tap" in p for p in touching) >= len(touching) - 2
     assert not any("far" in p for p, _ in pressed)
