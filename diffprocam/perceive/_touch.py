@@ -141,6 +141,8 @@ class TouchDetector:
             if np.count_nonzero(changed & both) > s.moved_fraction * max(np.count_nonzero(both), 1):
                 self._restart()
                 return self._status("surface moved", "the surface moved while it was being learnt")
+        first = valid & (self._reference == 0)  # a pixel's first reading is its reference: small deviations
+        self._reference[first] = depth[first]  # keep float32 sums of squares exact enough
         dev = np.where(valid, depth - self._reference, 0).astype(np.float32)
         self._count += valid
         self._sum += dev
