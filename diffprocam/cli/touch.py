@@ -56,16 +56,6 @@ def register(subparsers) -> None:
     parser.set_defaults(handler=run)
 
 
-def _sections(text: str) -> tuple[int, int]:
-    try:
-        columns, rows = (int(v) for v in text.lower().split("x"))
-    except ValueError:
-        raise CommandError(f"--sections: expected COLUMNSxROWS such as 3x2, got {text!r}") from None
-    if columns < 1 or rows < 1:
-        raise CommandError(f"--sections: expected positive counts, got {text!r}")
-    return columns, rows
-
-
 def _live_frames(spec: str, depth_scale: float, size):
     """Frames of a device or bag, through the runtime's sources."""
     import runtime
@@ -102,7 +92,12 @@ def run(args) -> int:
         raise CommandError(f"--learn-frames: expected at least 2 frames, got {args.learn_frames}")
     if args.frames is not None and args.frames < 1:
         raise CommandError("--frames: expected a positive number of frames")
-    columns, rows = _sections(args.sections)
+    from ..perceive import parse_grid
+
+    try:
+        columns, rows = parse_grid(args.sections)
+    except ValueError as error:
+        raise CommandError(f"--sections: {error}") from None
     if args.camera is None and kind != "sim":
         raise CommandError(
             f"--camera FILE is required for --source {args.source} (only sim knows its camera)"

@@ -66,3 +66,4 @@ from ._ui_drawing import FingerDrawing as FingerDrawing
 from ._ui_sections import SectionEvents as SectionEvents
 from ._ui_sections import UiLayout as UiLayout
 from ._ui_sections import UiSection as UiSection
+from ._ui_sections import parse_grid as parse_grid

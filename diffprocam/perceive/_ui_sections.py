@@ -115,6 +115,17 @@ class UiLayout:
                          xy[..., 1] / self.size[1] * content_size[1] - 0.5], axis=-1)  # fmt: skip
 
 
+def parse_grid(text: str) -> tuple[int, int]:
+    """``"3x2"`` → ``(3, 2)``: columns × rows of sections. **Raises** ``ValueError`` naming the text."""
+    try:
+        columns, rows = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise ValueError(f"expected COLUMNSxROWS such as 3x2, got {text!r}") from None
+    if columns < 1 or rows < 1:
+        raise ValueError(f"expected positive counts of columns and rows, got {text!r}")
+    return columns, rows
+
+
 class SectionEvents:
     """Press / hold / release events of touches on a layout's sections.
 

@@ -19,7 +19,7 @@ import time
 import cv2
 import numpy as np
 
-from diffprocam.perceive import FingerDrawing, TouchSettings
+from diffprocam.perceive import FingerDrawing, TouchSettings, parse_grid
 from diffprocam.pipelines import TouchInterface, simulate_touch
 from diffprocam.render import keystone_homography
 from diffprocam.sim import default_rgbd_rig
@@ -151,21 +151,14 @@ class TouchApp:
         return cv2.warpPerspective(image, self._homography, self.projector_size, flags=cv2.INTER_LINEAR)
 
 
-def _sections(text: str) -> tuple[int, int]:
-    try:
-        columns, rows = (int(v) for v in text.lower().split("x"))
-    except ValueError:
-        raise ValueError(f"--touch-sections: expected COLUMNSxROWS such as 3x2, got {text!r}") from None
-    if columns < 1 or rows < 1:
-        raise ValueError(f"--touch-sections: expected positive counts, got {text!r}")
-    return columns, rows
-
-
 def run(args, log) -> int:
     import diffprocam
     import runtime
 
-    columns, rows = _sections(args.touch_sections)
+    try:
+        columns, rows = parse_grid(args.touch_sections)
+    except ValueError as error:
+        raise ValueError(f"--touch-sections: {error}") from None
     if args.frames is not None and args.frames < 1:
         raise ValueError("--frames: expected a positive number of frames")
     if args.source == "sim":
