@@ -188,7 +188,10 @@ def run(args, log) -> int:
             if ros is not None:
                 ros.publish(event)
 
-        projector_size = args.projector or rig.projector.size
+        projector_size = rig.projector.size
+        if args.projector is not None and tuple(args.projector) != tuple(projector_size):
+            raise ValueError(f"--projector: the interface is keystoned for the calibrated {projector_size[0]}x"
+                             f"{projector_size[1]} projector, not {args.projector[0]}x{args.projector[1]}")  # fmt: skip
         app = TouchApp(interface, projector_size, drawing, publish, log)
         sink = runtime.open_sink(args.sink, projector_size, fps=args.fps or 30.0, identify_s=args.identify)
         try:
