@@ -8,7 +8,7 @@ runs back from it at the *approach angle* (its pitch against the surface) toward
 palm and forearm follow, rising more gently towards the user.
 
 Ray casting is NumPy on the pixels of each capsule's bounding box only (the plane is one division per
-pixel), so a 512×424 frame renders in a few milliseconds; the measurement is then the depth camera's
+pixel), so a 512×424 frame costs a fraction of a full-image ray cast; the measurement is then the depth camera's
 own model, :func:`~diffprocam.sim.simulate_depth_measurement` (axial noise σ(z), nothing at grazing
 incidence, at depth edges and out of range), with extra missing pixels dropped at random.
 
