@@ -17,13 +17,16 @@ class Frame:
     missing frame, a repeat is a duplicate); ``t_capture``: ``perf_counter()`` seconds at capture;
     ``depth``: z-depth in metres, float32 ``(h, w)`` (0, NaN, inf: no measurement); ``colour``: uint8
     ``(h, w, 3)`` RGB registered to the depth image (or ``(H, W, 3)`` of the same field of view), or
-    ``None`` for a depth-only source.
+    ``None`` for a depth-only source; ``shown``: the projector image that was on while the colour image
+    was exposed, uint8 ``(Hp, Wp, 3)``, where the source knows it (a simulated closed loop), else ``None``
+    (the loop then pairs the frame with the last image it wrote before ``t_capture``).
     """
 
     index: int
     t_capture: float
     depth: np.ndarray
     colour: np.ndarray | None = None
+    shown: np.ndarray | None = None
 
 
 def invalid_depth_fraction(depth: np.ndarray) -> float:

@@ -100,7 +100,11 @@ class LiveLoop:
     ``open()`` the output thread calls before its first write when it is a
     :class:`~runtime.ThreadBoundSink`; ``policy``: a :class:`DropPolicy`; ``log``: called with a
     progress line every ``log_every_s`` seconds (``None``: quiet); ``warmup``: process one frame before
-    timing starts (JIT compilation is not a frame time).
+    timing starts (JIT compilation is not a frame time); ``observer``: called as ``observer(frame, shown)``
+    after each processed frame, with the projector image that was on while the frame's colour was
+    exposed (``frame.shown``, else the last image written before ``frame.t_capture``; ``None`` before the
+    first write) — a background refiner's input (:class:`runtime.refine.LiveRefiner`); it must return at
+    once, its errors are counted and never stop the loop.
 
     The processing stage runs in the thread that calls :meth:`run`; a loop runs once.
     """
@@ -115,8 +119,11 @@ class LiveLoop:
         log: Callable[[str], None] | None = None,
         log_every_s: float = 2.0,
         warmup: bool = True,
+        observer: Callable[[Frame, np.ndarray | None], None] | None = None,
     ):
         self.source, self.content, self.warper, self.sink = source, content, warper, sink
+        self.observer = observer
+        self._written = collections.deque(maxlen=8)  # (perf_counter() at the end of a write, image)
         self.policy = policy
         self.log, self.log_every_s, self.warmup = log, log_every_s, warmup
         self.health = Health()
@@ -239,6 +246,8 @@ class LiveLoop:
                 self.health.count("sink_timeouts")
             self.health.time("latency", end - frame.t_capture)
             self.health.count("written")
+            if self.observer is not None:
+                self._written.append((end, image))
 
     # --- processing ------------------------------------------------------------------------------------
 
@@ -257,6 +266,16 @@ class LiveLoop:
         self.health.time("content", mid - start)
         self.health.time("warp", end - mid)
         return projected
+
+    def _observe(self, frame: Frame) -> None:
+        shown = frame.shown
+        if shown is None:
+            before = [image for t, image in list(self._written) if t <= frame.t_capture]
+            shown = before[-1] if before else None
+        try:
+            self.observer(frame, shown)
+        except Exception:
+            self.health.count("process_errors")  # the observer is part of processing a frame
 
     def _warm_up(self) -> None:
         """Process frames untimed until one succeeds (its faults are counted, it is not output)."""
@@ -330,6 +349,8 @@ class LiveLoop:
                 self._n_done += 1
                 if self._output_box.put((frame, projected)):
                     self.health.count("dropped_output")
+                if self.observer is not None:
+                    self._observe(frame)
                 if self.log and time.perf_counter() - last_log >= self.log_every_s:
                     last_log = time.perf_counter()
                     self.log(self._progress())

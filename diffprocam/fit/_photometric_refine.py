@@ -222,12 +222,24 @@ def _block_all(mask: np.ndarray, f: int) -> np.ndarray:
     return mask[:h, :w].reshape(h // f, f, w // f, f).all(axis=(1, 3))
 
 
+@eqx.filter_jit
+def _map_pixels(rig: ProcamRig, uv, depth):
+    """Camera pixels + depth → projector pixels (compiled: eagerly, the undistortion would compile anew)."""
+    return rig.projector_pixel_of_camera_point(rig.camera.unproject(uv, depth))
+
+
+@eqx.filter_jit
+def _call(function, *args):
+    """``function(*args)`` compiled, ``function`` static (one program per image model and shapes)."""
+    return function(*args)
+
+
 def _footprint_px(rig: ProcamRig, depth: np.ndarray) -> float:
     """Projector pixels per camera pixel near the image centre at the median depth (the scale of a block)."""
     z = float(np.median(depth[depth > 0]))
     cam = rig.camera
     c = np.array([[cam.cx, cam.cy], [cam.cx + 1.0, cam.cy], [cam.cx, cam.cy + 1.0]])
-    p = np.asarray(rig.projector_pixel_of_camera_point(cam.unproject(jnp.asarray(c), jnp.full(3, z))))
+    p = np.asarray(_map_pixels(rig, jnp.asarray(c), jnp.full(3, z)))
     e1, e2 = p[1] - p[0], p[2] - p[0]
     return float(np.sqrt(abs(e1[0] * e2[1] - e1[1] * e2[0])))
 
@@ -262,9 +274,10 @@ def _to_parameters(rig: ProcamRig, gamma: float) -> PhotometricParameters:
     pose = PoseParameters(
         np.asarray(so3_log(jnp.asarray(T.R, jnp.float64)), np.float64), np.asarray(T.t, np.float64)
     )
-    f64 = lambda d: type(d)(
-        d.fx, d.fy, d.cx, d.cy, d.width, d.height, dist=d.dist, skew=d.skew, dtype=jnp.float64
-    )  # noqa: E731
+
+    def f64(d):
+        return type(d)(d.fx, d.fy, d.cx, d.cy, d.width, d.height, dist=d.dist, skew=d.skew, dtype=jnp.float64)
+
     return PhotometricParameters(f64(rig.camera), f64(rig.projector), pose, jnp.asarray(gamma, jnp.float64))
 
 
@@ -331,7 +344,7 @@ def refine_photometric(
         mask[0, :count] = 1.0
         shared, constants = _split(parameters, options)
         # The informative pixels: the light at the current estimate varies over the frames.
-        light_now, _ = light(current, parameters.gamma, data.uv[0], data.depth[0], frames)
+        light_now, _ = _call(light, current, parameters.gamma, data.uv[0], data.depth[0], frames)
         mask[0] *= np.asarray(jnp.std(light_now, axis=0)) >= _MIN_LIGHT_STD
         if not mask.any():
             raise ValueError(f"level {f}: the shown content does not vary at any lit camera pixel")

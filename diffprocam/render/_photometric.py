@@ -35,7 +35,7 @@ from jax.custom_derivatives import SymbolicZero
 from jaxtyping import Array, Bool, Float
 
 from ..models import ProcamRig
-from ._warp import Warper, camera_to_projector_mapping
+from ._warp import Warper, _projector_planes, camera_to_projector_mapping
 
 
 def _bilinear(content: Float[Array, "K Hp Wp"], uv: Float[Array, "n 2"]):
@@ -154,7 +154,7 @@ def projector_visibility(
     lookup, lit = warper.lookup(depth)
     mapping, (W, H) = camera_to_projector_mapping(calibration, camera_size=(w, h))
     valid = np.isfinite(depth) & (depth > 0)
-    pu, pv, pz = (np.asarray(a) for a in mapping(jnp.asarray(np.where(valid, depth, 1.0))))
+    pu, pv, pz = np.asarray(_projector_planes(mapping, jnp.asarray(np.where(valid, depth, 1.0))))
     inside = (
         valid & (pz > 0) & (pu >= margin_px) & (pu <= W - 1 - margin_px) & (pv >= margin_px)
         & (pv <= H - 1 - margin_px)
@@ -193,4 +193,4 @@ def projector_mapping_error(
 
 def _planes(calibration, camera_size, depth):
     mapping, size = camera_to_projector_mapping(calibration, camera_size=camera_size)
-    return tuple(np.asarray(a, np.float64) for a in mapping(depth)), size
+    return tuple(np.asarray(a, np.float64) for a in _projector_planes(mapping, depth)), size

@@ -43,7 +43,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
-from ..models import Camera, DirectMatrix, ProcamRig, Projector, RigidTransform
+from ..models import Camera, DirectMatrix, ProcamRig, Projector, RigidTransform, as_numpy_array
 from ._mesh_raster import rasterize_depth_mesh
 
 _XLA_ALIGNMENT = 64  # bytes: XLA on CPU reads numpy arrays aligned to this in place
@@ -141,6 +141,13 @@ def _rescaled(device: Camera, size: tuple[int, int], cls):
     )  # fmt: skip
 
 
+@eqx.filter_jit
+def _normalized_grid(camera: Camera) -> Float[Array, "h w 2"]:
+    """Undistorted normalised coordinates of every pixel centre, compiled once per camera size (eagerly,
+    the iterative undistortion would be traced and compiled again for every new warper)."""
+    return camera.normalized_from_pixel(camera.pixel_grid())
+
+
 def camera_to_projector_mapping(
     calibration, camera_size=None, projector_size=None, resize_depth: bool = False
 ):
@@ -193,7 +200,7 @@ def camera_to_projector_mapping(
         camera = _rescaled(camera, camera_size, Camera)
     out = tuple(int(s) for s in (projector_size or rig.projector.size))
     projector = _rescaled(rig.projector, out, Projector)  # also casts to float32
-    rays_xy = camera.normalized_from_pixel(camera.pixel_grid())
+    rays_xy = _normalized_grid(camera)
     T = RigidTransform(
         jnp.asarray(rig.T_projector_camera.R, jnp.float32), jnp.asarray(rig.T_projector_camera.t, jnp.float32)
     )
@@ -488,6 +495,7 @@ class Warper:
         self.mapping, self.projector_size = camera_to_projector_mapping(
             calibration, camera_size, projector_size, resize_depth=resize_depth
         )
+        self._resize_depth = resize_depth
         grid = self.mapping.rays_x if isinstance(self.mapping, RigMapping) else self.mapping.pixels_u
         h, w = grid.shape
         if w < 2 or h < 2:
@@ -520,10 +528,31 @@ class Warper:
         # finish's four-channel images of finished frames, by shape
         self._free_rgba: dict[tuple[int, ...], list[np.ndarray]] = {}
 
-    def _probe(self) -> tuple[float, float]:
-        """Projected size of a depth pixel and the mesh orientation, for a plane 2 m in front of the camera."""
+    def set_calibration(self, calibration) -> None:
+        """Warp with ``calibration`` from the next frame on (a refined rig, say), atomically.
+
+        The new mapping is built in full before it replaces the old one in a single assignment, so a
+        frame being prepared in another thread uses one calibration or the other, never a mix. The image
+        sizes, depth-jump threshold and rasteriser cell stay; the calibration must be of the same kind
+        (a rig for a rig, a direct matrix for a direct matrix) and its mesh orientation (the side of the
+        surface the projector sees) the same, which any refinement of a working calibration keeps.
+
+        **Raises:** ``ValueError`` when the new calibration flips the orientation or is of another kind.
+        """
+        mapping, _ = camera_to_projector_mapping(
+            calibration, self.camera_size, self.projector_size, resize_depth=self._resize_depth
+        )
+        if type(mapping) is not type(self.mapping):
+            raise ValueError("calibration: expected the same kind of calibration as the warper's")
+        if self._probe(mapping)[1] != self.orientation:
+            raise ValueError("calibration: its projector sees the surface from the other side; not swapped")
+        self.mapping = mapping
+
+    def _probe(self, mapping=None) -> tuple[float, float]:
+        """Projected size of a depth pixel and the mesh orientation, for a plane 2 m in front of the camera,
+        of ``mapping`` (default: the warper's)."""
         w, h = self.camera_size
-        pu, pv, _ = self.mapping(jnp.full((h, w), 2.0, jnp.float32))
+        pu, pv, _ = _projector_planes(mapping if mapping is not None else self.mapping, jnp.full((h, w), 2.0, jnp.float32))
         uvp = np.stack([np.asarray(pu, np.float64), np.asarray(pv, np.float64)], axis=-1)
         i, j = h // 2, w // 2
         e1, e2 = uvp[i, j + 1] - uvp[i, j], uvp[i + 1, j] - uvp[i, j]
@@ -534,7 +563,7 @@ class Warper:
 
     def _check_depth(self, depth) -> np.ndarray:
         w, h = self.camera_size
-        depth = np.asarray(depth)
+        depth = as_numpy_array(depth)  # a CPU torch tensor is taken without a copy (DLPack)
         if depth.shape != (h, w):
             raise ValueError(f"depth: expected shape (h, w) = ({h}, {w}) in metres, got {depth.shape}")
         if depth.dtype not in (np.float32, np.float64):
@@ -557,7 +586,7 @@ class Warper:
         sampling of one frame overlaps the rasterising of the next); each prepared frame holds its own
         maps until it is finished."""
         depth = self._check_depth(depth_m)
-        image = np.asarray(image)
+        image = as_numpy_array(image)
         w, h = self.camera_size
         if image.dtype != np.uint8 or image.ndim != 3 or image.shape[2] != 3 or min(image.shape[:2]) < 2:
             raise ValueError(

@@ -159,11 +159,24 @@ class PhotometricScene:
         return trace_procam_geometry(self.scene, rig, self.rays, self.model)
 
     def frame(self, geometry, content: UInt8[Array, "Hp Wp"], key: Array) -> PhotometricFrame:
-        """The camera image and measured depth while the projector shows ``content``."""
+        """The camera image and measured depth while the projector shows ``content`` (one compiled call)."""
         key_image, key_depth = jax.random.split(key)
-        image = capture(geometry, jnp.asarray(content), key_image, self.model, grey=True)
-        depth = simulate_depth_measurement(self.exact_depth, key_depth, self.noise)
-        return PhotometricFrame(jnp.asarray(content), image, depth.astype(jnp.float32))
+        return PhotometricFrame(
+            jnp.asarray(content), self.image(geometry, content, key_image), self.depth(key_depth)
+        )
+
+    def image(self, geometry, content: UInt8[Array, "Hp Wp"], key: Array) -> UInt8[Array, "h w"]:
+        """The camera's 8-bit grey image while the projector shows ``content``."""
+        return capture(geometry, jnp.asarray(content), key, self.model, grey=True)
+
+    def depth(self, key: Array) -> Float[Array, "h w"]:
+        """One noisy depth measurement of the scene, metres, 0 = none."""
+        return _measure_depth(self.exact_depth, key, self.noise)
+
+
+@eqx.filter_jit
+def _measure_depth(exact_depth, key, noise):
+    return simulate_depth_measurement(exact_depth, key, noise).astype(jnp.float32)
 
 
 def simulate_photometric_frames(
