@@ -12,6 +12,7 @@ from .pacing import Pacer as Pacer
 from .realsense import RealSenseSource as RealSenseSource
 from .recorded import DirectorySource as DirectorySource
 from .recorded import find_sequence as find_sequence
+from .sim import PhotometricSimSource as PhotometricSimSource
 from .sim import SimSource as SimSource
 from .sim import render_rgbd as render_rgbd
 from .video import VideoSource as VideoSource
