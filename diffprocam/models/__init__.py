@@ -14,6 +14,7 @@ from ._lie import so3_exp as so3_exp
 from ._lie import so3_log as so3_log
 from ._rig import ProcamRig as ProcamRig
 from ._torch_interop import as_jax_array as as_jax_array
+from ._torch_interop import as_numpy_array as as_numpy_array
 from ._torch_interop import from_torch as from_torch
 from ._torch_interop import is_torch_tensor as is_torch_tensor
 from ._torch_interop import to_torch as to_torch

@@ -42,3 +42,15 @@ def as_jax_array(x, dtype=None) -> Array:
     ``jnp.asarray``. A ``dtype`` other than the tensor's converts (which copies)."""
     array = from_torch(x) if is_torch_tensor(x) else jnp.asarray(x)
     return array if dtype is None or array.dtype == dtype else array.astype(dtype)
+
+
+def as_numpy_array(x):
+    """``x`` as a numpy array: a CPU torch tensor through DLPack without a copy (detached first), anything
+    else through ``np.asarray`` — for the numpy paths (the warp's rasteriser, OpenCV)."""
+    import numpy as np
+
+    if is_torch_tensor(x):
+        if x.device.type != "cpu":
+            raise ValueError(f"tensor: expected a CPU torch tensor, got one on {x.device}; call .cpu() first")
+        return np.from_dlpack(x.detach())
+    return np.asarray(x)

@@ -19,10 +19,10 @@ suppressed) and across-scale addition ``⊕`` combine into conspicuity maps ``Ī
 **Disparity channel and weighting** (Shen et al. §IV-A). The disparity map with its background removed
 (:func:`~diffprocam.perceive.remove_background`) is a fourth conspicuity map ``D̄``. Instead of Itti's
 equal weights, each map ``M`` (scaled to [0, 1]) is weighted by the information of observing it,
-``I(M) = −log p(M)`` with ``p(M) = Σ M_τ / Σ M``, ``M_τ`` the values above the conspicuity threshold
-``τ``: a map whose mass is spread over many conspicuous pixels tells little, a map with few salient
-regions much. ``S = Σ_i I(M_i) M_i``. A map with nothing above ``τ`` has no events and weight 0, and so
-does a uniform map (``p = 1``), which makes a uniform image have zero saliency.
+``I(M) = −log p(M)`` with ``p(M)`` the probability of a conspicuous event, the fraction of the map above
+the conspicuity threshold ``τ`` (:func:`information_weight`): a map that is conspicuous everywhere tells
+little, a map with few salient regions much. ``S = Σ_i I(M_i) M_i``. A map with nothing above ``τ`` has
+no events and weight 0, and a uniform image has zero maps (``N`` of a constant is 0): zero saliency.
 
 The maps are kept at the centre scale ``map_level`` (Itti uses 4, 1/16 of the image; the default 2
 keeps the outlines of objects a few tens of pixels wide).
@@ -62,12 +62,17 @@ def _resize(image: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
 
 
 def _local_maxima_mean(m: np.ndarray) -> float:
-    """The mean of the local maxima of ``m`` other than its global maximum (Itti's ``m̄``)."""
+    """The mean of the local maxima of ``m`` other than its global maximum (Itti's ``m̄``); a plateau of
+    equal maxima (a flat-topped region) is one maximum."""
     dilated = cv2.dilate(m, np.ones((3, 3), np.uint8))
-    peaks = m[(m == dilated) & (m > 0.05)]
-    if peaks.size <= 1:
+    peaks = (m == dilated) & (m > 0.05)
+    n, labels = cv2.connectedComponents(peaks.astype(np.uint8), connectivity=8)
+    if n <= 2:
         return 0.0
-    return float((peaks.sum() - peaks.max()) / (peaks.size - 1))
+    values = np.zeros(n)
+    np.maximum.at(values, labels[peaks], m[peaks])
+    values = np.sort(values[1:])
+    return float(values[:-1].mean())
 
 
 def itti_normalise(m: np.ndarray) -> np.ndarray:
@@ -82,15 +87,20 @@ def itti_normalise(m: np.ndarray) -> np.ndarray:
 
 
 def information_weight(m: np.ndarray, tau: float = 0.5) -> float:
-    """``I(M) = −log p(M)``, ``p(M) = Σ M_τ / Σ M`` for ``M`` scaled to [0, 1] (Shen et al. §IV-A)."""
+    """``I(M) = −log p(M)`` for ``M`` scaled to [0, 1], with ``p(M)`` the probability of observing a
+    conspicuous event in the map: the fraction of its pixels above ``τ`` (Shen et al. §IV-A, after
+    Tsotsos' information-theoretic attention). The paper prints ``p = Σ M_τ / Σ M``; read as a ratio of
+    summed values it would give a map with one clean region ``p ≈ 1`` and no weight, the opposite of the
+    stated aim ("feature maps with fewer regions standing out from the background should be favored"),
+    so ``M_τ`` is read as the indicator of an event. A map with no pixel above ``τ`` has no event and
+    weight 0."""
     m = np.asarray(m, np.float64)
-    total = m.sum()
-    if not total > 0:
+    if m.size == 0:
         return 0.0
-    conspicuous = m[m > tau].sum()
-    if not conspicuous > 0:
+    events = np.count_nonzero(m > tau)
+    if events == 0:
         return 0.0
-    return float(-np.log(min(conspicuous / total, 1.0)))
+    return float(-np.log(events / m.size))
 
 
 def _unit(m: np.ndarray) -> np.ndarray:

@@ -7,7 +7,7 @@ with their centroid ``c``, area and Hu moments.
 shape, so for each left region ``r`` only right regions ``r′`` with
 
     |area(r) − area(r′)| < T_a · max(area(r), area(r′))   and   S(r, r′) < T_s,
-    S(r, r′) = Σ_{i=1..7} |1/m_i − 1/m′_i|,   m_i = sign(h_i) log|h_i|
+    S(r, r′) = Σ_{i=1..7} |1/m_i − 1/m′_i|,   m_i = sign(h_i) log₁₀|h_i|
 
 are kept (``h_i`` the Hu moments; the paper's similarity, which is OpenCV's ``CONTOURS_MATCH_I1``; the
 paper's area threshold is absolute, a relative one works at any image size).
@@ -60,11 +60,12 @@ class Candidate:
 
 
 def hu_similarity(hu_a: np.ndarray, hu_b: np.ndarray) -> float:
-    """``S = Σ |1/m_i − 1/m′_i|`` with ``m_i = sign(h_i) log|h_i|`` (module docstring); moments that are
-    zero (a perfectly symmetric region) are left out, as OpenCV does."""
+    """``S = Σ |1/m_i − 1/m′_i|`` with ``m_i = sign(h_i) log₁₀|h_i|`` (module docstring); as in OpenCV's
+    ``matchShapes``, a moment below ``1e-5`` in either region is left out (the higher Hu moments of
+    compact shapes are that small, and their logarithms are noise)."""
     total = 0.0
     for a, b in zip(np.asarray(hu_a, float), np.asarray(hu_b, float), strict=True):
-        if abs(a) > 1e-30 and abs(b) > 1e-30:
+        if abs(a) > 1e-5 and abs(b) > 1e-5:
             total += abs(1.0 / (np.sign(a) * np.log10(abs(a))) - 1.0 / (np.sign(b) * np.log10(abs(b))))
     return float(total)
 
@@ -81,7 +82,7 @@ class MatchingThresholds:
     the epipolar test (module docstring)."""
 
     area: float = 0.7
-    hu: float = 2.0
+    hu: float = 1.0
     epipolar_slack: float = 1.5
     epipolar_px: float = 3.0
 

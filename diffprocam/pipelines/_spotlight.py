@@ -15,6 +15,7 @@ on good data within about 1 %), and the camera matrices beside it must give the 
 
 import dataclasses
 import pathlib
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -312,7 +313,8 @@ def simulate_grasp_servoing(
 
     gains = PbvsGains() if gains is None else gains
     rng = np.random.default_rng(seed)
-    cameras = rig.cameras
+    # Pinhole stand-ins with their matrices evaluated once (the renderer reads K, width and height).
+    cameras = [SimpleNamespace(K=np.asarray(c.K, float), width=c.width, height=c.height) for c in rig.cameras]
     poses = (np.eye(4), np.asarray(rig.T_right_left.matrix(), float))
     P = [np.asarray(c.K, float) @ T[:3] for c, T in zip(cameras, poses, strict=True)]
     grid = fiducial_grid()
@@ -324,7 +326,7 @@ def simulate_grasp_servoing(
     def images(frame: int):
         T_marker = [T @ gripper.pose @ T_GRIPPER_FIDUCIAL for T in poses]
         return tuple(
-            render_fiducial(c, T_m, bg, seed=seed * 1000 + 2 * frame + k)
+            render_fiducial(c, T_m, bg, supersample=3, seed=seed * 1000 + 2 * frame + k)
             for k, (c, T_m, bg) in enumerate(zip(cameras, T_marker, backgrounds, strict=True))
         )
 

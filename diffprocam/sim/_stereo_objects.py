@@ -543,23 +543,25 @@ def render_fiducial(
         # exact (no rasteriser rounding), k² per pixel at the pixel's sub-sample centres.
         k = supersample
         offsets = (np.arange(k) + 0.5) / k - 0.5
-        us = (np.arange(u0, u1 + 1)[:, None] + offsets[None]).ravel()
-        vs = (np.arange(v0, v1 + 1)[:, None] + offsets[None]).ravel()
-        uu, vv = np.meshgrid(us, vs)
+        us = (np.arange(u0, u1 + 1)[:, None] + offsets[None]).ravel()[None, :]
+        vs = (np.arange(v0, v1 + 1)[:, None] + offsets[None]).ravel()[:, None]
         H_inv = np.linalg.inv(K @ np.stack([T[:3, 0], T[:3, 1], T[:3, 3]], axis=1))
-        xyw = np.stack([uu, vv, np.ones_like(uu)], axis=-1) @ H_inv.T
-        x, y = xyw[..., 0] / xyw[..., 2], xyw[..., 1] / xyw[..., 2]
-        inside = (np.abs(x) <= half) & (np.abs(y) <= half) & (xyw[..., 2] > 0)
-        cell = (np.floor(x / s) + np.floor(y / s)).astype(int) % 2 == 0
+        w_ = H_inv[2, 0] * us + H_inv[2, 1] * vs + H_inv[2, 2]
+        x = (H_inv[0, 0] * us + H_inv[0, 1] * vs + H_inv[0, 2]) / w_
+        y = (H_inv[1, 0] * us + H_inv[1, 1] * vs + H_inv[1, 2]) / w_
+        inside = (np.abs(x) <= half) & (np.abs(y) <= half) & (w_ > 0)
+        cell = (np.floor(x / s) + np.floor(y / s)).astype(np.int32) % 2 == 0
         on_checker = (np.abs(x) < 2 * s) & (np.abs(y) < 2 * s)
-        value = np.where(on_checker & cell, 0.08, 0.92)
+        value = np.where(on_checker & cell, np.float32(0.08), np.float32(0.92))
         h, w = v1 - v0 + 1, u1 - u0 + 1
         cover = inside.reshape(h, k, w, k).mean(axis=(1, 3))
-        marker = np.where(inside, value, 0.0).reshape(h, k, w, k).mean(axis=(1, 3))
+        marker = np.where(inside, value, np.float32(0.0)).reshape(h, k, w, k).mean(axis=(1, 3))
         image[v0 : v1 + 1, u0 : u1 + 1] = marker + (1.0 - cover) * image[v0 : v1 + 1, u0 : u1 + 1]
         if blur_px > 0:  # the lens' point spread over the marker's window
             a, c = max(v0 - 4, 0), max(u0 - 4, 0)
             window = image[a : v1 + 5, c : u1 + 5]
             image[a : v1 + 5, c : u1 + 5] = cv2.GaussianBlur(window, (0, 0), blur_px)
-    noise = np.random.default_rng(seed).standard_normal(image.shape) * noise_sigma
-    return np.clip(np.round(255.0 * image + noise), 0, 255).astype(np.uint8)
+    noise = np.random.default_rng(seed).standard_normal(image.shape, dtype=np.float32) * np.float32(
+        noise_sigma
+    )
+    return np.clip(np.rint(np.float32(255.0) * image + noise), 0, 255).astype(np.uint8)
