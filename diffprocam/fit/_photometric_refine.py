@@ -132,8 +132,8 @@ class PhotometricRefinement:
 
     **Fields:** ``rig``: the refined :class:`~diffprocam.models.ProcamRig`; ``gamma``; ``rms``: residual
     of equation (3) per frame and pixel at the finest level, grey levels; ``sigma``: the noise σ it
-    implies (``K − 2`` degrees of freedom per pixel); ``names``, ``cov``: the estimated parameters (free
-    ones: fixed ones have zero variance) and their covariance; ``std``: ``{name: σ}`` of the free ones;
+    implies (``K − 2`` degrees of freedom per pixel); ``names``, ``cov``: the estimated parameters
+    (:func:`photometric_parameter_names`) and their covariance; ``std``: ``{name: σ}``;
     ``levels``: a :class:`LevelReport` per level; ``pixels``: observations at the finest level.
     """
 
