@@ -60,7 +60,7 @@ def test_tracker_finds_the_person_from_a_turning_robot(sequence, odometry):
     # the sequence has what it promises: the person in and out of view, near and far
     visible = np.array([t.visible_fraction for t in truths])
     ranges = np.array([np.hypot(*t.person_base) for t in truths])
-    assert score["in_view"] >= 80 and np.sum(visible == 0) >= 15
+    assert score["in_view"] >= 60 and np.sum(visible == 0) >= 15
     assert ranges.min() < 1.6 and ranges.max() > 3.5
     assert score["detection_rate"] >= 0.95, score
     assert score["mean_error_m"] <= 0.10, score

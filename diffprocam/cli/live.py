@@ -140,6 +140,12 @@ def register(subparsers) -> None:
     parser.add_argument("--follow-mount", default="0.9,0",
                         help="--app follow: the depth camera's HEIGHT,PITCH (m, degrees down; default 0.9,0); "
                         "with --source sim the simulated robot drives the commands (5 scripted walks)")  # fmt: skip
+    parser.add_argument("--spotlight-dwell", type=float, default=5.0,
+                        help="--app spotlight: seconds each object stays lit waiting for the user (default 5)")  # fmt: skip
+    parser.add_argument("--spotlight-input", default="auto:1",
+                        help="--app spotlight: the user's confirm/skip: auto:K (the simulated user confirms "
+                        "the K-th object shown, 1 = the first), stdin (type c or s and Enter), ros[:TOPIC] "
+                        "(std_msgs/String 'confirm' or 'skip'; default topic spotlight/command); default auto:1")  # fmt: skip
     parser.add_argument(
         "--refine",
         action="store_true",

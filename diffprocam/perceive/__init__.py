@@ -23,6 +23,7 @@ from ._person import mounting_rotation as mounting_rotation
 from ._person import seed_point as seed_point
 from ._person import shape_failure as shape_failure
 from ._person import tolerance_depth as tolerance_depth
+from ._person_clusters import ClusterPersonDetector as ClusterPersonDetector
 from ._person_kalman import ConstantVelocityKalman as ConstantVelocityKalman
 from ._saliency import SaliencyMaps as SaliencyMaps
 from ._saliency import information_weight as information_weight

@@ -74,7 +74,8 @@ class PersonTrackerConfig:
 
     **Mounting:** ``camera_height_m`` above the floor, ``camera_pitch_deg`` (positive: looking down),
     ``camera_roll_deg`` (about the optical axis): the expected pose; the floor fit corrects it by up to
-    ``max_floor_tilt_deg`` and ``max_floor_shift_m``.
+    ``max_floor_tilt_deg`` and ``max_floor_shift_m``. ``stride``: work on every ``stride``-th pixel
+    (``None``: every 3rd of a 512-pixel-wide image, proportionally fewer of a smaller one).
     """
 
     camera_height_m: float = 0.9
@@ -87,14 +88,14 @@ class PersonTrackerConfig:
     floor_clearance_m: float = 0.12
     max_height_m: float = 2.1
     max_range_m: float = 6.0
-    stride: int = 2
+    stride: int | None = None
     min_valid_fraction: float = 0.02
     histogram_bin_m: float = 0.1
     grow_step_m: float = 0.07
     grow_step_quadratic: float = 0.006  # 1/m
     seed_radius_m: float = 0.25
     body_radius_m: float = 0.35
-    max_candidates: int = 6
+    max_candidates: int = 5
     min_points: int = 60
     max_tilt_deg: float = 25.0
     min_extent_m: float = 0.6
@@ -126,7 +127,7 @@ class PersonTrackerConfig:
             raise ValueError(
                 f"camera_height_m: expected a height above the floor, got {self.camera_height_m}"
             )
-        if self.stride < 1:
+        if self.stride is not None and self.stride < 1:
             raise ValueError(f"stride: expected a positive integer, got {self.stride}")
 
 
@@ -320,7 +321,8 @@ class PersonTracker:
     def __init__(self, camera: Camera, config: PersonTrackerConfig | None = None):
         self.config = config or PersonTrackerConfig()
         self.camera = camera
-        s = self.config.stride
+        # every 3rd pixel of a 512-wide image, as many of a smaller one (the same sampling of the body)
+        s = self.stride = self.config.stride or max(1, round(3 * int(camera.width) / 512))
         self.size = (int(camera.width), int(camera.height))
         u, v = np.meshgrid(
             np.arange(0, camera.width, s, dtype=float), np.arange(0, camera.height, s, dtype=float)
@@ -328,6 +330,7 @@ class PersonTracker:
         xy = np.asarray(camera.normalized_from_pixel(np.stack([u, v], axis=-1)), float)
         self._xy = xy.astype(np.float32)  # undistorted (x/z, y/z) of every stride-th pixel
         self._K = np.asarray(camera.K, float)
+        self._fx = float(self._K[0, 0]) / s  # focal length in stride pixels
         self._dist = np.asarray(camera.dist, float)
         self._R_nominal = mounting_rotation(self.config.camera_pitch_deg, self.config.camera_roll_deg)
         self._rng = np.random.default_rng(0)
@@ -380,11 +383,11 @@ class PersonTracker:
         self._R, self._h = level_rotation(normal), float(height)
         return "", ""
 
-    def _ransac_plane(self, points: np.ndarray, hypotheses: int = 48):
+    def _ransac_plane(self, points: np.ndarray, hypotheses: int = 32):
         """``(up normal, camera height)`` of the plane with the most inliers, refitted to them, or ``None``."""
         c = self.config
-        if len(points) > 3000:
-            points = points[self._rng.choice(len(points), 3000, replace=False)]
+        if len(points) > 2000:
+            points = points[self._rng.choice(len(points), 2000, replace=False)]
         idx = self._rng.integers(0, len(points), (hypotheses, 3))
         a, b, d = points[idx[:, 0]], points[idx[:, 1]], points[idx[:, 2]]
         n = np.cross(b - a, d - a)
@@ -414,16 +417,20 @@ class PersonTracker:
         # body parts the growing did not reach (a leg seen past a depth edge, the head above the neck)
         # stand on the same spot of the floor: gather every point within body_radius_m of it
         footprint = np.median(level[grown][:, [0, 2]], axis=0)
-        near = (level[..., 0] - footprint[0]) ** 2 + (level[..., 2] - footprint[1]) ** 2
-        region = grown | (allowed & (near < self.config.body_radius_m**2))
+        rows, cols = np.nonzero(grown)
+        h, w = grown.shape
+        # only the image columns the body can cover: ±body_radius_m at the footprint's distance
+        margin = int(self.config.body_radius_m * self._fx / max(np.hypot(*footprint) - 0.4, 0.3)) + 2
+        c0, c1 = max(cols.min() - margin, 0), min(cols.max() + margin + 1, w)
+        band = level[:, c0:c1]
+        near = (band[..., 0] - footprint[0]) ** 2 + (band[..., 2] - footprint[1]) ** 2
+        region = grown.copy()
+        region[:, c0:c1] |= allowed[:, c0:c1] & (near < self.config.body_radius_m**2)
         pts = level[region]
-        if len(pts) < self.config.min_points:
-            return region, None, f"{len(pts)} points"
         centre = pts[:, [0, 2]].mean(axis=0)
         sight = centre / max(np.linalg.norm(centre), 1e-9)
         across = pts[:, 0] * sight[1] - pts[:, 2] * sight[0]
         rows, cols = np.nonzero(region)
-        h, w = region.shape
         shape = body_shape(pts, self._h - pts[:, 1], across, bool(rows.min() <= 1),
                            bool(cols.min() <= 1 or cols.max() >= w - 2), self.config.head_band_m)  # fmt: skip
         return region, shape, shape_failure(shape, self.config)
@@ -440,10 +447,46 @@ class PersonTracker:
         k = (r + self.config.surface_to_axis_m) / max(r, 1e-9)
         return np.array([z * k, -x * k])
 
-    def _floor_to_camera(self, floor_point):
+    def floor_to_camera(self, floor_point) -> np.ndarray:
+        """A floor point ``(forward, left)`` of this frame's level frame → camera coordinates."""
         forward, left = floor_point
         level = np.array([-left, self._h, forward])
         return self._R.T @ level
+
+    def _points(self, depth: np.ndarray):
+        """The checked image → ``(stride depth, valid mask, points (h, w, 3))``, or a fault track."""
+        c = self.config
+        depth = np.asarray(depth)
+        if depth.ndim != 2 or (depth.shape[1], depth.shape[0]) != self.size:
+            raise ValueError(
+                f"depth: expected a {self.size[0]}x{self.size[1]} image (the camera's size), got shape {depth.shape}"
+            )
+        d = depth[:: self.stride, :: self.stride].astype(np.float32)
+        valid = np.isfinite(d) & (d > 0)
+        d = np.where(valid, d, 0.0).astype(np.float32)
+        if valid.mean() < c.min_valid_fraction:
+            return PersonTrack(
+                NO_DEPTH, f"only {100 * valid.mean():.1f} % of the depth pixels hold a measurement"
+            )
+        return d, valid, np.concatenate([self._xy * d[..., None], d[..., None]], axis=-1)
+
+    def update_floor(self, depth: np.ndarray) -> PersonTrack | None:
+        """Fit this frame's floor (eq. 5) alone, for detectors that find the person otherwise: ``None``,
+        or the fault's :class:`PersonTrack`."""
+        checked = self._points(depth)
+        if isinstance(checked, PersonTrack):
+            return checked
+        status, message = self._fit_floor(checked[2])
+        return PersonTrack(status, message) if status else None
+
+    def pixel_on_floor(self, u: float, v: float, z: float) -> np.ndarray:
+        """The body axis on the floor ``(forward, left)`` behind the surface point at full-resolution
+        pixel ``(u, v)`` and z-depth ``z`` (this frame's floor)."""
+        xy = cv2.undistortPoints(np.array([[[u, v]]], float), self._K, self._dist).reshape(2)
+        level = self._R @ np.array([xy[0] * z, xy[1] * z, z])
+        r = math.hypot(level[0], level[2])
+        k = (r + self.config.surface_to_axis_m) / max(r, 1e-9)
+        return np.array([level[2] * k, -level[0] * k])
 
     def update(self, depth: np.ndarray, timestamp: float, odometry=None) -> PersonTrack:
         """Track the person in one depth image.
@@ -457,24 +500,15 @@ class PersonTracker:
         **Raises:** ``ValueError`` when the image does not have the camera's size.
         """
         c = self.config
-        depth = np.asarray(depth)
-        if depth.ndim != 2 or (depth.shape[1], depth.shape[0]) != self.size:
-            raise ValueError(
-                f"depth: expected a {self.size[0]}x{self.size[1]} image (the camera's size), got shape {depth.shape}"
-            )
+        checked = self._points(depth)  # raises on a wrong size before the clock moves
         dt = 0.0 if self._last_time is None else max(timestamp - self._last_time, 0.0)
         self._last_time = timestamp
         self._follow_odometry(odometry)
         if self._filter is not None:
             self._filter.predict(dt)
-        d = depth[:: c.stride, :: c.stride].astype(np.float32)
-        valid = np.isfinite(d) & (d > 0)
-        d = np.where(valid, d, 0.0).astype(np.float32)
-        if valid.mean() < c.min_valid_fraction:
-            return self._fault(
-                NO_DEPTH, f"only {100 * valid.mean():.1f} % of the depth pixels hold a measurement"
-            )
-        points = np.concatenate([self._xy * d[..., None], d[..., None]], axis=-1)
+        if isinstance(checked, PersonTrack):
+            return self._fault(checked.status, checked.message)
+        d, valid, points = checked
         status, message = self._fit_floor(points)
         if status:
             return self._fault(status, message)
@@ -486,7 +520,7 @@ class PersonTracker:
         scaled = tolerance_depth(d, c.grow_step_m, c.grow_step_quadratic)
 
         found = self._track(allowed, d, scaled, level, timestamp) if self._filter is not None else None
-        if found is None:
+        if found is None and self._filter is None:  # no track to keep: start one anywhere
             found = self._initialise(allowed, d, scaled, level, timestamp)
         if found is not None:
             region, shape, z = found
@@ -530,8 +564,10 @@ class PersonTracker:
             self._filter.transform(np.array([[cth, -sth], [sth, cth]]), np.array(odometry[:2]))
         self._odom = odometry
 
-    def _accept(self, region, shape, level, gate: bool):
-        """Measure a verified region and fold it into the filter; whether it was accepted."""
+    def _accept(self, region, shape, level):
+        """Measure a verified region: it starts the track, or passes the track's gate (a jump farther
+        than ``max_jump_m`` or outside the filter's 99 % gate is not this person); the floor point or
+        ``None``."""
         c = self.config
         z = self._measure(region, level, shape)
         R = self._measurement_covariance(z)
@@ -540,12 +576,9 @@ class PersonTracker:
             self._filter = ConstantVelocityKalman(zf, math.sqrt(R[0, 0]),
                                                   c.q_odometry if self._odom is not None else c.q_robot_frame)  # fmt: skip
             return z
-        if gate:
-            jump = float(np.linalg.norm(zf - self._filter.position))
-            if jump > c.max_jump_m or not self._filter.update(zf, R, GATE_99):
-                return None
-            return z
-        self._filter.update(zf, R, np.inf)
+        jump = float(np.linalg.norm(zf - self._filter.position))
+        if jump > c.max_jump_m or not self._filter.update(zf, R, GATE_99):
+            return None
         return z
 
     def _predicted_pixel(self):
@@ -558,7 +591,7 @@ class PersonTracker:
         if cam[2] <= 0.2:
             return None
         uv = cv2.projectPoints(cam[None], np.zeros(3), np.zeros(3), self._K, self._dist)[0].reshape(2)
-        s = self.config.stride
+        s = self.stride
         return (uv[1] / s, uv[0] / s), float(cam[2]), r
 
     def _track(self, allowed, d, scaled, level, timestamp):
@@ -566,18 +599,18 @@ class PersonTracker:
         predicted = self._predicted_pixel()
         if predicted is not None:
             centre, d_last, r = predicted
-            s = self.config.stride
+            s = self.stride
             radius = max(int(self.config.seed_radius_m * float(self.camera.fx) / (s * max(r, 0.5))), 2)
             seed = seed_point(d, allowed, centre, d_last, radius)
             if seed is not None and abs(d[seed] - d_last) < 0.5:
                 region, shape, failure = self._candidate(allowed, d, scaled, level, seed)
                 if shape is not None and not failure and not shape_failure(shape, self.config, self._shape):
-                    z = self._accept(region, shape, level, gate=True)
+                    z = self._accept(region, shape, level)
                     if z is not None:
                         return region, shape, z
-        return self._initialise(allowed, d, scaled, level, timestamp, gate=True)
+        return self._initialise(allowed, d, scaled, level, timestamp)
 
-    def _initialise(self, allowed, d, scaled, level, timestamp, gate: bool = False):
+    def _initialise(self, allowed, d, scaled, level, timestamp):
         """Eqs. 6–8 and 9 on what is left, candidate after candidate, until one is a person."""
         c = self.config
         left = allowed.copy()
@@ -601,7 +634,7 @@ class PersonTracker:
                 seed = (rows[nearest], cols[nearest])
             region, shape, failure = self._candidate(left, d, scaled, level, seed)
             if shape is not None and not failure:
-                z = self._accept(region, shape, level, gate=gate)
+                z = self._accept(region, shape, level)
                 if z is not None:
                     return region, shape, z
             left &= ~region
@@ -618,7 +651,7 @@ class PersonTracker:
             covariance = R2 @ f.P[:2, :2] @ R2.T
         else:
             covariance = f.P[:2, :2].copy()
-        return PersonTrack(status, message, self._floor_to_camera(floor), floor, velocity, covariance, shape,
+        return PersonTrack(status, message, self.floor_to_camera(floor), floor, velocity, covariance, shape,
                            pixels, self._R, self._h)  # fmt: skip
 
     def _fault(self, status, message) -> PersonTrack:

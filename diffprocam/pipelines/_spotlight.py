@@ -283,13 +283,14 @@ class ServoRun:
     converged: bool
 
 
-# The fiducial sits 60 mm to the gripper's left (the paper's marker), facing the cameras.
-T_GRIPPER_FIDUCIAL = np.array([[1.0, 0, 0, -0.06], [0, 1.0, 0, 0], [0, 0, 1.0, 0], [0, 0, 0, 1.0]])
+# The fiducial sits 60 mm from the gripper's centre (as the paper's marker), above it rather than to its
+# left, so that it stays in both views for objects anywhere in their common field of view; facing the cameras.
+T_GRIPPER_FIDUCIAL = np.array([[1.0, 0, 0, 0], [0, 1.0, 0, -0.06], [0, 0, 1.0, 0], [0, 0, 0, 1.0]])
 
 
 def simulate_grasp_servoing(
     rig, T_start: np.ndarray, T_goal: np.ndarray, dt: float = 0.25, max_frames: int = 40, seed: int = 0,
-    gains=None, settle_m: float = 3e-3, settle_deg: float = 1.0,
+    gains=None, settle_m: float = 2e-3, settle_deg: float = 0.5,
 ) -> ServoRun:  # fmt: skip
     """Drive a simulated gripper from ``T_start`` to the grasp pose ``T_goal`` (both ``T_camera_gripper``,
     left camera's frame) by PBVS on the fiducial tracked in both cameras of ``rig``
