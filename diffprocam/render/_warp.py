@@ -552,7 +552,9 @@ class Warper:
         """Projected size of a depth pixel and the mesh orientation, for a plane 2 m in front of the camera,
         of ``mapping`` (default: the warper's)."""
         w, h = self.camera_size
-        pu, pv, _ = _projector_planes(mapping if mapping is not None else self.mapping, jnp.full((h, w), 2.0, jnp.float32))
+        pu, pv, _ = _projector_planes(
+            mapping if mapping is not None else self.mapping, jnp.full((h, w), 2.0, jnp.float32)
+        )
         uvp = np.stack([np.asarray(pu, np.float64), np.asarray(pv, np.float64)], axis=-1)
         i, j = h // 2, w // 2
         e1, e2 = uvp[i, j + 1] - uvp[i, j], uvp[i + 1, j] - uvp[i, j]
