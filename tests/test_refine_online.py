@@ -1,7 +1,9 @@
 """Online refinement: the live loop on a simulated closed loop (the camera films what the loop projects)
 whose projector is knocked at the loop's frame 100; the background refiner must notice and swap in a
-calibration within 0.5 px of the true one within 10 s of frames, without slowing the loop: 30 fps where
-the machine runs the loop alone at 30 fps."""
+calibration within 0.5 px of the true one within 10 s of frames (300 frames at 30 fps), without slowing
+the loop: at least 30 frames in every second where the machine runs the loop alone at 30 fps."""
+
+import time
 
 import numpy as np
 import pytest
@@ -12,24 +14,51 @@ from runtime.refine import CyclingContent, FeedbackSink, LiveRefiner
 from runtime.sinks import NullSink
 from runtime.sources import PhotometricSimSource
 
+_FPS = 30.0
+_SLACK = 0.97  # the source's own pacing: 30 fps less a few ms of clock slack
+
+
+def _timed(times, observer=None):
+    """An observer that notes when each processed frame ended (and hands it on to ``observer``)."""
+
+    def observe(frame, shown):
+        times.append(time.perf_counter())
+        if observer is not None:
+            observer(frame, shown)
+
+    return observe
+
+
+def _slowest_second(times) -> float:
+    """The lowest frame rate over any run of 30 consecutive processed frames (about a second)."""
+    t = np.asarray(times)
+    n = int(_FPS)
+    return float(np.min((n - 1) / (t[n - 1 :] - t[: -(n - 1)])))
+
 
 @pytest.fixture(scope="module")
 def run():
     alone = 90  # frames of the loop without a refiner first: the frame rate this machine allows
-    source = PhotometricSimSource(scale=0.5, fps=30.0, bump_at=alone + 100, seed=0)
+    source = PhotometricSimSource(scale=0.5, fps=_FPS, bump_at=None, seed=0)
     warper = Warper(source.rig, camera_size=source.camera_size)
     sink = FeedbackSink(NullSink(), source)
-    baseline = LiveLoop(source, CyclingContent(source.camera_size), warper, sink).run(frames=alone)
+    alone_times, times = [], []
+    baseline = LiveLoop(source, CyclingContent(source.camera_size), warper, sink,
+                        observer=_timed(alone_times)).run(frames=alone)  # fmt: skip
+    source.bump_at = source._index + 100  # the knock: the 101st frame the source renders for the loop below
     lines = []
     refiner = LiveRefiner(source.rig, warper, log=lines.append)
     refiner.warm_up()
-    loop = LiveLoop(source, CyclingContent(source.camera_size), warper, sink, observer=refiner.observe)
+    loop = LiveLoop(
+        source, CyclingContent(source.camera_size), warper, sink, observer=_timed(times, refiner.observe)
+    )
     refiner.start()
     try:
         result = loop.run(frames=100 + 330)
     finally:
         refiner.stop()
-    return {"source": source, "refiner": refiner, "result": result, "lines": lines, "alone": baseline}
+    return {"source": source, "refiner": refiner, "result": result, "lines": lines, "alone": baseline,
+            "alone_times": alone_times, "times": times}  # fmt: skip
 
 
 def _error(calibration, source):
@@ -47,21 +76,31 @@ def test_the_refiner_recovers_the_knocked_projector_within_ten_seconds(run):
     assert drift.frame >= source.bump_at  # no false alarm before the knock
     assert np.nanmean(_error(source.rig, source)) > 3.0  # the knock is worth pixels (of a 640x400 projector)
     swaps = [e for e in refiner.events if e.kind == "swap"]
-    error = np.nanmean(_error(refiner.calibration, source))
-    frames_after = swaps[-1].loop_frame + 1 - source.bump_at  # frames the loop had shown since the knock
+    error = _error(refiner.calibration, source)
+    frames_after = swaps[-1].loop_frame + 1 - source.bump_at  # frames of the sequence since the knock
+    wall = swaps[-1].t - source.bump_time
     print(
-        f"mapping error after {len(swaps)} swap(s): {error:.3f} px, {frames_after} frames "
-        f"({frames_after / 30:.1f} s at 30 fps; {swaps[-1].t - source.bump_time:.1f} s of wall time) after the knock"
+        f"mapping error after {len(swaps)} swap(s): {np.nanmean(error):.3f} px mean, "
+        f"{np.nanpercentile(error, 95):.3f} px p95, {frames_after} frames ({frames_after / _FPS:.1f} s at 30 fps; "
+        f"{wall:.1f} s of wall time at this machine's frame rate) after the knock"
     )
-    assert error < 0.5
-    assert frames_after <= 300  # 10 s of frames at 30 fps
+    assert np.nanmean(error) < 0.5
+    assert frames_after <= 10 * _FPS  # 10 s of frames at 30 fps
+    if run["alone"].fps >= _FPS * _SLACK:
+        assert wall <= 10.0  # where the loop runs at 30 fps, frames are seconds
 
 
 def test_the_loop_keeps_its_frame_rate_while_refining(run):
     result, alone = run["result"], run["alone"]
-    print(f"loop alone {alone.fps:.1f} fps, with the refiner {result.fps:.1f} fps")
+    slowest, slowest_alone = _slowest_second(run["times"]), _slowest_second(run["alone_times"])
+    print(
+        f"loop alone {alone.fps:.1f} fps (slowest second {slowest_alone:.1f}), with the refiner {result.fps:.1f} "
+        f"fps (slowest second {slowest:.1f})"
+    )
     assert result.frames == 430 and result.errors == 0
+    assert len(run["times"]) == 430
     assert result.fps >= 0.85 * alone.fps  # the refiner costs the loop at most 15 %
-    if alone.fps < 30.0 * 0.97:
+    if alone.fps < _FPS * _SLACK:
         pytest.skip(f"this machine runs the loop alone at {alone.fps:.1f} fps: 30 fps cannot be shown here")
-    assert result.fps >= 30.0 * 0.97  # the source's own pacing: 30 fps less a few ms of clock slack
+    assert result.fps >= _FPS * _SLACK
+    assert slowest >= _FPS * _SLACK  # throughout: every second of the run, the refinement's included
