@@ -5,7 +5,7 @@ Method: the turning-robot sequence (:func:`diffprocam.sim.turning_robot_sequence
 comes back) is rendered at 512×424, 80 frames at 10 Hz, before timing. Every frame is timed as one
 ``update`` call (with the robot's odometry), and the row gives the median over all frames: frames
 tracking the person, and frames searching the whole image for one (the dearest case). Baseline, in the
-same run: :class:`~diffprocam.perceive.ClusterPersonDetector`, the depth stage of PCL's ground-based
+same run, timed in turns with it frame by frame: :class:`~diffprocam.perceive.ClusterPersonDetector`, the depth stage of PCL's ground-based
 people detector (floor removal, clustering on a floor grid, size limits), on the same frames. The
 note gives both detectors' detection and false-report rates against the simulator's truth.
 Goal: ≤ 10 ms per frame.
@@ -17,12 +17,15 @@ import time
 import numpy as np
 
 
-def _per_frame(update, frames):
-    times, tracks = [], []
+def _per_frame(updates, frames):
+    """Each of ``updates`` on every frame, in turns frame by frame (both see the same machine load):
+    per update, the times (ms) and the tracks."""
+    times, tracks = [[] for _ in updates], [[] for _ in updates]
     for frame in frames:
-        start = time.perf_counter()
-        tracks.append(update(frame))
-        times.append((time.perf_counter() - start) * 1e3)
+        for update, t, out in zip(updates, times, tracks, strict=True):
+            start = time.perf_counter()
+            out.append(update(frame))
+            t.append((time.perf_counter() - start) * 1e3)
     return times, tracks
 
 
@@ -34,9 +37,11 @@ def run() -> list[dict]:
     frames = list(frames)
     truths = [f[5] for f in frames]
     tracker, baseline = PersonTracker(camera), ClusterPersonDetector(camera)
-    _per_frame(lambda f: PersonTracker(camera).update(f[2], f[1], f[4]), frames[:3])  # warm caches
-    ours_ms, ours = _per_frame(lambda f: tracker.update(f[2], f[1], f[4]), frames)
-    base_ms, base = _per_frame(lambda f: baseline.update(f[2], f[1]), frames)
+    warm = PersonTracker(camera), ClusterPersonDetector(camera)
+    _per_frame([lambda f: warm[0].update(f[2], f[1], f[4]), lambda f: warm[1].update(f[2], f[1])], frames[:3])
+    (ours_ms, base_ms), (ours, base) = _per_frame(
+        [lambda f: tracker.update(f[2], f[1], f[4]), lambda f: baseline.update(f[2], f[1])], frames
+    )
     a, b = score_person_tracks(ours, truths), score_person_tracks(base, truths)
     return [
         {

@@ -29,7 +29,7 @@ PACKAGES = ("python3-rospy", "python3-rosmaster", "python3-sensor-msgs", "python
 def test_closed_loop_follows_without_collisions():
     world, start = follow_walks(scale=0.5)[2]
     assert world.walk.name == "zigzag"
-    run = run_follow(world, start, duration_s=9.0)
+    run = run_follow(world, start)  # the whole walk, past the crates and the pole, and 3 s more
     summary = run.summary()
     assert summary["collisions"] == 0 and summary["min_clearance_m"] > 0.05, summary
     assert summary["mean_distance_error_m"] <= 0.15, summary

@@ -18,6 +18,7 @@ import pytest
 
 from diffprocam.control import VelocityCommand, follow_command
 from diffprocam.perceive import (
+    ClusterPersonDetector,
     ConstantVelocityKalman,
     PersonTracker,
     PersonTrackerConfig,
@@ -49,22 +50,53 @@ def _config():
     return PersonTrackerConfig(stride=1)
 
 
-@pytest.mark.parametrize("odometry", [True, False], ids=["with-odometry", "robot-frame"])
-def test_tracker_finds_the_person_from_a_turning_robot(sequence, odometry):
+@pytest.mark.parametrize(
+    "odometry, stride",
+    [(True, 1), (False, 1), (True, None)],
+    ids=["with-odometry", "robot-frame", "default-stride"],
+)
+def test_tracker_finds_the_person_from_a_turning_robot(sequence, odometry, stride):
+    """Every pixel here samples the body as every 2nd of 512x424 does; the default stride here (2)
+    samples it more coarsely than the default at 512x424 (every 3rd pixel)."""
     camera, frames = sequence
     if not odometry:
         frames = [f[:4] for f in frames]
-    tracks = [track for _, track in track_person(frames, camera, _config())]
+    tracks = [track for _, track in track_person(frames, camera, PersonTrackerConfig(stride=stride))]
     truths = [f[5] for f in sequence[1]]
     score = score_person_tracks(tracks, truths)
-    # the sequence has what it promises: the person in and out of view, near and far
+    # the sequence has what it promises: the person in view (at least half of them) for more than half
+    # of the frames, partly out of view at the sides, absent for seconds, near and far
     visible = np.array([t.visible_fraction for t in truths])
     ranges = np.array([np.hypot(*t.person_base) for t in truths])
-    assert score["in_view"] >= 60 and np.sum(visible == 0) >= 15
+    assert score["in_view"] == np.sum(visible >= 0.5) >= FRAMES // 2
+    assert np.sum((visible > 0) & (visible < 0.5)) >= 5 and np.sum(visible == 0) >= 2 * RATE
     assert ranges.min() < 1.6 and ranges.max() > 3.5
     assert score["detection_rate"] >= 0.95, score
     assert score["mean_error_m"] <= 0.10, score
     assert score["false_report_rate"] <= 0.02, score
+
+
+def test_the_clustering_baseline_takes_the_cabinets_for_people(sequence):
+    """The practical baseline (ground-plane clustering with size limits) on the same frames: its false
+    reports stand on the person-sized cabinets, which the depth tracker's head check rejects; so the
+    depth tracker is the default."""
+    camera, frames = sequence
+    detector = ClusterPersonDetector(camera, _config())
+    tracks = [detector.update(f[2], f[1]) for f in frames]
+    truths = [f[5] for f in frames]
+    score = score_person_tracks(tracks, truths)
+    assert score["false_report_rate"] > 0.1, score
+    world, _ = turning_robot_sequence()
+    cabinets = [o for o in world.obstacles if o.name == "cabinet"]
+    for track, f in zip(tracks, frames, strict=True):
+        error = np.hypot(*(track.floor - f[5].person_base)) if track.measured else 0.0
+        if track.measured and (f[5].visible_fraction == 0.0 or error > 0.5):
+            x, y, th = f[4]
+            c, s = math.cos(th), math.sin(th)
+            point = np.array(
+                [[x + c * track.floor[0] - s * track.floor[1], y + s * track.floor[0] + c * track.floor[1]]]
+            )
+            assert min(float(o.distance(point)[0]) for o in cabinets) < 0.3
 
 
 def test_the_reported_point_is_the_body_axis_not_the_visible_surface(sequence):

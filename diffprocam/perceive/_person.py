@@ -103,13 +103,14 @@ class PersonTrackerConfig:
     min_width_m: float = 0.16
     max_width_m: float = 0.8
     head_band_m: float = 0.12
-    max_head_width_m: float = 0.34
+    max_head_width_m: float = 0.28
     max_extent_change: float = 0.5
     surface_to_axis_m: float = 0.11
     q_odometry: float = 1.5
     q_robot_frame: float = 8.0
     max_coast_s: float = 1.0
     max_jump_m: float = 0.9
+    cut_side_sigma_m: float = 0.3
 
     def __post_init__(self):
         tilt = math.degrees(
@@ -296,7 +297,7 @@ def shape_failure(shape: BodyShape, config: PersonTrackerConfig, previous: BodyS
         return f"{shape.extent:.2f} m tall"
     if shape.top > c.max_height_m or (not shape.cut_top and shape.top < c.min_top_m):
         return f"top at {shape.top:.2f} m"
-    if shape.chest_width > c.max_width_m or (not shape.cut_side and shape.chest_width < c.min_width_m):
+    if shape.chest_width > c.max_width_m or shape.chest_width < c.min_width_m:
         return f"{shape.chest_width:.2f} m wide"
     if not shape.cut_top and shape.head_width > c.max_head_width_m:
         return f"no head ({shape.head_width:.2f} m wide at the top)"
@@ -531,9 +532,20 @@ class PersonTracker:
         self._filter, self._shape = None, None
         return PersonTrack(SEARCHING, "no person in view", R_level_camera=self._R, floor_height=self._h)
 
-    def _measurement_covariance(self, z):
-        sigma = 0.04 + 0.015 * float(np.hypot(*z))
-        return np.eye(2) * sigma**2
+    def _measurement_covariance(self, z, cut_side: bool = False):
+        """Of the floor measurement ``z`` (robot frame), in the filter's frame: 4 cm + 1.5 % of the
+        range. A body cut by the image's side shows only the part on the image's side of its axis, so
+        its centroid is off the axis across the line of sight, not along it: across, ``σ`` is then
+        ``cut_side_sigma_m`` and the motion model carries the position."""
+        r = float(np.hypot(*z))
+        sigma = 0.04 + 0.015 * r
+        if not cut_side:
+            return np.eye(2) * sigma**2
+        th = self._odom[2] if self._odom is not None else 0.0
+        bearing = math.atan2(z[1], z[0]) + th
+        along = np.array([math.cos(bearing), math.sin(bearing)])
+        across = np.array([-along[1], along[0]])
+        return sigma**2 * np.outer(along, along) + self.config.cut_side_sigma_m**2 * np.outer(across, across)
 
     def _to_filter_frame(self, z):
         if self._odom is None:
@@ -570,10 +582,10 @@ class PersonTracker:
         ``None``."""
         c = self.config
         z = self._measure(region, level, shape)
-        R = self._measurement_covariance(z)
+        R = self._measurement_covariance(z, shape.cut_side)
         zf = self._to_filter_frame(z)
         if self._filter is None:
-            self._filter = ConstantVelocityKalman(zf, math.sqrt(R[0, 0]),
+            self._filter = ConstantVelocityKalman(zf, 0.04 + 0.015 * float(np.hypot(*z)),
                                                   c.q_odometry if self._odom is not None else c.q_robot_frame)  # fmt: skip
             return z
         jump = float(np.linalg.norm(zf - self._filter.position))

@@ -59,9 +59,10 @@ def run_follow(world: MobileWorld, start, duration_s: float | None = None, rate_
     """Follow ``world``'s walk from robot pose ``start`` for ``duration_s`` seconds (default: the walk
     and 3 s more) at ``rate_hz``; a :class:`FollowRun`."""
     follower, corridor = follower or FollowerConfig(), corridor or CorridorConfig()
-    s = max(1, round(2 * world.scale))
-    tracker = PersonTracker(world.camera, PersonTrackerConfig(camera_height_m=world.camera_height,
-                            camera_pitch_deg=world.camera_pitch_deg, stride=s))  # fmt: skip
+    tracker = PersonTracker(
+        world.camera,
+        PersonTrackerConfig(camera_height_m=world.camera_height, camera_pitch_deg=world.camera_pitch_deg),
+    )
     duration_s = world.walk.duration_s + 3.0 if duration_s is None else duration_s
     dt = 1.0 / rate_hz
     pose, command = tuple(start), VelocityCommand.stop("start")

@@ -118,9 +118,7 @@ def run(args, log) -> int:
             camera = diffprocam.load(args.calib).camera
             source = _device_frames(args, camera.size)
             log("live: follow: no laser on this source: the corridor sees no obstacles")
-        stride = max(1, round(3 * camera.width / 512))
-        tracker = PersonTracker(camera, PersonTrackerConfig(camera_height_m=height, camera_pitch_deg=pitch,
-                                                            stride=stride))  # fmt: skip
+        tracker = PersonTracker(camera, PersonTrackerConfig(camera_height_m=height, camera_pitch_deg=pitch))
         follower = FollowerConfig(radius_m=args.follow_radius)
         log(f"live: follow, {args.source} -> {args.sink}, target circle {args.follow_radius:g} m")
         command, last_t = VelocityCommand.stop("start"), None
