@@ -1,7 +1,7 @@
 """Salient objects found, matched and spotlit on simulated table-top scenes (Shen et al. 2013, Figs. 3, 5, 6).
 
 Run: ``.venv/bin/python -m experiments.spotlight_saliency [--scenes 12] [--quick] [--out experiments]``.
-Writes ``spotlight_saliency.md`` and three PNGs next to it; ``tests/test_spotlight.py`` asserts the same
+Writes ``spotlight_saliency.md`` and four PNGs next to it; ``tests/test_spotlight.py`` asserts the same
 numbers on the first three scenes.
 
 Each scene (:func:`diffprocam.sim.stereo_object_scene`, 320×240 cameras, 320×200 projector) has 3–6
@@ -9,8 +9,9 @@ coloured objects on a wood-textured table, one right behind another, one seen by
 projector shows Gray stripes (disparity, background removed), both cameras compute Itti–Koch saliency
 with the disparity channel, regions are grown from the saliency peaks, matched by area, Hu moments and
 the epipolar line, and every candidate pair is checked with a projected spot (the verified loop); the
-geometric matching alone (what ``diffprocam spotlight`` does with two still images) is scored too. The
-truth is the simulator's object masks in both cameras and the projector.
+geometric matching alone (what ``diffprocam spotlight`` does with two still images) is scored too, and so
+is the segmentation overlay (the left camera's masks pushed into the projector through the stripe
+decoding). The truth is the simulator's object masks in both cameras and the projector.
 """
 
 import argparse
@@ -32,6 +33,7 @@ from diffprocam.models import fundamental_from_trifocal  # noqa: E402
 from diffprocam.perceive import (  # noqa: E402
     ellipse_pattern,
     itti_koch_saliency,
+    masks_to_projector,
     match_candidates,
     remove_background,
     salient_candidates,
@@ -44,6 +46,7 @@ from diffprocam.pipelines import (  # noqa: E402
     spotlight_simulated_scene,
     stereo_scene_trifocal,
 )
+from diffprocam.pipelines._spotlight import score_overlay  # noqa: E402
 from diffprocam.sim import stereo_object_scene  # noqa: E402
 from diffprocam.structured_light import gray_code_patterns  # noqa: E402
 
@@ -107,16 +110,48 @@ def matching_figure(scene, seed: int) -> np.ndarray:
     return np.concatenate(rows, axis=0)
 
 
+def _range(values) -> str:
+    return f"{np.min(values):.2f}–{np.max(values):.2f}" if len(values) else "–"
+
+
 def feedback_figure(scene, objects, seed: int) -> np.ndarray:
-    """Fig. 6: the left and right cameras under each matched object's feedback ellipse."""
+    """Fig. 6: the left image and its thresholded saliency, then the left and right cameras under each
+    matched object's feedback ellipse."""
     size = (scene.rig.projector.width, scene.rig.projector.height)
-    tiles = []
+    patterns, manifest = gray_code_patterns(*size)
+    decoding = stripe_disparity(*scene.gray_stripes(patterns, seed=seed), manifest)[0]
+    image = scene.capture(seed=seed)[0]
+    saliency = itti_koch_saliency(image, remove_background(decoding.disparity)).saliency
+    tiles = [np.concatenate([_bgr(image), _grey((saliency > 0.5 * saliency.max()).astype(float))], axis=1)]
     for o in objects:
         left, right = scene.capture(ellipse_pattern(size, o.ellipse), seed=seed)
         pair = np.concatenate([_bgr(left), _bgr(right)], axis=1)
         _outline(pair, o.left, (0, 255, 0))
         tiles.append(pair)
-    return np.concatenate(tiles, axis=0) if tiles else np.zeros((10, 10, 3), np.uint8)
+    return np.concatenate(tiles, axis=0)
+
+
+def overlay_figure(scene, seed: int) -> np.ndarray:
+    """The segmentation overlay in the projector: truth, the pushed masks, and what the left camera sees."""
+    size = (scene.rig.projector.width, scene.rig.projector.height)
+    patterns, manifest = gray_code_patterns(*size)
+    decoding = stripe_disparity(*scene.gray_stripes(patterns, seed=seed), manifest)[0]
+    image = scene.capture(seed=seed)[0]
+    masks = [c.mask for c in left_candidates(scene, image, decoding)]
+    labels = masks_to_projector(masks, decoding.projector_uv, size)
+    left_ids = scene.masks[0]
+    # Colour each overlay label by the object its camera mask is on, so that the two panels compare.
+    palette = np.array(
+        [(60, 60, 60)] + [COLOURS[k % len(COLOURS)] for k in range(len(scene.objects))], np.uint8
+    )
+    objects_of = [int(np.bincount(left_ids[m] + 1).argmax()) for m in masks]
+    truth = palette[scene.projector_ids + 1]
+    pushed = np.where(labels[..., None] > 0, palette[np.array([0, *objects_of])[labels]], palette[0])
+    lit = scene.capture(np.where(labels[..., None] > 0, 1.0, 0.0) * np.ones(3), seed=seed, room_light=0.2)[0]
+    lit = cv2.resize(_bgr(lit), (size[0], int(round(lit.shape[0] * size[0] / lit.shape[1]))))
+    height = max(size[1], lit.shape[0])
+    pad = [np.pad(t, ((0, height - t.shape[0]), (0, 4), (0, 0))) for t in (truth, pushed, lit)]
+    return np.concatenate(pad, axis=1)
 
 
 def disparity_figure(scene, seed: int) -> np.ndarray:
@@ -140,7 +175,7 @@ def disparity_figure(scene, seed: int) -> np.ndarray:
 
 
 def run(n_scenes: int) -> dict:
-    rows = []
+    rows, overlays = [], []
     verified, geometric = SpotlightScore(0, 0, 0, 0), SpotlightScore(0, 0, 0, 0)
     started = time.perf_counter()
     for seed in range(n_scenes):
@@ -155,17 +190,29 @@ def run(n_scenes: int) -> dict:
         plain_score = score_spotlights(scene, plain)
         verified, geometric = verified + score, geometric + plain_score
         one_camera = int(np.sum(scene.visibility.sum(axis=1) == 1))
-        rows.append((seed, len(scene.objects), score.both, one_camera, score, shown, plain_score))
+        masks = [c.mask for c in left_candidates(scene, left, disparity[0])]
+        overlay = score_overlay(scene, masks, disparity[0].projector_uv)
+        overlays.append(overlay)
+        rows.append((seed, len(scene.objects), score.both, one_camera, score, shown, plain_score, overlay))
     return {
         "rows": rows,
         "verified": verified,
         "geometric": geometric,
+        "overlay": np.concatenate(overlays),
         "seconds": time.perf_counter() - started,
     }
 
 
+def left_candidates(scene, image, decoding):
+    """The left camera's salient regions (the depth + colour segmenter over the saliency with disparity)."""
+    saliency = itti_koch_saliency(image, remove_background(decoding.disparity)).saliency
+    return salient_candidates(image, saliency, decoding.disparity)
+
+
 def report(result: dict, n_scenes: int) -> str:
     v, g = result["verified"], result["geometric"]
+    o = result["overlay"]
+    lit = o[o[:, 3] > 0]
     lines = [
         "# Salient objects spotlit through the trifocal tensor (simulated table-top scenes)",
         "",
@@ -184,13 +231,14 @@ def report(result: dict, n_scenes: int) -> str:
         "already spotlit.",
         "",
         "| scene | objects | in both views | one camera only | spotlit (verified) | bad | projector images | "
-        "spotlit (geometry only) | bad |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "spotlit (geometry only) | bad | overlay masks | overlay precision | overlay recall |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
-    for seed, n, both, one, score, shown, plain in result["rows"]:
+    for seed, n, both, one, score, shown, plain, overlay in result["rows"]:
+        projected = overlay[overlay[:, 3] > 0]
         lines.append(
             f"| {seed} | {n} | {both} | {one} | {score.spotlit} | {score.bad} | {shown} | {plain.spotlit} | "
-            f"{plain.bad} |"
+            f"{plain.bad} | {len(overlay)} | {_range(projected[:, 1])} | {_range(projected[:, 2])} |"
         )
     lines += [
         "",
@@ -202,6 +250,16 @@ def report(result: dict, n_scenes: int) -> str:
         f"{g.spotlit} of {g.both} ({100 * g.recall:.1f} %), {g.bad} of {g.reported} bad "
         f"({100 * g.bad_fraction:.1f} %). The spot verification is what keeps one-camera objects and "
         "occlusion neighbours out.",
+        "",
+        f"**Segmentation overlay** (the left camera's depth + colour masks pushed into the projector through "
+        f"the stripe decoding, `perceive.masks_to_projector`): {len(o)} masks, "
+        f"{int(np.sum(o[:, 0] >= 0))} of them on one object each; of the {len(lit)} on an object the projector "
+        f"lights, the overlay's pixels land on their own object with precision {np.min(lit[:, 1]):.3f} at "
+        f"worst (median {np.median(lit[:, 1]):.3f}), and light {100 * np.mean(lit[:, 2]):.0f} % of the "
+        f"object's projector mask on average ({100 * np.min(lit[:, 2]):.0f} % at worst: a camera mask covers "
+        "only what that camera sees of the object, and the segmenter's region can stop short of its "
+        "outline). Masks on objects outside the projection have nothing to light. Precision: the fraction of a mask's projector "
+        "pixels on its object in the simulator's projector mask; recall: the fraction of that mask lit.",
         "",
         "![disparity and saliency](spotlight_saliency_disparity.png)",
         "",
@@ -218,8 +276,15 @@ def report(result: dict, n_scenes: int) -> str:
         "",
         "![feedback](spotlight_saliency_feedback.png)",
         "",
-        "*Fig. 6, scene 0: both cameras under each matched object's feedback ellipse (one row per object, in "
-        "saliency order; the object's left region outlined in green).*",
+        "*Fig. 6, scene 0: first row, the left camera's image and its thresholded saliency map (above half "
+        "its maximum); then both cameras under each matched object's feedback ellipse (one row per object, "
+        "in saliency order; the object's left region outlined in green).*",
+        "",
+        "![overlay](spotlight_saliency_overlay.png)",
+        "",
+        "*Segmentation overlay, scene 0, projector image: the simulator's object masks (left), the left "
+        "camera's masks pushed into the projector (middle), and the left camera under that overlay "
+        "(right).*",
         "",
     ]
     return "\n".join(lines)
@@ -239,6 +304,7 @@ def main(argv=None) -> int:
     cv2.imwrite(str(args.out / "spotlight_saliency_disparity.png"), disparity_figure(scene, 0))
     cv2.imwrite(str(args.out / "spotlight_saliency_matching.png"), matching_figure(scene, 0))
     cv2.imwrite(str(args.out / "spotlight_saliency_feedback.png"), feedback_figure(scene, objects, 0))
+    cv2.imwrite(str(args.out / "spotlight_saliency_overlay.png"), overlay_figure(scene, 0))
     (args.out / "spotlight_saliency.md").write_text(report(result, n))
     v = result["verified"]
     print(f"spotlit {v.spotlit}/{v.both} ({100 * v.recall:.1f} %), bad {v.bad}/{v.reported}")

@@ -1,10 +1,17 @@
 """Itti–Koch saliency with the disparity channel and information weights: closed forms and synthetic images."""
 
 import cv2
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from diffprocam.perceive import information_weight, itti_koch_saliency, itti_normalise, salient_candidates
+from diffprocam.perceive import (
+    ModelSegmenter,
+    information_weight,
+    itti_koch_saliency,
+    itti_normalise,
+    salient_candidates,
+)
 
 
 def test_information_weight_closed_form():
@@ -62,3 +69,19 @@ def test_disparity_channel_separates_alike_colours():
         itti_koch_saliency(image, disparity[:100])
     with pytest.raises(ValueError, match="RGB"):
         itti_koch_saliency(image[..., 0])
+
+
+@pytest.mark.parametrize("as_array", [np.asarray, jnp.asarray], ids=["numpy", "jax"])
+def test_segmentation_model_returning_numpy_or_jax_masks(as_array):
+    """A plug-in model may return numpy or JAX masks, booleans or probabilities, with or without the
+    channel axis; the regions come back as masks of the image, most salient first."""
+    rgb = np.zeros((30, 40, 3), np.uint8)
+    probabilities = np.zeros((2, 1, 30, 40), np.float32)
+    probabilities[0, 0, 2:6, 3:13] = 0.8  # 40 px
+    probabilities[1, 0, 20:28, 20:30] = 0.9  # 80 px
+    saliency = np.zeros((30, 40))
+    saliency[2:6, 3:13] = 1.0
+    regions = ModelSegmenter(lambda image: as_array(probabilities))(rgb, saliency)
+    assert [int(m.sum()) for m, _ in regions] == [40, 80]
+    regions = ModelSegmenter(lambda image: as_array(probabilities[:, 0] > 0.5))(rgb)
+    assert sorted(int(m.sum()) for m, _ in regions) == [40, 80]

@@ -12,7 +12,14 @@ import numpy as np
 import pytest
 
 from diffprocam.cli import main
-from diffprocam.perceive import SpotlightCycle, remove_background, stripe_disparity
+from diffprocam.perceive import (
+    ModelSegmenter,
+    SpotlightCycle,
+    itti_koch_saliency,
+    remove_background,
+    salient_candidates,
+    stripe_disparity,
+)
 from diffprocam.pipelines import (
     InvalidTrifocalError,
     SpotlightScore,
@@ -21,7 +28,8 @@ from diffprocam.pipelines import (
     stereo_scene_cameras,
     stereo_scene_trifocal,
 )
-from diffprocam.sim import stereo_object_scene
+from diffprocam.pipelines._spotlight import score_overlay
+from diffprocam.sim import stereo_object_scene, trace_stereo_objects
 from diffprocam.structured_light import gray_code_patterns
 
 SEEDS = (0, 1, 2)
@@ -44,9 +52,30 @@ def test_scenes_have_what_the_issue_asks(scenes):
         assert np.any(visibility.sum(axis=1) == 1), "an object seen by one camera only"
         left, right, projector = scene.masks
         assert left.shape == (240, 320) and projector.shape == (200, 320)
-    # Some object is partly hidden behind another in a camera (fewer pixels than in the other view).
-    counts = [np.bincount(m[m >= 0], minlength=len(s.objects)) for s in scenes for m in s.masks[:1]]
-    assert any(np.any(c > 0) for c in counts)
+    # The second object stands right behind the first: traced alone it shows more of itself than in the
+    # scene, where the first hides part of it (and yet the cameras still see part of it).
+    hidden = []
+    for scene in scenes:
+        alone = trace_stereo_objects(scene.rig, scene.T_left_room, scene.objects[1:2])
+        for k, (view, solo) in enumerate(zip(scene.views, alone.views, strict=True)):
+            seen, unoccluded = np.sum(view.object_id == 1), np.sum(solo.object_id == 0)
+            hidden.append((unoccluded - seen) / unoccluded if scene.visibility[1, k] else 0.0)
+    assert max(hidden) > 0.15, hidden
+
+
+def test_an_empty_table_gets_no_spotlight(files, capsys):
+    """No objects: nothing on the wood-grained table is matched and lit, in the verified loop or from two
+    still images (``diffprocam spotlight`` prints an empty list and succeeds)."""
+    scene = stereo_object_scene(0, n_objects=0, one_camera_only=0)
+    assert not np.any(scene.masks[0] >= 0) and scene.visibility.shape == (0, 2)
+    objects, score, _ = spotlight_simulated_scene(scene, seed=0)
+    assert objects == [] and score == SpotlightScore(0, 0, 0, 0)
+    folder, _ = files
+    for name, image in zip(("empty_L.png", "empty_R.png"), scene.capture(seed=3), strict=True):
+        cv2.imwrite(str(folder / name), cv2.cvtColor(image, cv2.COLOR_RGB2BGR))
+    code, out, _ = _run(capsys, "--left", str(folder / "empty_L.png"), "--right", str(folder / "empty_R.png"),
+                        "--calib", str(folder / "tri.json"), "--json")  # fmt: skip
+    assert code == 0 and json.loads(out) == {"objects": []}
 
 
 def test_must_show_spotlights(runs):
@@ -73,6 +102,58 @@ def test_spotlights_in_saliency_order(runs):
     for objects, _, _ in runs:
         saliency = [o.saliency for o in objects]
         assert saliency == sorted(saliency, reverse=True)
+
+
+@pytest.fixture(scope="module")
+def decodings(scenes):
+    """Both cameras' stripe decodings of each scene (disparity and the camera → projector map)."""
+    out = []
+    for scene, seed in zip(scenes, SEEDS, strict=True):
+        patterns, manifest = gray_code_patterns(scene.rig.projector.width, scene.rig.projector.height)
+        out.append(stripe_disparity(*scene.gray_stripes(patterns, seed=seed), manifest))
+    return out
+
+
+def _overlay_scores(scene, masks, projector_uv) -> np.ndarray:
+    """``(precision, recall)`` of the masks of objects the projector lights; every mask on one object."""
+    scores = score_overlay(scene, masks, projector_uv)
+    assert np.all(scores[:, 0] >= 0), "a mask on the table, or on two objects"
+    return scores[scores[:, 3] > 0, 1:3]
+
+
+def test_segmentation_overlay_lands_on_the_objects(scenes, decodings):
+    """The depth + colour segmenter's masks, lit through the stripe decoding's camera → projector map,
+    light their own object in the projector image and little else."""
+    scores = []
+    for scene, (left, _), seed in zip(scenes, decodings, SEEDS, strict=True):
+        image = scene.capture(seed=seed)[0]
+        saliency = itti_koch_saliency(image, remove_background(left.disparity)).saliency
+        masks = [c.mask for c in salient_candidates(image, saliency, left.disparity)]
+        scores.append(_overlay_scores(scene, masks, left.projector_uv))
+    scores = np.concatenate(scores)
+    assert len(scores) >= 10
+    assert scores[:, 0].min() > 0.95, scores  # precision: the overlay's pixels on the right object
+    assert scores[:, 1].min() > 0.5 and scores[:, 1].mean() > 0.7, scores  # recall of the object
+
+
+def test_segmentation_model_plugs_in_through_dlpack(scenes, decodings):
+    """A segmentation model returning torch masks ``(n, 1, H, W)`` (here the simulator's own left masks,
+    a perfect model) feeds the same overlay: its masks arrive intact and land on their objects."""
+    torch = pytest.importorskip("torch")
+    scene, (left, _) = scenes[0], decodings[0]
+    truth = [scene.masks[0] == i for i in np.flatnonzero(scene.visibility[:, 0])]
+
+    def model(rgb):
+        assert rgb.shape == (240, 320, 3)
+        return torch.from_numpy(np.stack(truth).astype(np.float32))[:, None]
+
+    image = scene.capture(seed=0)[0]
+    regions = ModelSegmenter(model)(image, itti_koch_saliency(image).saliency)
+    masks = [mask for mask, _ in regions]
+    assert sorted(int(m.sum()) for m in masks) == sorted(int(t.sum()) for t in truth)
+    scores = _overlay_scores(scene, masks, left.projector_uv)
+    assert len(scores) >= 3
+    assert scores[:, 0].min() > 0.98 and scores[:, 1].min() > 0.6, scores
 
 
 def test_stripe_disparity_against_the_geometry(scenes):
@@ -142,6 +223,7 @@ def files(scenes, tmp_path_factory):
     (folder / "tri.json").write_text(json.dumps(record))
     rng = np.random.default_rng(0)
     (folder / "random.json").write_text(json.dumps({**record, "T": rng.standard_normal((3, 3, 3)).tolist()}))
+    (folder / "zero.json").write_text(json.dumps({**record, "T": np.zeros((3, 3, 3)).tolist()}))
     other = P.copy()
     other[2] = rng.standard_normal((3, 4))
     (folder / "other_cameras.json").write_text(json.dumps({**record, "P": other.tolist()}))
@@ -182,16 +264,17 @@ def test_cli_bad_input(files, capsys):
         capsys, "--left", str(folder / "L.png"), "--right", str(folder / "small.png"), *base
     )
     assert code == 2 and "different sizes" in err and "small.png is 320x200" in err and out == ""
-    for bad in ("random.json", "other_cameras.json"):
+    assert err.count("\n") == 1
+    for bad in ("random.json", "other_cameras.json", "zero.json"):
         code, out, err = _run(capsys, "--left", str(folder / "L.png"), "--right", str(folder / "R.png"),
                               "--calib", str(folder / bad))  # fmt: skip
-        assert code == 2 and bad in err and out == ""
+        assert code == 2 and bad in err and out == "" and err.count("\n") == 1, err
     assert "not a valid trifocal tensor" in _run(capsys, "--left", str(folder / "L.png"), "--right",
                                                  str(folder / "R.png"), "--calib", str(folder / "random.json"))[2]  # fmt: skip
-    code, _, err = _run(
+    code, out, err = _run(
         capsys, "--left", str(folder / "missing.png"), "--right", str(folder / "R.png"), *base
     )
-    assert code == 2 and "missing.png" in err
+    assert code == 2 and "missing.png" in err and out == "" and err.count("\n") == 1
 
 
 def test_check_trifocal(files):
@@ -201,3 +284,62 @@ def test_check_trifocal(files):
     assert check_trifocal(load(folder / "tri.json")).shape == (3, 3, 3)
     with pytest.raises(InvalidTrifocalError, match="not a valid trifocal tensor"):
         check_trifocal(load(folder / "random.json"), "random.json")
+
+
+# ---------------------------------------------------------------------------------- the live application
+@pytest.mark.slow
+def test_live_app_confirms_and_grasps_the_object_shown(scenes, tmp_path, capsys):
+    """``diffprocam live --app spotlight --source sim`` end to end on scene 0: the simulated user confirms
+    the second object lit; the ellipse of that frame lights one object (the simulator's projector mask),
+    the object reconstructed from the two views is that one, and the gripper reaches its grasp pose."""
+    scene = scenes[0]
+    out = tmp_path / "frames"
+    code = main(["live", "--app", "spotlight", "--source", "sim", "--seed", "0", "--sink", f"dir:{out}",
+                 "--spotlight-input", "auto:2", "--spotlight-dwell", "2", "--json"])  # fmt: skip
+    captured = capsys.readouterr()
+    assert code == 0, captured.err
+    summary = json.loads(captured.out)
+    assert summary["confirmed"] == 1 and summary["frames"] == 2
+    assert summary["spotlit"] == summary["both_views"] and summary["bad"] == 0
+    lit_objects = []
+    for k in range(2):
+        lit = cv2.imread(str(out / f"frame_{k:06d}.png"), cv2.IMREAD_GRAYSCALE) > 127
+        ids = scene.projector_ids[lit]
+        obj = int(np.bincount(ids + 1).argmax()) - 1
+        assert obj >= 0 and np.mean(ids == obj) > 0.6  # the ellipse is on one object
+        lit_objects.append(obj)
+    assert lit_objects[0] != lit_objects[1]
+    assert scene.visibility[lit_objects[1]].all()
+    distances = np.linalg.norm(scene.object_centres() - np.array(summary["target_m"]), axis=1)
+    assert int(np.argmin(distances)) == lit_objects[1] and distances.min() < 0.03
+    assert summary["servo_error_mm"] < 5.0 and summary["servo_error_deg"] < 2.0
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--source", "realsense"], "--source realsense"),
+        (["--spotlight-input", "auto:0"], "auto:K"),
+        (["--spotlight-input", "keyboard"], "expected auto:K, stdin, ros[:TOPIC] or touch[:TOPIC]"),
+        (["--spotlight-dwell", "0"], "--spotlight-dwell"),
+    ],
+)
+def test_live_app_bad_options(tmp_path, capsys, argv, message):
+    out = tmp_path / "frames"
+    base = ["live", "--app", "spotlight", "--sink", f"dir:{out}", "--json"]
+    code = main(base + (argv if "--source" in argv else ["--source", "sim", *argv]))
+    captured = capsys.readouterr()
+    assert code == 2 and captured.out == "" and not out.exists()
+    assert message in captured.err and captured.err.count("\n") == 1, captured.err
+
+
+def test_touch_interface_events_as_confirm_and_skip():
+    """The touch app's JSON events (its ROS topic): a press on section 1 confirms, on section 2 skips."""
+    from runtime.apps.spotlight import touch_command
+
+    press = {"frame": 3, "event": "press", "section": "1", "touch": 0, "ui": [0.1, 0.05]}
+    assert touch_command(json.dumps(press)) == "confirm"
+    assert touch_command(json.dumps({**press, "section": "2"})) == "skip"
+    assert touch_command(json.dumps({**press, "event": "hold"})) is None
+    assert touch_command(json.dumps({**press, "section": "3"})) is None
+    assert touch_command("not json") is None and touch_command("[1, 2]") is None

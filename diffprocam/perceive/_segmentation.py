@@ -14,7 +14,7 @@ their colours are alike, the paper's reason for the disparity channel). A region
 probability tensor plugs in through :class:`ModelSegmenter` — for instance torchvision's Mask R-CNN
 (``maskrcnn_resnet50_fpn(weights="DEFAULT")``, whose output's ``"masks"`` are ``(n, 1, H, W)``
 probabilities) wrapped in a two-line function. Torch tensors are handed over without a copy through
-DLPack (:func:`diffprocam.models.from_torch`). torchvision and its weights are not dependencies of
+DLPack (:func:`diffprocam.models.as_numpy_array`). torchvision and its weights are not dependencies of
 diffprocam; the depth + colour segmenter needs neither.
 
 :func:`masks_to_projector` pushes camera masks into the projector through the camera → projector map
@@ -28,7 +28,7 @@ from collections.abc import Callable
 import cv2
 import numpy as np
 
-from ..models import from_torch
+from ..models import as_numpy_array
 
 
 def chromaticity_image(rgb: np.ndarray) -> np.ndarray:
@@ -135,8 +135,7 @@ class ModelSegmenter:
     threshold: float = 0.5
 
     def __call__(self, rgb: np.ndarray, saliency=None, disparity=None) -> list[tuple[np.ndarray, float]]:
-        masks = self.model(rgb)
-        masks = np.asarray(from_torch(masks)) if hasattr(masks, "__dlpack__") else np.asarray(masks)
+        masks = as_numpy_array(self.model(rgb))
         if masks.ndim == 4:
             masks = masks[:, 0]
         if masks.ndim != 3 or masks.shape[1:] != np.shape(rgb)[:2]:

@@ -211,6 +211,39 @@ def score_spotlights(scene, objects) -> SpotlightScore:
     return SpotlightScore(len(both), len(lit), len(objects), bad)
 
 
+def score_overlay(scene, masks, projector_uv: np.ndarray, camera: int = 0) -> np.ndarray:
+    """Score a segmentation overlay against a simulated scene's truth: each camera mask pushed into the
+    projector (:func:`~diffprocam.perceive.masks_to_projector` through ``projector_uv``, the camera's
+    stripe decoding) against the simulator's projector mask of the object the camera mask is on.
+
+    **Arguments:** ``scene``: a :class:`~diffprocam.sim.StereoObjectScene`; ``masks``: ``(H, W)`` booleans
+    of camera ``camera`` (0 left, 1 right); ``projector_uv``: ``(H, W, 2)``.
+
+    **Returns:** ``(n, 4)``: per mask, the object id it is on (the majority of its pixels; −1 when fewer
+    than 95 % of them are on that one object), the fraction of its projector pixels that light that
+    object (precision), the fraction of the object's projector mask it lights (recall), and whether
+    the projector lights the object (1 or 0: at least as many of its pixels as a camera must see of an
+    object to count as seeing it; outside the projection a mask has nothing to light).
+    """
+    from ..perceive import masks_to_projector
+    from ..sim._stereo_objects import MIN_VISIBLE_PX
+
+    ids_camera, projector = scene.masks[camera], scene.masks[2]
+    labels = masks_to_projector(list(masks), projector_uv, projector.shape[::-1])
+    rows = []
+    for k, mask in enumerate(masks):
+        ids = ids_camera[np.asarray(mask, bool)]
+        obj = int(np.bincount(ids + 1).argmax()) - 1 if ids.size else -1
+        if obj >= 0 and np.mean(ids == obj) < 0.95:
+            obj = -1
+        truth = projector == obj if obj >= 0 else np.zeros(projector.shape, bool)
+        lit = labels == k + 1
+        precision = float(np.mean(projector[lit] == obj)) if lit.any() and obj >= 0 else 0.0
+        recall = float(np.mean(lit[truth])) if truth.any() else 0.0
+        rows.append((obj, precision, recall, float(np.count_nonzero(truth) >= MIN_VISIBLE_PX)))
+    return np.array(rows, float).reshape(-1, 4)
+
+
 def stereo_scene_trifocal(scene) -> np.ndarray:
     """The unit-norm trifocal tensor of a simulated rig's true cameras (left, right, projector)."""
     import jax
@@ -272,11 +305,14 @@ def spotlight_simulated_scene(scene, T: np.ndarray | None = None, use_disparity:
 @dataclasses.dataclass(frozen=True, eq=False)
 class ServoRun:
     """One simulated grasp approach. **Fields:** ``errors_m``, ``errors_deg``: the true gripper pose's
-    distance to the grasp pose per frame; ``estimated_m``: the same from the tracked fiducial;
-    ``final_m``, ``final_deg``: at the end; ``converged``: whether the tracked error settled."""
+    distance to the grasp pose per frame; ``offsets_m`` ``(frames, 3)``: the true gripper position minus
+    the grasp position per frame (left camera's axes, the paper's Fig. 8); ``estimated_m``: the distance
+    from the tracked fiducial; ``final_m``, ``final_deg``: at the end; ``converged``: whether the tracked
+    error settled."""
 
     errors_m: np.ndarray
     errors_deg: np.ndarray
+    offsets_m: np.ndarray
     estimated_m: np.ndarray
     final_m: float
     final_deg: float
@@ -338,12 +374,13 @@ def simulate_grasp_servoing(
         predicted.append(x[:, :2] / x[:, 2:] + rng.normal(0.0, 1.0, (len(model), 2)))
     tracker.start(first, predicted)
     T_estimate = tracker.pose()
-    errors, degrees, estimated = [], [], []
+    errors, degrees, offsets, estimated = [], [], [], []
     settled = 0
     for frame in range(1, max_frames + 1):
         true_m, true_deg = pose_error(gripper.pose, T_goal)
         est_m, est_deg = pose_error(T_estimate, T_goal)
         errors.append(true_m), degrees.append(true_deg), estimated.append(est_m)
+        offsets.append(gripper.pose[:3, 3] - np.asarray(T_goal, float)[:3, 3])
         settled = settled + 1 if est_m < settle_m and est_deg < settle_deg else 0
         if settled >= 3:
             break
@@ -353,8 +390,9 @@ def simulate_grasp_servoing(
         T_estimate = tracker.update(images(frame), predicted)
     final_m, final_deg = pose_error(gripper.pose, T_goal)
     return ServoRun(
-        np.array(errors), np.array(degrees), np.array(estimated), final_m, final_deg, settled >= 3
-    )
+        np.array(errors), np.array(degrees), np.array(offsets), np.array(estimated), final_m, final_deg,
+        settled >= 3,
+    )  # fmt: skip
 
 
 def random_servo_starts(

@@ -419,7 +419,7 @@ def stereo_object_scene(
 
     **Arguments:**
 
-    - ``n_objects``: how many objects (default: 3–6 at random), distinct colours.
+    - ``n_objects``: how many objects (default: 3–6 at random), distinct colours; 0 for an empty table.
     - ``one_camera_only``: how many of them are placed where only one camera sees them (the left
       camera's far left edge or the right camera's far right edge, outside the other camera's view).
     - ``occluding``: put one object right behind another as the cameras see them (it is partly hidden).
@@ -430,8 +430,8 @@ def stereo_object_scene(
     """
     rng = np.random.default_rng(seed)
     n = int(rng.integers(3, 7)) if n_objects is None else int(n_objects)
-    if not 1 <= n <= len(OBJECT_COLOURS):
-        raise ValueError(f"n_objects: expected 1 to {len(OBJECT_COLOURS)}, got {n}")
+    if not 0 <= n <= len(OBJECT_COLOURS):
+        raise ValueError(f"n_objects: expected 0 to {len(OBJECT_COLOURS)}, got {n}")
     if not 0 <= one_camera_only <= n:
         raise ValueError(f"one_camera_only: expected 0 to {n}, got {one_camera_only}")
     rig, T_left_room = table_stereo_procam_rig(scale)

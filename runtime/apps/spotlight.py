@@ -4,7 +4,8 @@ user confirms one; then reconstruct it and servo the gripper to it (Shen et al. 
 On the simulated stereo rig (``--source sim``, the only source with two cameras and a projector here): the
 projector shows Gray stripes (disparity), every candidate pair is checked with a projected spot, the matched
 objects are lit in saliency order with their feedback ellipses for ``--spotlight-dwell`` seconds each,
-the user's ``confirm``/``skip`` arrives from ``--spotlight-input``, and the confirmed object is
+the user's ``confirm``/``skip`` arrives from ``--spotlight-input`` (a simulated user, the keyboard, a ROS
+topic, or a press on the projected touch interface's first or second section), and the confirmed object is
 reconstructed from the two views and grasped by position-based visual servoing of the simulated gripper.
 Projector frames go to ``--sink``; ``--json`` prints a summary line.
 """
@@ -25,7 +26,24 @@ def _stdin_commands(out: queue.Queue) -> None:
             out.put("skip")
 
 
-def _input(spec: str, log):
+# The projected touch interface (``live --app touch --touch-sections 2x1 --sink ros``) as the input: a press
+# on its first section confirms, on its second skips.
+TOUCH_COMMANDS = {"1": "confirm", "2": "skip"}
+
+
+def touch_command(message: str) -> str | None:
+    """The command of one JSON event of the touch interface's topic (``{"event", "section", ...}``):
+    ``"confirm"`` or ``"skip"`` for a press on section 1 or 2, else ``None``."""
+    try:
+        event = json.loads(message)
+    except ValueError:
+        return None
+    if not isinstance(event, dict) or event.get("event") != "press":
+        return None
+    return TOUCH_COMMANDS.get(str(event.get("section")))
+
+
+def _input(spec: str, log, ros_timeout_s: float = 10.0):
     """``(poll() -> command | None, confirm_at | None)`` for ``--spotlight-input``."""
     kind, _, arg = spec.partition(":")
     if kind == "auto":
@@ -38,18 +56,25 @@ def _input(spec: str, log):
     if kind == "stdin":
         threading.Thread(target=_stdin_commands, args=(commands,), daemon=True).start()
         log("live: spotlight: type c (confirm) or s (skip) and Enter")
-    elif kind == "ros":
-        import rospy
+    elif kind in ("ros", "touch"):
+        from runtime.errors import MissingDependency
+        from runtime.ros import import_rospy, init_node
+
+        try:
+            rospy, _ = import_rospy()
+        except MissingDependency as error:
+            raise ValueError(f"--spotlight-input {spec}: {error}") from None
         from std_msgs.msg import String
 
-        from runtime.ros import init_node
-
-        init_node()
-        rospy.Subscriber(
-            arg or "spotlight/command", String, lambda message: commands.put(message.data.strip())
-        )
+        init_node(master_timeout_s=ros_timeout_s, log=log)
+        if kind == "ros":
+            topic, parse = arg or "spotlight/command", str.strip
+        else:
+            topic, parse = arg or "touch/events", touch_command
+            log(f"live: spotlight: press section 1 of the touch interface ({topic}) to confirm, 2 to skip")
+        rospy.Subscriber(topic, String, lambda message: commands.put(parse(message.data)))
     else:
-        raise ValueError(f"--spotlight-input {spec}: expected auto:K, stdin or ros[:TOPIC]")
+        raise ValueError(f"--spotlight-input {spec}: expected auto:K, stdin, ros[:TOPIC] or touch[:TOPIC]")
 
     def poll():
         try:
@@ -79,7 +104,7 @@ def run(args, log) -> int:
         raise ValueError(
             f"--spotlight-dwell: expected a positive number of seconds, got {args.spotlight_dwell}"
         )
-    poll, confirm_at = _input(args.spotlight_input, log)
+    poll, confirm_at = _input(args.spotlight_input, log, args.ros_timeout)
     scene = stereo_object_scene(args.seed)
     size = (scene.rig.projector.width, scene.rig.projector.height)
     sink = open_sink(args.sink, size)
