@@ -6,6 +6,7 @@ the independent reference.
 """
 
 import json
+import sys
 
 import cv2
 import numpy as np
@@ -197,14 +198,17 @@ def test_remove_background_plane_and_box():
 
 def test_spotlight_cycle_dwell_confirm_skip():
     cycle = SpotlightCycle(3, dwell_s=5.0)
-    assert cycle.update(0.0) == 0
+    assert cycle.presented == 0
+    assert cycle.update(0.0) == 0 and cycle.presented == 1
     assert cycle.update(4.9) == 0
     assert cycle.update(5.0) == 1  # dwell over
     assert cycle.update(6.0, "skip") == 2
-    assert cycle.update(11.0) == 0  # wraps to the most salient
+    assert cycle.update(11.0) == 0 and cycle.presented == 4  # wraps to the most salient
     assert cycle.update(12.0, "confirm") == 0 and cycle.confirmed == 0
-    assert cycle.update(30.0) == 0
+    assert cycle.update(30.0) == 0 and cycle.presented == 4
     assert SpotlightCycle(0).update(0.0) is None
+    alone = SpotlightCycle(1, dwell_s=1.0)  # one object is presented again when its dwell ends
+    assert [alone.update(t) for t in (0.0, 0.5, 1.0, 2.0)] == [0, 0, 0, 0] and alone.presented == 3
     with pytest.raises(ValueError, match="command"):
         SpotlightCycle(2).update(0.0, "jump")
 
@@ -343,3 +347,18 @@ def test_touch_interface_events_as_confirm_and_skip():
     assert touch_command(json.dumps({**press, "event": "hold"})) is None
     assert touch_command(json.dumps({**press, "section": "3"})) is None
     assert touch_command("not json") is None and touch_command("[1, 2]") is None
+
+
+@pytest.mark.slow
+def test_live_app_waits_for_the_keyboard(tmp_path, capsys, monkeypatch):
+    """``--spotlight-input stdin``: the loop waits for the person (a dwell far longer than the test), who
+    skips the first object and confirms the second."""
+    import io
+
+    monkeypatch.setattr(sys, "stdin", io.StringIO("s\nc\n"))
+    code = main(["live", "--app", "spotlight", "--source", "sim", "--seed", "0", "--sink", "null",
+                 "--spotlight-input", "stdin", "--spotlight-dwell", "600", "--json"])  # fmt: skip
+    captured = capsys.readouterr()
+    assert code == 0, captured.err
+    summary = json.loads(captured.out)
+    assert summary["confirmed"] == 1 and summary["servo_error_mm"] < 5.0

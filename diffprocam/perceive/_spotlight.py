@@ -254,7 +254,9 @@ class SpotlightCycle:
     A pure state machine (the runtime feeds it the clock and the user's input — a key, a touch on the
     projected interface, a ROS message): :meth:`update` returns the index of the object to light now, and
     :attr:`confirmed` becomes that index on ``"confirm"``. ``"skip"`` moves to the next object at once;
-    after the last object the cycle starts again from the most salient.
+    after the last object the cycle starts again from the most salient. :attr:`presented` counts the
+    presentations begun so far (the first :meth:`update` begins the first; one object alone is presented
+    again when its dwell ends).
     """
 
     COMMANDS = ("confirm", "skip")
@@ -267,6 +269,7 @@ class SpotlightCycle:
         self.n_objects, self.dwell_s = n_objects, float(dwell_s)
         self.current: int | None = 0 if n_objects else None
         self.confirmed: int | None = None
+        self.presented = 0
         self._since: float | None = None
 
     def update(self, now: float, command: str | None = None) -> int | None:
@@ -277,13 +280,13 @@ class SpotlightCycle:
         if self.current is None or self.confirmed is not None:
             return self.confirmed
         if self._since is None:
-            self._since = now
+            self._since, self.presented = now, 1
         if command == "confirm":
             self.confirmed = self.current
             return self.confirmed
         if command == "skip" or now - self._since >= self.dwell_s:
             self.current = (self.current + 1) % self.n_objects
-            self._since = now
+            self._since, self.presented = now, self.presented + 1
         return self.current
 
 

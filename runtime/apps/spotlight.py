@@ -113,18 +113,19 @@ def run(args, log) -> int:
         objects, score, shown = spotlight_simulated_scene(scene, seed=args.seed)
         log(f"live: spotlight: {len(objects)} matched and verified ({shown} projector images)")
         cycle = SpotlightCycle(len(objects), args.spotlight_dwell)
-        # A person gets the dwell time on the real clock; the simulated user answers on a simulated clock.
-        t, presented, frames, last = 0.0, 0, 0, None
-        for _ in range(10 * (len(objects) + (confirm_at or 0))):
-            if not objects or (args.frames is not None and frames >= args.frames):
+        # A person gets the dwell time on the real clock and the loop waits for them (or --frames); the
+        # simulated user answers at once on a simulated clock when its K-th presentation is lit.
+        auto = confirm_at is not None
+        t, frames, lit = 0.0, 0, 0
+        while objects and cycle.confirmed is None:
+            if args.frames is not None and frames >= args.frames:
                 break
-            auto = confirm_at is not None
-            command = ("confirm" if presented == confirm_at else None) if auto else poll()
+            command = ("confirm" if cycle.presented == confirm_at else None) if auto else poll()
             index = cycle.update(t if auto else time.monotonic(), command)
             if cycle.confirmed is not None:
                 break
-            if index != last:
-                last, presented = index, presented + 1
+            if cycle.presented != lit:
+                lit = cycle.presented
                 ellipse = objects[index].ellipse
                 image = (
                     ellipse_pattern(size, ellipse) if ellipse is not None else np.zeros(size[::-1], np.uint8)
@@ -133,7 +134,7 @@ def run(args, log) -> int:
                 frames += 1
                 log(f"live: spotlight: object {index} lit (saliency {objects[index].saliency:.2f})")
             if auto:
-                t += 0.0 if presented == confirm_at else args.spotlight_dwell
+                t += args.spotlight_dwell
             else:
                 time.sleep(0.05)
         summary = {"objects": len(objects), "spotlit": score.spotlit, "both_views": score.both,
