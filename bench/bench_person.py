@@ -51,7 +51,8 @@ def run() -> list[dict]:
             "baseline_ms": statistics.median(base_ms),
             "note": f"{len(frames)} frames; p95 {np.percentile(ours_ms, 95):.1f} ms; detection "
             f"{100 * a['detection_rate']:.0f} % vs {100 * b['detection_rate']:.0f} %, false reports "
-            f"{100 * a['false_report_rate']:.1f} % vs {100 * b['false_report_rate']:.1f} %; goal <= 10 ms",
+            f"{100 * a['false_report_rate']:.1f} % vs {100 * b['false_report_rate']:.1f} %, mean error "
+            f"{a['mean_error_m']:.3f} vs {b['mean_error_m']:.3f} m; goal <= 10 ms",
         }
     ]
 

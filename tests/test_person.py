@@ -225,6 +225,13 @@ def test_track_person_cli_prints_a_line_per_frame(sequence, tmp_path):
         capture_output=True, text=True, cwd=ROOT, timeout=120,
     )  # fmt: skip
     assert bad.returncode == 2 and bad.stdout == "" and "depth is 256x212" in bad.stderr
+    # a mounting that would make the floor vertical: refused before any frame, one line, exit 2
+    steep = subprocess.run(
+        [sys.executable, "-m", "diffprocam", "track", "person", "--source", "sim", "--pitch", "80", "--json"],
+        capture_output=True, text=True, cwd=ROOT, timeout=120,
+    )  # fmt: skip
+    assert steep.returncode == 2 and steep.stdout == "" and len(steep.stderr.strip().splitlines()) == 1
+    assert "--height/--pitch" in steep.stderr and "vertical" in steep.stderr
 
 
 def test_person_json_format():

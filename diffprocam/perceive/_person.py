@@ -43,7 +43,11 @@ The paper's tracker, step by step, and where it is made robust:
 floor. The region's points lie on the visible surface, which is nearer than the axis: for an upright
 cylinder of radius ``r`` seen from the side, the centroid of the visible surface lies ``π r / 4``
 in front of the axis (0.11 m for a 0.14 m torso), so the centroid of the chest band is pushed back
-by ``surface_to_axis_m`` along the horizontal line of sight.
+by ``surface_to_axis_m`` along the horizontal line of sight. A body cut by the image's side shows
+only the part on the image's side of its axis: its centroid is off the axis across the line of sight,
+so that measurement counts only along the line of sight (across it its standard deviation is
+``cut_side_sigma_m``) and the motion model carries the rest; a sliver narrower than ``min_width_m`` is
+not measured at all.
 
 Nothing here needs a colour image or a static background; the work per frame is NumPy and OpenCV
 (``cv2.floodFill``) on every ``stride``-th pixel.
