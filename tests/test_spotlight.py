@@ -88,6 +88,38 @@ def test_must_show_spotlights(runs):
     assert total.bad_fraction <= 0.1, total
 
 
+def test_a_fitted_tensor_spotlights_as_the_true_one(scenes, runs, tmp_path, capsys):
+    """The calibration the loop builds on: a tensor fitted (``diffprocam fit trifocal``'s Gold Standard)
+    to 40 point triplets of the rig with 0.3 px noise, cameras in its own projective frame, passes the
+    check, spotlights scene 0 as well as the true tensor, within 1 px of the true tensor's projector
+    points, and is accepted by the command."""
+    from diffprocam import save
+    from diffprocam.pipelines import fit_trifocal
+
+    scene = scenes[0]
+    rng = np.random.default_rng(0)
+    X = np.asarray(scene.T_left_room.apply(rng.uniform([-0.25, -0.15, 0.4], [0.25, 0.0, 0.9], (40, 3))))
+    triplets = []
+    for P in stereo_scene_cameras(scene):
+        x = np.c_[X, np.ones(len(X))] @ P.T
+        triplets.append(x[:, :2] / x[:, 2:] + rng.normal(0.0, 0.3, (len(X), 2)))
+    record = fit_trifocal(tuple(triplets))
+    assert record.rms_px < 0.5
+    objects, score, _ = spotlight_simulated_scene(scene, check_trifocal(record), seed=0)
+    true_objects, true_score, _ = runs[0]
+    assert score.spotlit >= true_score.spotlit and score.bad == 0
+    assert len(objects) == len(true_objects)
+    for o, t in zip(objects, true_objects, strict=True):
+        assert np.linalg.norm(o.projector - t.projector) < 1.0
+    save(record, tmp_path / "fitted.json")
+    left, right = scene.capture(seed=5)
+    for name, image in (("L.png", left), ("R.png", right)):
+        cv2.imwrite(str(tmp_path / name), cv2.cvtColor(image, cv2.COLOR_RGB2BGR))
+    code, out, err = _run(capsys, "--left", str(tmp_path / "L.png"), "--right", str(tmp_path / "R.png"),
+                          "--calib", str(tmp_path / "fitted.json"), "--json")  # fmt: skip
+    assert code == 0 and json.loads(out)["objects"], err
+
+
 def test_one_camera_objects_are_never_matched(scenes, runs):
     for scene, (objects, _, _) in zip(scenes, runs, strict=True):
         one_camera = set(np.flatnonzero(scene.visibility.sum(axis=1) == 1).tolist())
