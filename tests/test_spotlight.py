@@ -383,13 +383,14 @@ def test_touch_interface_events_as_confirm_and_skip():
 
 @pytest.mark.slow
 def test_live_app_waits_for_the_keyboard(tmp_path, capsys, monkeypatch):
-    """``--spotlight-input stdin``: the loop waits for the person (a dwell far longer than the test), who
-    skips the first object and confirms the second."""
+    """``--spotlight-input stdin``: the loop waits for the person (a dwell far longer than the test; were
+    the input lost, ``--frames`` would end the loop unconfirmed), who skips the first object and confirms
+    the second."""
     import io
 
     monkeypatch.setattr(sys, "stdin", io.StringIO("s\nc\n"))
     code = main(["live", "--app", "spotlight", "--source", "sim", "--seed", "0", "--sink", "null",
-                 "--spotlight-input", "stdin", "--spotlight-dwell", "600", "--json"])  # fmt: skip
+                 "--spotlight-input", "stdin", "--spotlight-dwell", "20", "--frames", "3", "--json"])  # fmt: skip
     captured = capsys.readouterr()
     assert code == 0, captured.err
     summary = json.loads(captured.out)
