@@ -29,7 +29,7 @@ jax.config.update("jax_enable_x64", True)
 import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 
-from diffprocam.pipelines._spotlight import random_servo_starts, simulate_grasp_servoing  # noqa: E402
+from diffprocam.pipelines import random_servo_starts, simulate_grasp_servoing  # noqa: E402
 from diffprocam.sim import table_stereo_procam_rig  # noqa: E402
 
 GOAL_ROOM = np.array([0.0, -0.08, 0.7])  # the grasp point, room frame: 8 cm above the table, 70 cm ahead

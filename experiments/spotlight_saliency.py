@@ -42,11 +42,11 @@ from diffprocam.perceive import (  # noqa: E402
 )
 from diffprocam.pipelines import (  # noqa: E402
     SpotlightScore,
+    score_overlay,
     score_spotlights,
     spotlight_simulated_scene,
     stereo_scene_trifocal,
 )
-from diffprocam.pipelines._spotlight import score_overlay  # noqa: E402
 from diffprocam.sim import stereo_object_scene  # noqa: E402
 from diffprocam.structured_light import gray_code_patterns  # noqa: E402
 

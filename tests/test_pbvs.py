@@ -17,7 +17,7 @@ from diffprocam.control import (
     reconstruct_target,
     triangulate,
 )
-from diffprocam.pipelines._spotlight import random_servo_starts, simulate_grasp_servoing
+from diffprocam.pipelines import random_servo_starts, simulate_grasp_servoing
 from diffprocam.sim import table_stereo_procam_rig
 
 

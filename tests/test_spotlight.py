@@ -25,11 +25,11 @@ from diffprocam.pipelines import (
     InvalidTrifocalError,
     SpotlightScore,
     check_trifocal,
+    score_overlay,
     spotlight_simulated_scene,
     stereo_scene_cameras,
     stereo_scene_trifocal,
 )
-from diffprocam.pipelines._spotlight import score_overlay
 from diffprocam.sim import stereo_object_scene, trace_stereo_objects
 from diffprocam.structured_light import gray_code_patterns
 

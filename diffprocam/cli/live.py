@@ -145,7 +145,9 @@ def register(subparsers) -> None:
     parser.add_argument("--spotlight-input", default="auto:1",
                         help="--app spotlight: the user's confirm/skip: auto:K (the simulated user confirms "
                         "the K-th object shown, 1 = the first), stdin (type c or s and Enter), ros[:TOPIC] "
-                        "(std_msgs/String 'confirm' or 'skip'; default topic spotlight/command); default auto:1")  # fmt: skip
+                        "(std_msgs/String 'confirm' or 'skip'; default topic spotlight/command), touch[:TOPIC] "
+                        "(a press on section 1 or 2 of the projected touch interface, live --app touch "
+                        "--touch-sections 2x1 --sink ros; default topic touch/events); default auto:1")  # fmt: skip
     parser.add_argument(
         "--refine",
         action="store_true",

@@ -41,10 +41,14 @@ from ._simulate_follow import FollowRun as FollowRun
 from ._simulate_follow import run_follow as run_follow
 from ._simulate_follow import simulate_follow as simulate_follow
 from ._spotlight import InvalidTrifocalError as InvalidTrifocalError
+from ._spotlight import ServoRun as ServoRun
 from ._spotlight import SpotlightResult as SpotlightResult
 from ._spotlight import SpotlightScore as SpotlightScore
 from ._spotlight import check_trifocal as check_trifocal
+from ._spotlight import random_servo_starts as random_servo_starts
+from ._spotlight import score_overlay as score_overlay
 from ._spotlight import score_spotlights as score_spotlights
+from ._spotlight import simulate_grasp_servoing as simulate_grasp_servoing
 from ._spotlight import spotlight as spotlight
 from ._spotlight import spotlight_simulated_scene as spotlight_simulated_scene
 from ._spotlight import stereo_scene_cameras as stereo_scene_cameras

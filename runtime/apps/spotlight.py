@@ -91,8 +91,7 @@ def run(args, log) -> int:
 
     from diffprocam.control import reconstruct_target
     from diffprocam.perceive import SpotlightCycle, ellipse_pattern
-    from diffprocam.pipelines import spotlight_simulated_scene, stereo_scene_cameras
-    from diffprocam.pipelines._spotlight import simulate_grasp_servoing
+    from diffprocam.pipelines import simulate_grasp_servoing, spotlight_simulated_scene, stereo_scene_cameras
     from diffprocam.sim import stereo_object_scene, table_stereo_procam_rig
     from runtime.sinks import open_sink
 
