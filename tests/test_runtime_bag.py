@@ -103,3 +103,18 @@ def test_bag_without_a_depth_topic_is_refused(tmp_path):
         BagSource(tmp_path / "rec.bag", depth_topic="/nope")
     with pytest.raises(FileNotFoundError):
         BagSource(tmp_path / "missing.bag")
+
+
+def test_the_per_frame_commands_play_a_bag_once_at_the_cameras_size(tmp_path):
+    from diffprocam.cli import CommandError
+    from diffprocam.cli.depth_frames import depth_frames
+
+    depth, colour = sequence(3)
+    write_bag(tmp_path / "rec.bag", 1, depth, colour)
+    frames = list(depth_frames(f"bag:{tmp_path / 'rec.bag'}", 0.001, (W, H)))
+    assert [index for index, _, _ in frames] == [0, 1, 2]
+    assert np.all(np.diff([t for _, t, _ in frames]) >= 0)
+    for (_, _, got), want in zip(frames, depth, strict=True):
+        np.testing.assert_allclose(got, want * np.float32(0.001), rtol=1e-6)
+    with pytest.raises(CommandError, match=f"--source bag:.*depth is {W}x{H}, the camera is 640x480"):
+        depth_frames(f"bag:{tmp_path / 'rec.bag'}", 0.001, (640, 480))

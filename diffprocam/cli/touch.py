@@ -5,6 +5,7 @@ import json
 import sys
 
 from . import CommandError
+from .depth_frames import depth_frames
 
 _EXAMPLE = """examples:
   diffprocam touch --source sim --json                                  # the hand simulator
@@ -56,30 +57,6 @@ def register(subparsers) -> None:
     parser.set_defaults(handler=run)
 
 
-def _live_frames(spec: str, depth_scale: float, size):
-    """Frames of a device or bag, through the runtime's sources."""
-    import runtime
-
-    try:
-        source = runtime.open_source(spec, fps=None, depth_scale=depth_scale)
-    except runtime.MissingDependency as error:
-        raise CommandError(str(error)) from error
-    if tuple(source.camera_size) != tuple(size):
-        source.close()
-        raise CommandError(f"--source {spec}: depth is {source.camera_size[0]}x{source.camera_size[1]}, "
-                           f"the camera is {size[0]}x{size[1]}")  # fmt: skip
-    try:
-        while True:
-            try:
-                frame = source.read()
-            except runtime.SourceExhausted:
-                return
-            if frame is not None:
-                yield frame.index, frame.depth
-    finally:
-        source.close()
-
-
 def run(args) -> int:
     kind, _, arg = args.source.partition(":")
     if not ((kind in ("dir", "bag") and arg) or (kind in ("sim", "realsense") and not arg)):
@@ -126,7 +103,9 @@ def run(args) -> int:
     elif kind == "dir":
         frames = read_depth_recording(arg, args.depth_scale, size=camera.size)
     else:
-        frames = _live_frames(args.source, args.depth_scale, camera.size)
+        frames = (
+            (index, depth) for index, _, depth in depth_frames(args.source, args.depth_scale, camera.size)
+        )
     interface = TouchInterface(
         camera, rig, TouchSettings(learn_frames=args.learn_frames), columns=columns, rows=rows
     )

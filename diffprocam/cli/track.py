@@ -5,6 +5,7 @@ import json
 import sys
 
 from . import CommandError
+from .depth_frames import depth_frames
 
 _EXAMPLE = """examples:
   diffprocam track person --source sim --json                      # the simulated turning robot
@@ -61,35 +62,6 @@ def register(subparsers) -> None:
     person.set_defaults(handler=run)
 
 
-def _device_frames(spec: str, depth_scale: float, size, fps: float):
-    """``(index, t, depth)`` of a recording, a device or a bag, through the runtime's sources."""
-    import runtime
-    from runtime.sources import DirectorySource
-
-    kind, _, arg = spec.partition(":")
-    try:
-        if kind == "dir":
-            source = DirectorySource(arg, depth_scale=depth_scale, fps=None, loop=False)
-        else:
-            source = runtime.open_source(spec, fps=None, depth_scale=depth_scale)
-    except runtime.MissingDependency as error:
-        raise CommandError(str(error)) from error
-    if tuple(source.camera_size) != tuple(size):
-        source.close()
-        raise CommandError(f"--source {spec}: depth is {source.camera_size[0]}x{source.camera_size[1]}, "
-                           f"the camera is {size[0]}x{size[1]}")  # fmt: skip
-    try:
-        while True:
-            try:
-                frame = source.read()
-            except runtime.SourceExhausted:
-                return
-            if frame is not None:
-                yield frame.index, (frame.index / fps if kind == "dir" else frame.t), frame.depth
-    finally:
-        source.close()
-
-
 def run(args) -> int:
     kind, _, arg = args.source.partition(":")
     if not ((kind in ("dir", "bag") and arg) or (kind in ("sim", "realsense") and not arg)):
@@ -118,7 +90,11 @@ def run(args) -> int:
     if kind == "sim":
         camera, frames = simulated_person_frames(args.frames or 150, seed=args.seed, camera=camera)
     else:
-        frames = _device_frames(args.source, args.depth_scale, (camera.width, camera.height), args.fps)
+        recorded = args.source.startswith("dir:")
+        frames = (
+            (index, index / args.fps if recorded else t, depth)
+            for index, t, depth in depth_frames(args.source, args.depth_scale, camera.size)
+        )
     counts = {"frames": 0, "tracking": 0, "floor": 0}
     previous, last_fault = None, ""
     for index, track in track_person(frames, camera, config):
