@@ -39,3 +39,12 @@ def shared_data() -> pathlib.Path:
     if not path.is_dir():
         pytest.skip(f"shared data not found at {path} (set DIFFPROCAM_DATA to the shared/data folder)")
     return path
+
+
+@pytest.fixture(scope="session")
+def ros():
+    """``rospy`` with a real ROS 1 master and this process's client node (one per session: rospy allows
+    one node per process); skips with the reason where ROS 1 cannot be installed."""
+    from runtime_fakes import ros_session
+
+    yield from ros_session()

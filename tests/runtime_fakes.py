@@ -109,3 +109,64 @@ def apt_install(*packages: str) -> None:
     if subprocess.run(install, capture_output=True, timeout=900, env=env).returncode != 0:
         subprocess.run(["apt-get", "update", "-qq"], capture_output=True, timeout=600, env=env)
         subprocess.run(install, capture_output=True, timeout=900, env=env)
+
+
+ROS_PACKAGES = ("python3-rospy", "python3-rosmaster", "python3-sensor-msgs")
+"""The Debian ROS 1 packages of the projector node's tests."""
+
+
+def ros_tools(*packages: str) -> None:
+    """Make sure ``rosmaster`` and the Debian ROS 1 ``packages`` are there (installing them through apt
+    where possible), else skip the test saying which packages could not be had."""
+    import shutil
+
+    import pytest
+
+    if shutil.which("rosmaster") is None:
+        apt_install(*packages)
+    if shutil.which("rosmaster") is None:
+        pytest.skip(f"rosmaster not available and apt cannot install {' '.join(packages)}")
+
+
+def ros_session():
+    """A real ``rosmaster --core`` on a free local port and this process's client node registered with it,
+    for a session-scoped fixture (rospy allows one node per process): yields ``rospy``, sets
+    ``ROS_MASTER_URI`` for this process and its children, stops the master afterwards. Skips the tests
+    when ROS 1 cannot be had or the master does not come up within 10 s."""
+    import os
+    import socket
+    import subprocess
+
+    import pytest
+
+    from runtime.ros import import_rospy
+
+    ros_tools(*ROS_PACKAGES)
+    try:
+        rospy, _ = import_rospy()
+    except ImportError as error:  # MissingDependency is an ImportError
+        pytest.skip(f"{error} (apt could not install {' '.join(ROS_PACKAGES)})")
+    import rosgraph
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    uri = f"http://127.0.0.1:{port}"
+    server = subprocess.Popen(
+        ["rosmaster", "--core", "-p", str(port)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+    )
+    os.environ["ROS_MASTER_URI"] = uri
+    os.environ.setdefault("ROS_HOSTNAME", "127.0.0.1")
+    for _ in range(100):
+        if rosgraph.is_master_online(uri):
+            break
+        time.sleep(0.1)
+    else:
+        server.kill()
+        pytest.skip("rosmaster did not come up")
+    rospy.init_node("diffprocam_test_client", anonymous=True, disable_signals=True)
+    try:
+        yield rospy
+    finally:
+        server.terminate()
+        server.wait(10)

@@ -9,8 +9,6 @@ commands and tracks the node computed.
 
 import json
 import os
-import shutil
-import socket
 import subprocess
 import sys
 import time
@@ -23,7 +21,6 @@ from diffprocam.pipelines import run_follow
 from diffprocam.sim import follow_walks
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-PACKAGES = ("python3-rospy", "python3-rosmaster", "python3-sensor-msgs", "python3-geometry-msgs")
 
 
 def test_closed_loop_follows_without_collisions():
@@ -45,46 +42,18 @@ def test_simulate_follow_refuses_a_walk_it_does_not_have():
     assert "--walks: expected 1 to 5" in run.stderr
 
 
-def _ensure_ros():
-    if shutil.which("rosmaster") is None:
-        apt_install(*PACKAGES)
-    if shutil.which("rosmaster") is None:
-        pytest.skip(f"rosmaster not available and apt cannot install {' '.join(PACKAGES)}")
-    from runtime.ros import import_rospy
+@pytest.fixture(scope="module")
+def master(ros):
     from runtime.ros_follow import import_geometry_msgs
 
     try:
-        rospy, _ = import_rospy()
-        return rospy, *import_geometry_msgs()
-    except ImportError as error:  # MissingDependency is an ImportError
-        pytest.skip(f"{error} (apt could not install {' '.join(PACKAGES)})")
-
-
-@pytest.fixture(scope="module")
-def master():
-    rospy, Twist, PointStamped = _ensure_ros()
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
-    uri = f"http://127.0.0.1:{port}"
-    server = subprocess.Popen(["rosmaster", "--core", "-p", str(port)], stdout=subprocess.DEVNULL,
-                              stderr=subprocess.DEVNULL)  # fmt: skip
-    os.environ["ROS_MASTER_URI"] = uri
-    os.environ.setdefault("ROS_HOSTNAME", "127.0.0.1")
-    import rosgraph
-
-    for _ in range(100):
-        if rosgraph.is_master_online(uri):
-            break
-        time.sleep(0.1)
-    else:
-        server.kill()
-        pytest.skip("rosmaster did not come up")
-    if not rospy.core.is_initialized():
-        rospy.init_node("diffprocam_test_client", anonymous=True, disable_signals=True)
-    yield rospy, Twist, PointStamped
-    server.terminate()
-    server.wait(10)
+        return ros, *import_geometry_msgs()
+    except ImportError:  # MissingDependency is an ImportError
+        apt_install("python3-geometry-msgs")
+    try:
+        return ros, *import_geometry_msgs()
+    except ImportError as error:
+        pytest.skip(f"{error} (apt could not install python3-geometry-msgs)")
 
 
 def test_follow_node_publishes_twist_and_point(master):

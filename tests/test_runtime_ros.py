@@ -9,8 +9,6 @@ equals the warp of what it sent.
 
 import json
 import os
-import shutil
-import socket
 import subprocess
 import sys
 import time
@@ -18,13 +16,11 @@ import time
 import jax
 import numpy as np
 import pytest
-from runtime_fakes import apt_install
 
 import diffprocam
 from diffprocam.io import DirectCalibration
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-PACKAGES = ("python3-rospy", "python3-rosmaster", "python3-sensor-msgs")
 h, w, W, H = 24, 32, 64, 40
 
 NODE = """
@@ -37,44 +33,11 @@ sys.exit(args.handler(args))
 """
 
 
-def _ensure_ros():
-    if shutil.which("rosmaster") is None:
-        apt_install(*PACKAGES)
-    if shutil.which("rosmaster") is None:
-        pytest.skip(f"rosmaster not available and apt cannot install {' '.join(PACKAGES)}")
+@pytest.fixture(scope="module")
+def master(ros):
     from runtime.ros import import_rospy
 
-    try:
-        return import_rospy()
-    except ImportError as error:
-        pytest.skip(str(error))
-
-
-@pytest.fixture(scope="module")
-def master():
-    rospy, Image = _ensure_ros()
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
-    uri = f"http://127.0.0.1:{port}"
-    server = subprocess.Popen(
-        ["rosmaster", "--core", "-p", str(port)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
-    )
-    os.environ["ROS_MASTER_URI"] = uri
-    os.environ.setdefault("ROS_HOSTNAME", "127.0.0.1")
-    import rosgraph
-
-    for _ in range(100):
-        if rosgraph.is_master_online(uri):
-            break
-        time.sleep(0.1)
-    else:
-        server.kill()
-        pytest.skip("rosmaster did not come up")
-    rospy.init_node("diffprocam_test_client", anonymous=True, disable_signals=True)
-    yield rospy, Image
-    server.terminate()
-    server.wait(10)
+    return import_rospy()
 
 
 @pytest.mark.slow  # ~30 s on a loaded 2-core machine: rig and warp set-up, not the loop
