@@ -11,7 +11,7 @@ desired interface area before actually touching it" selects other sections, more
 one section occludes others in an oblique view.
 
 Here the same trial runs in the hand simulator: the Kinect-v2-like camera (512×424) 1 m from a table
-along its normal, its optical axis at 0–60° to the normal (the colour image is registered to the depth
+along its normal, its optical axis at 10–60° to the normal (the colour image is registered to the depth
 pixels, as the RGB-D camera delivers it); a 30 × 18 cm interface of six sections around the axis's hit;
 each input a hand moving in from the user's side or from the last section at 7 cm, hovering 15–40 mm
 above a random point of the target section, tapping it at an approach angle of 20–70° and lifting. An
@@ -26,6 +26,7 @@ input succeeds when the section pressed during it is the target and no other sec
 import argparse
 import os
 import pathlib
+import re
 import time
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
@@ -38,6 +39,10 @@ from diffprocam.sim import simulate_touch_sequence  # noqa: E402
 
 ANGLES = (10, 20, 30, 40, 50, 60)
 UI_SIZE = (0.30, 0.18)
+# The paper's Fig. 6 as its text states it (the stored text of the paper holds the figure's caption and
+# description, not its values): a very high rate, roughly constant up to 30°, that drops significantly
+# beyond 50°.
+PAPER_FLAT_DEG, PAPER_STEEP_DEG = 30, 50
 
 
 def _trials(sequence) -> list[tuple[int, int]]:
@@ -113,8 +118,13 @@ def main(argv=None) -> None:
             f"{angle:3d} deg: depth {100 * depth_rate:5.1f} %, MOG2 + colour {100 * colour_rate:5.1f} %",
             flush=True,
         )
-    wall = time.perf_counter() - started
-    args.out.mkdir(parents=True, exist_ok=True)
+    write_report(rows, per_angle, args.seed, time.perf_counter() - started, args.quick, args.out)
+
+
+def write_report(rows, per_angle: int, seed: int, wall: float, quick: bool, out: pathlib.Path) -> None:
+    """``touch_angle_detection.md`` and ``.png`` in ``out`` from ``rows`` of ``(angle, depth rate, colour
+    rate)`` measured with ``per_angle`` inputs per angle in ``wall`` seconds."""
+    out.mkdir(parents=True, exist_ok=True)
     import matplotlib
 
     matplotlib.use("Agg")
@@ -126,28 +136,45 @@ def main(argv=None) -> None:
     ax.plot(angles, [100 * r[2] for r in rows], "s--", label="MOG2 + colour (the paper's route)")
     ax.set_xlabel("angle between camera axis and surface normal (deg)")
     ax.set_ylabel("successful input detection (%)")
+    ax.axvspan(min(ANGLES) - 5, PAPER_FLAT_DEG, color="tab:green", alpha=0.08,
+               label="the paper: very high, about constant")  # fmt: skip
+    ax.axvspan(PAPER_STEEP_DEG, max(ANGLES) + 5, color="tab:red", alpha=0.08,
+               label="the paper: drops significantly")  # fmt: skip
+    ax.set_xlim(min(ANGLES) - 5, max(ANGLES) + 5)
     ax.set_ylim(0, 102)
     ax.grid(alpha=0.3)
-    ax.legend(loc="lower left")
+    ax.legend(loc="lower left", fontsize=8)
     ax.set_title(f"n = {per_angle * len(ANGLES)} simulated inputs ({per_angle} per angle)")
     fig.tight_layout()
-    fig.savefig(args.out / "touch_angle_detection.png", dpi=120)
-    colour_rates = [100 * r[2] for r in rows]
-    colour_range = f"{min(colour_rates):.0f}–{max(colour_rates):.0f} % over the angles"
+    fig.savefig(out / "touch_angle_detection.png", dpi=120)
     steep = [r for r in rows if r[1] < 0.95]
     flat = [r for r in rows if r[1] >= 0.95]
+    lowest_flat = min((r[1] for r in flat), default=None)
     depth_summary = (
-        f"{100 * min(r[1] for r in flat):.0f} % or more up to {max(r[0] for r in flat)}°"
+        (f"{100 * lowest_flat:.0f} %" if lowest_flat == 1.0 else f"{100 * lowest_flat:.0f} % or more")
+        + f" up to {max(r[0] for r in flat)}°"
         if flat
         else "below 95 %"
     ) + ("".join(f", {100 * r[1]:.0f} % at {r[0]}°" for r in steep))
+    colour_flat = [r[2] for r in rows if r[0] <= PAPER_FLAT_DEG]
+    colour_steep = [r[2] for r in rows if r[0] > PAPER_STEEP_DEG]
+    colour_middle = [r[2] for r in rows if PAPER_FLAT_DEG < r[0] <= PAPER_STEEP_DEG]
+    drop = bool(colour_steep and colour_middle) and max(colour_steep) < min(colour_middle)
+    colour_shape = (
+        f"at most {100 * max(colour_flat):.0f} % up to {PAPER_FLAT_DEG}°, "
+        f"{100 * min(colour_middle):.0f}–{100 * max(colour_middle):.0f} % up to {PAPER_STEEP_DEG}°"
+        + (f" and {100 * max(colour_steep):.0f} % beyond" if colour_steep else "")
+    )
     table = "\n".join(f"| {a} | {100 * d:.1f} | {100 * c:.1f} |" for a, d, c in rows)
-    doc = (__doc__.split("\n\n", 1)[1].split("- **MOG2")[0]).strip()
-    (args.out / "touch_angle_detection.md").write_text(
+    # The docstring's description of the trial and the two routes, as markdown.
+    doc = __doc__.split("\n\n", 2)[2].strip()
+    doc = re.sub(r":class:`~?([\w.]+)`", lambda m: f"`{m.group(1)}`", doc)
+    (out / "touch_angle_detection.md").write_text(
         f"""# Touch detection rate against the camera–surface angle (the paper's Fig. 6)
 
-Reproduce: `.venv/bin/python -m experiments.touch_angle_detection{" --quick" if args.quick else ""}`
-(n = {per_angle * len(ANGLES)}: {per_angle} inputs per angle, seed {args.seed}; {wall:.0f} s on this machine).
+Reproduce: `.venv/bin/python -m experiments.touch_angle_detection{" --quick" if quick else ""}`
+(n = {per_angle * len(ANGLES)}: {per_angle} inputs per angle, seed {seed}; {wall:.0f} s on two CPU cores
+shared with other jobs).
 
 {doc}
 
@@ -157,11 +184,21 @@ Reproduce: `.venv/bin/python -m experiments.touch_angle_detection{" --quick" if 
 
 ![detection rate against angle](touch_angle_detection.png)
 
-The colour route presses whatever section the hand covers in the image on its way to the target and
-while it hovers above it, so it loses inputs at every angle: {colour_range}. The depth detector presses a
-section only when a fingertip is in contact with it: {depth_summary}; at steep angles the fingertip is
-hidden behind its own finger and hand or seen at grazing incidence, and the surface is twice as far away
-as at 0°, with twice the depth noise.
+**Against the paper.** The paper states Fig. 6's shape in its text, not its values (the stored text of
+the paper holds the figure's caption, not the plot): "the very high rate of successful detections
+remains relatively constant up to an angle of 30 degrees", and it "drops significantly if the projection
+angle becomes too steep and exceeds 50 degrees". The plot shades those two ranges. Here the paper's
+route detects {colour_shape}: {"it drops beyond 50° as the paper's does" if drop else "no drop beyond 50° like the paper's"},
+but it is not "very high" at flat angles. The colour route presses whatever section the hand covers in
+the image, and in these trials the hand crosses other sections on its way to the target and hovers
+above the target before it taps; the paper names this effect ("the movement of the hands over the desired
+interface area before actually touching it") as a source of its errors. It does not describe how its
+users moved their hands, so the simulated hands may cross other sections more often than the paper's.
+
+The depth detector presses a section only when a fingertip is in contact with it: {depth_summary}. At
+steep angles the fingertip can be hidden behind its own finger and hand or seen at grazing incidence,
+and the surface is twice as far away at 60° as along its normal (1 m / cos 60°), with three times the
+depth noise (the camera model's σ(z) is 1.9 mm at 1 m and 6.1 mm at 2 m).
 """
     )
 
