@@ -6,7 +6,9 @@ image) before timing. Each detector first learns the empty surface (30 frames, u
 frame of the session is timed as one ``update`` call, and the row gives the median over those frames
 (frames with and without hands, one and two touches). Baseline, in the same run: the paper's colour
 route, :class:`~diffprocam.perceive.ColourTouchDetector` (MOG2 background subtraction + skin filter +
-six sections), on the colour frames of the same session. Goal: ≤ 5 ms per frame.
+six sections), on the colour frames of the same session. Goal: ≤ 5 ms per frame. The note adds the
+detector's median CPU time per frame (``time.process_time``, every thread of the process): on shared cores
+the wall time includes the time the process waits for one, which the CPU time does not.
 """
 
 import statistics
@@ -15,13 +17,15 @@ import time
 import numpy as np
 
 
-def _per_frame_ms(update, frames) -> list[float]:
-    times = []
+def _per_frame_ms(update, frames) -> tuple[list[float], list[float]]:
+    """Wall and CPU milliseconds of each ``update(frame)``."""
+    wall, cpu = [], []
     for frame in frames:
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.process_time()
         update(frame)
-        times.append((time.perf_counter() - start) * 1e3)
-    return times
+        wall.append((time.perf_counter() - start) * 1e3)
+        cpu.append((time.process_time() - start_cpu) * 1e3)
+    return wall, cpu
 
 
 def run() -> list[dict]:
@@ -47,9 +51,9 @@ def run() -> list[dict]:
     )
     for c in colour[:learn]:
         colour_detector.update(c)
-    ours = _per_frame_ms(detector.update, depth[learn:])
+    ours, ours_cpu = _per_frame_ms(detector.update, depth[learn:])
     touches = sum(len(detector.update(d).touches) > 0 for d in depth[learn:])
-    baseline = _per_frame_ms(colour_detector.update, colour[learn:])
+    baseline, _ = _per_frame_ms(colour_detector.update, colour[learn:])
     p95 = float(np.percentile(ours, 95))
     return [
         {
@@ -57,7 +61,8 @@ def run() -> list[dict]:
             "median_ms": statistics.median(ours),
             "baseline": "MOG2 + colour filter, six sections (the paper's route)",
             "baseline_ms": statistics.median(baseline),
-            "note": f"{len(ours)} frames, {touches} with touches; p95 {p95:.2f} ms; goal <= 5 ms",
+            "note": f"{len(ours)} frames, {touches} with touches; p95 {p95:.2f} ms; CPU time median "
+            f"{statistics.median(ours_cpu):.2f} ms (all of the process's threads); goal <= 5 ms",
         }
     ]
 

@@ -59,6 +59,7 @@ def test_station_pose_from_a_rendered_marker(rvec, t):
     T = found[0].T_camera_marker
     assert np.linalg.norm(T[:3, 3] - truth[:3, 3]) < 0.002
     angle = np.degrees(np.linalg.norm(cv2.Rodrigues(T[:3, :3] @ truth[:3, :3].T)[0]))
+    print(f"station pose error: {1e3 * np.linalg.norm(T[:3, 3] - truth[:3, 3]):.2f} mm, {angle:.3f} deg")
     assert angle < 0.5
     assert found[0].reprojection_px < 0.5
     # the marker frame is the surface convention: z into the surface, away from the camera

@@ -33,6 +33,7 @@ def two_hands(one_hand):
 def test_touch_accuracy_targets(name, request):
     session, frames, _ = request.getfixturevalue(name)
     score = evaluate_touches(session.sequence, frames)
+    print(f"{name}: {score}")
     assert score.touches >= 15
     assert score.recall >= 0.95, score
     assert score.mean_error_m <= 0.005, score
