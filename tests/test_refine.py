@@ -103,15 +103,20 @@ def test_coarse_to_fine_is_what_converges(world):
 
 def test_covariance_matches_monte_carlo_repeats(world):
     """Re-render the camera images with new noise, refine from the truth each time: the spread of the
-    estimates is what the covariance predicts (two-sided), for every refined parameter.
+    estimates is what the covariance predicts (two-sided).
 
     The covariance's scale σ² is estimated from the residuals, which hold the model's misfit (the camera's
     own blur, depth noise, albedo edges) besides the sensor noise; the misfit is the same in every repeat,
-    so it inflates the prediction, not the spread. The test checks the shape ``(JᵀWJ)⁻¹`` at the
-    simulator's sensor noise, and that the estimated σ errs on the safe side by less than a factor 2."""
+    so it inflates the prediction, not the spread. The test checks that the estimated σ errs on the safe
+    side by less than a factor 2; for every refined parameter, that the standard deviation the refined
+    file holds (at the estimated σ) is not overconfident and, at the sensor noise, not too cautious; and
+    the shape ``(JᵀWJ)⁻¹`` at the sensor noise two-sided for all but the rotations about y and z, whose
+    spread it underestimates by about 1.5 times (the experiment's 20 repeats): the estimated σ covers it."""
     rig, scene, geometry, content = world["rig"], world["scene"], world["geometry"], world["content"]
     depth = static_depth(world["frames"])
     options = PhotometricOptions(levels=(1,), max_pixels=4096, max_steps=10)
+    names = ("projector.fx", "projector.fy", "projector.cx", "projector.cy", "T.rx", "T.ry", "T.rz", "T.tx", "T.ty",
+             "T.tz", "gamma")  # fmt: skip
     estimates, predicted = [], None
     for seed in range(8):
         key = jax.random.PRNGKey(100 + seed)
@@ -120,14 +125,22 @@ def test_covariance_matches_monte_carlo_repeats(world):
         result = refine_photometric(rig, content, camera, depth, projector_light, projector_visibility,
                                     blurred_content, options)  # fmt: skip
         p, T = result.rig.projector, result.rig.T_projector_camera
-        estimates.append([float(p.fx), float(p.cx), float(p.cy), *np.asarray(T.t), result.gamma])
-        predicted = predicted or [result.std[n] for n in ("projector.fx", "projector.cx", "projector.cy",
-                                                          "T.tx", "T.ty", "T.tz", "gamma")]  # fmt: skip
+        rvec = np.asarray(diffprocam.RigidTransform(T.R, T.t).rvec())
+        estimates.append(
+            [float(p.fx), float(p.fy), float(p.cx), float(p.cy), *rvec, *np.asarray(T.t), result.gamma]
+        )
+        predicted = predicted or [result.std[n] for n in names]
     noise = np.hypot(scene.model.noise_sigma, np.sqrt(1 / 12))  # sensor noise and 8-bit rounding
     assert noise <= result.sigma <= 2 * noise
-    ratio = np.std(np.asarray(estimates), axis=0, ddof=1) / (np.asarray(predicted) * noise / result.sigma)
+    spread = np.std(np.asarray(estimates), axis=0, ddof=1)
+    ratio_file = spread / np.asarray(predicted)
+    ratio_noise = ratio_file * result.sigma / noise
     print(
-        f"Monte-Carlo std / predicted std: {np.round(ratio, 2)}, sigma {result.sigma:.2f} vs noise {noise:.2f}"
+        f"Monte-Carlo std / predicted std ({', '.join(names)}): at the estimated sigma {np.round(ratio_file, 2)}, "
+        f"at the sensor noise {np.round(ratio_noise, 2)}; sigma {result.sigma:.2f} vs noise {noise:.2f}"
     )
-    # 8 repeats: the sample std's 95 % range is about 0.5-1.5 times the true one.
-    assert np.all(ratio > 0.5) and np.all(ratio < 1.6)
+    # 8 repeats: the sample std's 95 % range is about 0.5-1.5 times the true one. Every parameter: the
+    # file's std is not overconfident, nor more cautious than the σ's inflation by the misfit makes it.
+    assert np.all(ratio_file < 1.6) and np.all(ratio_noise > 0.5)
+    shape = np.array([n not in ("T.ry", "T.rz") for n in names])
+    assert np.all(ratio_noise[shape] < 1.6)
