@@ -7,7 +7,7 @@ export OPENBLAS_NUM_THREADS ?= 1
 export DIFFPROCAM_DATA ?= $(abspath ../shared/data)
 export JAX_COMPILATION_CACHE_DIR ?= $(abspath .cache/jax)
 
-.PHONY: install test demo bench lint clean
+.PHONY: install test demo bench experiments lint clean
 
 install: $(STAMP)
 
@@ -29,6 +29,16 @@ demo: $(STAMP)
 
 bench: $(STAMP)
 	$(PY) -m bench
+
+# The error-model and calibration studies: each rewrites its report experiments/NAME.md and the PNGs beside
+# it (about 25 minutes on 2 cores). QUICK=1 runs the CI-sized versions into out/experiments instead, so that
+# the recorded reports stay as they are.
+EXPERIMENTS_OUT = $(if $(QUICK),out/experiments,experiments)
+experiments: $(STAMP)
+	$(PY) -m experiments.error_models_procam $(if $(QUICK),--quick) --out $(EXPERIMENTS_OUT)
+	$(PY) -m experiments.error_models_projection_mapping $(if $(QUICK),--quick) --out $(EXPERIMENTS_OUT)
+	$(PY) -m experiments.trifocal_accuracy $(if $(QUICK),--quick) --out $(EXPERIMENTS_OUT)
+	$(PY) -m experiments.kamino410_cross_validation --simulated --out $(EXPERIMENTS_OUT)
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check diffprocam runtime tests bench experiments
