@@ -287,7 +287,8 @@ class LiveRefiner:
             return np.pad(a, [(0, _EVAL_PIXELS - n)] + [(0, 0)] * (a.ndim - 1), constant_values=fill)
 
         uv = pad(np.stack([us[pick], vs[pick]], axis=-1).astype(np.float64), 0.0)
-        camera = np.stack([f.camera for f in frames])[:, vs[pick], us[pick]].T
+        # float64 whatever the frames hold (the warm-up's are uint8, the loop's float): one compiled program
+        camera = np.stack([f.camera for f in frames])[:, vs[pick], us[pick]].T.astype(np.float64)
         content = jnp.asarray(
             blurred_content(np.stack([f.projector for f in frames]), self.options.defocus_px)
         )

@@ -67,6 +67,7 @@ def _error(calibration, source):
     return projector_mapping_error(calibration, truth, source.true_depth, lit)
 
 
+@pytest.mark.slow  # 2-6 min on a loaded 2-core machine: the simulated source and the compilation
 def test_the_refiner_recovers_the_knocked_projector_within_ten_seconds(run):
     source, refiner = run["source"], run["refiner"]
     print("\n".join(run["lines"]))
@@ -82,7 +83,8 @@ def test_the_refiner_recovers_the_knocked_projector_within_ten_seconds(run):
     print(
         f"mapping error after {len(swaps)} swap(s): {np.nanmean(error):.3f} px mean, "
         f"{np.nanpercentile(error, 95):.3f} px p95, {frames_after} frames ({frames_after / _FPS:.1f} s at 30 fps; "
-        f"{wall:.1f} s of wall time at this machine's frame rate) after the knock"
+        f"{wall:.1f} s of wall time at this machine's frame rate) after the knock at frame {source.bump_at}; "
+        f"drift detected {drift.loop_frame + 1 - source.bump_at} frames after it"
     )
     assert np.nanmean(error) < 0.5
     assert frames_after <= 10 * _FPS  # 10 s of frames at 30 fps
@@ -90,6 +92,7 @@ def test_the_refiner_recovers_the_knocked_projector_within_ten_seconds(run):
         assert wall <= 10.0  # where the loop runs at 30 fps, frames are seconds
 
 
+@pytest.mark.slow
 def test_the_loop_keeps_its_frame_rate_while_refining(run):
     result, alone = run["result"], run["alone"]
     slowest, slowest_alone = _slowest_second(run["times"]), _slowest_second(run["alone_times"])
