@@ -1,5 +1,5 @@
 """The projection-mapping report's Fig. 3 (39 points, direct matrix vs affine) and Monte-Carlo sweeps of
-the depth-camera → projector fits.
+the depth-camera → projector error models.
 
 Run: ``.venv/bin/python -m experiments.error_models_projection_mapping [--quick] [--out experiments]``.
 Writes ``error_models_projection_mapping.md`` and two PNGs to the output folder.
@@ -8,16 +8,30 @@ Writes ``error_models_projection_mapping.md`` and two PNGs to the output folder.
 projector, the direct matrix ``M`` (3×4, camera pixel × depth → projector pixel, its §4.3.2) fitted by
 DLT to calibration correspondences, against an affine camera-pixel → projector-pixel map that ignores
 depth; both scored by the projector-space error at 39 human-annotated correspondences. Here: the
-simulator's Kinect-v2-like depth camera with a 1280×800 projector (:func:`diffprocam.sim.default_rgbd_rig`,
-25 cm baseline, the report's is 15 cm), calibration correspondences on 6 planes at 1–3 m (20 each,
-depth with the Kinect axial noise :func:`diffprocam.sim.kinect_depth_sigma`, projector pixels with
-0.5 px detection noise), 39 test points on a cluttered scene at 0.8–3.5 m whose camera pixels carry
-1 px of annotation error and whose depth the Kinect noise; the error is against the exact projector
-pixel of each test point.
+simulator's Kinect-v2-like depth camera (its lens distortion included: the report maps raw depth
+pixels) with a 1280×800 projector (:func:`diffprocam.sim.default_rgbd_rig`, 25 cm baseline, the
+report's is 15 cm), calibration correspondences on 6 planes at 1–3 m (20 each, depth with the Kinect
+axial noise :func:`diffprocam.sim.kinect_depth_sigma`, projector pixels with 0.5 px detection noise),
+39 test points on a cluttered scene at 0.8–3.5 m whose camera pixels carry 1 px of annotation error and
+whose depth the Kinect noise; the error is against the exact projector pixel of each test point.
 
-**The sweeps** (all fits ``jax.vmap``-ed over noise draws): the Kinect depth noise scaled ×0–×4, and the
-number of calibration correspondences, for the direct matrix by normalised DLT, by Leung's two-subset
-method (:func:`diffprocam.fit.direct_matrix_two_subset`, looped: it is not batched), and the affine map.
+**The error models compared**, all on the same noise draws:
+
+- *full rig*: the depth camera's intrinsics and distortion as the device reports them (exact here), the
+  projector's intrinsics, radial distortion ``k1, k2`` and pose fitted to the 3-D calibration points
+  (OpenCV ``calibrateCamera`` from a DLT start);
+- *direct, DLT*: the report's matrix by normalised DLT (algebraic error);
+- *direct, two-subset*: Leung's two-subset solution of the same linear system
+  (:func:`diffprocam.fit.direct_matrix_two_subset`);
+- *direct, LM*: the matrix refined on projector pixels (:func:`diffprocam.fit.fit_direct_matrix`,
+  ``model="direct"``);
+- *direct + distortion*: plus the projector's radial term (``model="direct+distortion"``);
+- *affine*: the report's depth-free baseline.
+
+**The sweeps**: the Kinect depth noise scaled ×0–×4, the projector detection noise, the number of
+calibration correspondences, and the lens distortion of both devices scaled ×0–×2. The DLT and affine
+fits run ``jax.vmap``-ed over every noise draw; the others, which are not batched (two-subset, the LM
+fits with their inlier loop, OpenCV), on the first draws of the same set.
 """
 
 import argparse
@@ -31,10 +45,13 @@ import jax  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
 
+import cv2  # noqa: E402
+import equinox as eqx  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
+import scipy.linalg  # noqa: E402
 
-from diffprocam.fit import direct_matrix_two_subset  # noqa: E402
+from diffprocam.fit import direct_matrix_two_subset, fit_direct_matrix, projection_dlt  # noqa: E402
 from diffprocam.fit._linear import affine_core, projection_core  # noqa: E402
 from diffprocam.sim import default_rgbd_rig, kinect_depth_sigma  # noqa: E402
 
@@ -80,36 +97,52 @@ def apply_affine(A, uv_c):
 
 
 class Scene:
-    """Truth of the simulated rig: calibration planes and the test points, exact."""
+    """Truth of the simulated rig: calibration planes and the test points, exact; ``distortion`` scales
+    the lens distortion of both devices."""
 
-    def __init__(self, n_per_plane: int, seed: int = 0):
+    def __init__(self, n_per_plane: int, seed: int = 0, distortion: float = 1.0):
         rig = default_rgbd_rig()
-        self.camera, self.projector, self.T = rig.depth_camera, rig.projector, rig.T_projector_depth
+        scaled = lambda d: eqx.tree_at(lambda c: c.dist, d, d.dist * distortion)  # noqa: E731
+        self.camera, self.projector, self.T = (
+            scaled(rig.depth_camera),
+            scaled(rig.projector),
+            rig.T_projector_depth,
+        )
         rng = np.random.default_rng(seed)
         self.calibration = self._points(rng, 6 * n_per_plane, (1.0, 3.0), planes=6)
         self.test = self._points(rng, N_TEST, (0.8, 3.5), planes=None)
 
     def _points(self, rng, n, depths, planes):
-        """``(uv_c, depth, uv_p)`` exact, points that both devices see."""
+        """``(uv_c, depth, uv_p)`` exact, points that both devices see: ``n / planes`` on each of ``planes``
+        slightly tilted planes spread over ``depths``, or (``planes=None``) ``n`` at random depths."""
+        if planes:
+            tilt = lambda uv: 1 + 0.05 * (uv[:, 0] - self.camera.width / 2) / self.camera.width  # noqa: E731
+            parts = [
+                self._visible(rng, n // planes, lambda uv, d=d: d * tilt(uv))
+                for d in np.linspace(*depths, planes)
+            ]
+        else:
+            parts = [self._visible(rng, n, lambda uv: rng.uniform(*depths, len(uv)))]
+        return tuple(np.concatenate(a) for a in zip(*parts, strict=True))
+
+    def _visible(self, rng, n, depth_of):
+        """``n`` camera pixels, their depths ``depth_of(uv)`` and exact projector pixels, where both
+        devices see the point."""
         out = []
         while sum(len(o[0]) for o in out) < n:
             uv = rng.uniform([20, 20], [self.camera.width - 20, self.camera.height - 20], (4 * n, 2))
-            if planes:  # points on fronto-parallel-ish planes at `planes` depths
-                z = np.repeat(np.linspace(*depths, planes), -(-4 * n // planes))[: 4 * n]
-                z = z * (1 + 0.05 * (uv[:, 0] - self.camera.width / 2) / self.camera.width)
-            else:
-                z = rng.uniform(*depths, 4 * n)
+            z = depth_of(uv)
             p = np.asarray(self.T.apply(self.camera.unproject(jnp.asarray(uv), jnp.asarray(z))))
             uv_p = np.asarray(self.projector.project(jnp.asarray(p)))
             ok = (p[:, 2] > 0) & np.all((uv_p >= 0) & (uv_p <= np.array(self.projector.size) - 1), axis=1)
             out.append((uv[ok], z[ok], uv_p[ok]))
-        uv, z, uv_p = (np.concatenate(a)[:n] for a in zip(*out, strict=True))
-        return uv, z, uv_p
+        return tuple(np.concatenate(a)[:n] for a in zip(*out, strict=True))
 
 
 @jax.jit
-def _trial(key, cal, test, depth_scale, pixel_sigma, annotation_sigma):
-    """One noise draw: fit both models to noisy calibration data, errors at the test points (39,) each."""
+def _trial(key, cal, test, depth_scale, pixel_sigma, annotation_sigma, test_depth_scale):
+    """One noise draw: the DLT and affine fits to noisy calibration data and their errors at the test
+    points (39,) each, with the noisy data that the looped fits reuse."""
     k1, k2, k3, k4 = jax.random.split(key, 4)
     uv_c, z, uv_p = cal
     z_noisy = z + depth_scale * kinect_depth_sigma(z) * jax.random.normal(k1, z.shape)
@@ -118,35 +151,94 @@ def _trial(key, cal, test, depth_scale, pixel_sigma, annotation_sigma):
     A = affine(uv_c, uv_p_noisy)
     t_uv, t_z, t_p = test
     t_uv_noisy = t_uv + annotation_sigma * jax.random.normal(k3, t_uv.shape)
-    t_z_noisy = t_z + depth_scale * kinect_depth_sigma(t_z) * jax.random.normal(k4, t_z.shape)
+    t_z_noisy = t_z + test_depth_scale * kinect_depth_sigma(t_z) * jax.random.normal(k4, t_z.shape)
     e_direct = jnp.linalg.norm(apply_direct(M, t_uv_noisy, t_z_noisy) - t_p, axis=1)
     e_affine = jnp.linalg.norm(apply_affine(A, t_uv_noisy) - t_p, axis=1)
-    return e_direct, e_affine, z_noisy, uv_p_noisy
+    return e_direct, e_affine, (z_noisy, uv_p_noisy, t_uv_noisy, t_z_noisy)
 
 
-def _trials(scene, repeats, depth_scale=1.0, pixel_sigma=0.5, annotation_sigma=1.0, seed=0):
+def _full_rig(scene, uv_c, z, uv_p):
+    """The projector calibrated against the depth camera's 3-D points (its intrinsics known): a DLT start
+    decomposed into ``K [R | t]``, then OpenCV's ``calibrateCamera`` (``k1, k2`` free). Returns the
+    mapping camera pixel + depth → projector pixel."""
+    X = np.asarray(scene.camera.unproject(jnp.asarray(uv_c), jnp.asarray(z)))
+    P = projection_dlt(X, uv_p)
+    P = P if np.linalg.det(P[:, :3]) > 0 else -P
+    K, _ = scipy.linalg.rq(P[:, :3])
+    K = K @ np.diag(np.sign(np.diag(K)))
+    K = K / K[2, 2]
+    K[0, 1] = 0.0  # no skew: OpenCV's model has none
+    flags = (
+        cv2.CALIB_USE_INTRINSIC_GUESS | cv2.CALIB_FIX_K3 | cv2.CALIB_ZERO_TANGENT_DIST | cv2.CALIB_FIX_SKEW
+    )
+    # The lens-shifted projector's principal point lies below its image, which OpenCV refuses; with an
+    # intrinsic guess the image size serves only that check, so it is given twice as tall.
+    width, height = scene.projector.size
+    _, K, d, rvecs, tvecs = cv2.calibrateCamera(
+        [X.astype(np.float32)], [uv_p.astype(np.float32)], (width, 2 * height), K, np.zeros(5), flags=flags
+    )
+
+    def mapping(uv, depth):
+        points = np.asarray(scene.camera.unproject(jnp.asarray(uv), jnp.asarray(depth)))
+        return cv2.projectPoints(points, rvecs[0], tvecs[0], K, d)[0].reshape(-1, 2)
+
+    return mapping
+
+
+def _looped(scene, draws):
+    """The fits that are not batched, on each draw of ``draws`` ``(z, uv_p, test uv, test z)``: errors
+    at the test points, ``{method: (r, 39)}``."""
+    uv_c, truth = scene.calibration[0], scene.test[2]
+    errors = {method: [] for method in LOOPED}
+    error = lambda mapped: np.linalg.norm(np.asarray(mapped) - truth, axis=1)  # noqa: E731
+    for z, uv_p, t_uv, t_z in zip(*draws, strict=True):
+        M = direct_matrix_two_subset(uv_c, z, uv_p)
+        errors["direct, two-subset"].append(
+            error(apply_direct(jnp.asarray(M), jnp.asarray(t_uv), jnp.asarray(t_z)))
+        )
+        for name, model in (("direct, LM", "direct"), ("direct + distortion", "direct+distortion")):
+            fit = fit_direct_matrix(uv_c, z, uv_p, scene.projector.size, model=model, robust=False)
+            errors[name].append(error(fit.model(jnp.asarray(t_uv), jnp.asarray(t_z))))
+        errors["full rig"].append(error(_full_rig(scene, uv_c, z, uv_p)(t_uv, t_z)))
+    return {method: np.asarray(e) for method, e in errors.items()}
+
+
+def evaluate(
+    scene, repeats, looped, depth_scale=1.0, pixel_sigma=0.5, annotation_sigma=1.0, test_depth=True, seed=0
+):
+    """Every method on ``repeats`` noise draws (vmapped) and the first ``looped`` of them (the rest):
+    ``{method: (draws, 39)}`` errors at the test points. ``annotation_sigma`` and ``test_depth``: the
+    noise of the test points' camera pixels and depths (0 and ``False``: exact test inputs, so that the
+    error is the calibration's alone). The same ``seed`` draws the same calibration data."""
     keys = jax.random.split(jax.random.key(seed), repeats)
     cal = tuple(jnp.asarray(a) for a in scene.calibration)
     test = tuple(jnp.asarray(a) for a in scene.test)
-    run = jax.vmap(_trial, in_axes=(0, None, None, None, None, None))
-    return [np.asarray(a) for a in run(keys, cal, test, depth_scale, pixel_sigma, annotation_sigma)]
+    run = jax.vmap(_trial, in_axes=(0, None, None, None, None, None, None))
+    test_depth_scale = depth_scale if test_depth else 0.0
+    e_direct, e_affine, draws = run(
+        keys, cal, test, depth_scale, pixel_sigma, annotation_sigma, test_depth_scale
+    )
+    errors = {"direct, DLT": np.asarray(e_direct), "affine": np.asarray(e_affine)}
+    errors.update(_looped(scene, [np.asarray(a[:looped]) for a in draws]))
+    return {method: errors[method] for method in METHODS}
 
 
-def _two_subset(scene, z_noisy, uv_p_noisy, annotation_sigma=1.0, depth_scale=1.0, seed=1):
-    """Leung's two-subset direct matrix on the same noisy calibration data (a loop over repeats)."""
-    rng = np.random.default_rng(seed)
-    t_uv, t_z, t_p = scene.test
-    errors = []
-    for z, uv_p in zip(z_noisy, uv_p_noisy, strict=True):
-        M = direct_matrix_two_subset(scene.calibration[0], z, uv_p)
-        uv = t_uv + annotation_sigma * rng.normal(size=t_uv.shape)
-        tz = t_z + depth_scale * np.asarray(kinect_depth_sigma(jnp.asarray(t_z))) * rng.normal(size=t_z.shape)
-        errors.append(
-            np.linalg.norm(
-                np.asarray(apply_direct(jnp.asarray(M), jnp.asarray(uv), jnp.asarray(tz))) - t_p, axis=1
-            )
-        )
-    return np.asarray(errors)
+METHODS = ("full rig", "direct, DLT", "direct, two-subset", "direct, LM", "direct + distortion", "affine")
+LOOPED = ("full rig", "direct, two-subset", "direct, LM", "direct + distortion")
+
+
+def _sweeps(quick):
+    """``(name, label, values, scene settings, noise settings)`` per sweep."""
+    return (
+        ("depth", "Kinect depth noise ×", (0.0, 1.0, 4.0) if quick else (0.0, 0.5, 1.0, 2.0, 4.0),
+         lambda v: {}, lambda v: {"depth_scale": v}),
+        ("pixel", "projector detection noise σ (px)", (0.25, 1.0) if quick else (0.1, 0.25, 0.5, 1.0, 2.0),
+         lambda v: {}, lambda v: {"pixel_sigma": v}),
+        ("count", "calibration correspondences", (36, 120) if quick else (36, 60, 120, 240, 480),
+         lambda v: {"n_per_plane": v // 6}, lambda v: {}),
+        ("distortion", "lens distortion of both devices ×", (0.0, 1.0) if quick else (0.0, 0.5, 1.0, 2.0),
+         lambda v: {"distortion": v}, lambda v: {}),
+    )  # fmt: skip
 
 
 def main(argv=None) -> int:
@@ -154,81 +246,118 @@ def main(argv=None) -> int:
     parser.add_argument("--quick", action="store_true", help="fewer repeats and sweep points (CI)")
     parser.add_argument("--out", type=pathlib.Path, default=ROOT / "experiments")
     args = parser.parse_args(argv)
+    args.out.mkdir(parents=True, exist_ok=True)
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     started = time.perf_counter()
-    repeats = 64 if args.quick else 500
+    repeats, looped = (64, 8) if args.quick else (500, 32)
     scene = Scene(20)
-    e_direct, e_affine, z_noisy, uv_p_noisy = _trials(scene, repeats)
-    e_two = _two_subset(scene, z_noisy[:32], uv_p_noisy[:32])
-    stats = lambda e: (float(np.mean(e)), float(np.median(e)), float(np.percentile(e, 90)))  # noqa: E731
-    rows = {"direct matrix, DLT": stats(e_direct), "direct matrix, two-subset (32 draws)": stats(e_two),
-            "affine (no depth)": stats(e_affine)}  # fmt: skip
+    errors = evaluate(scene, repeats, looped)
+    exact = evaluate(scene, repeats, looped, annotation_sigma=0.0, test_depth=False)
+    summary = lambda e: (float(np.mean(e)), float(np.median(e)), float(np.percentile(e, 90)), len(e))  # noqa: E731
+    stats = {m: summary(e) for m, e in errors.items()}
+    stats_exact = {m: summary(e) for m, e in exact.items()}
 
     fig, ax = plt.subplots(figsize=(9, 4), layout="constrained")
     order = np.argsort(scene.test[1])
     x = np.arange(N_TEST)
-    ax.bar(x - 0.2, e_direct[0][order], 0.4, label=f"direct matrix (mean {e_direct[0].mean():.2f} px)")
-    ax.bar(x + 0.2, e_affine[0][order], 0.4, label=f"affine, no depth (mean {e_affine[0].mean():.2f} px)")
+    for offset, method in ((-0.27, "full rig"), (0.0, "direct, DLT"), (0.27, "affine")):
+        e = errors[method][0][order]
+        ax.bar(x + offset, e, 0.27, label=f"{method} (mean {e.mean():.2f} px)")
     ax.set_xlabel("test correspondence (ordered by depth, 0.8 → 3.5 m)")
     ax.set_ylabel("projector-space error, px")
     ax.set_yscale("log")
     ax.set_title("Fig. 3 reproduced: 39 correspondences, one calibration")
-    ax.legend()
+    fig.legend(loc="outside lower center", ncols=3)
     fig.savefig(args.out / "error_models_projection_mapping_fig3.png", dpi=90)
     plt.close(fig)
 
-    scales = (0.0, 1.0, 2.0, 4.0) if not args.quick else (0.0, 1.0, 4.0)
-    counts = (6, 10, 20, 40) if not args.quick else (6, 20)
-    sweep_depth = [
-        [float(np.mean(e)) for e in _trials(scene, repeats // 2, depth_scale=s, seed=2)[:2]] for s in scales
-    ]
-    sweep_count = []
-    for n in counts:
-        sized = Scene(n)
-        sweep_count.append([float(np.mean(e)) for e in _trials(sized, repeats // 2, seed=3)[:2]])
-    fig, axes = plt.subplots(1, 2, figsize=(10, 3.8), layout="constrained")
-    for ax, xs, ys, label in ((axes[0], scales, sweep_depth, "Kinect depth noise ×"),
-                              (axes[1], [6 * n for n in counts], sweep_count, "calibration correspondences")):  # fmt: skip
-        ys = np.asarray(ys)
-        ax.plot(xs, ys[:, 0], "o-", label="direct matrix (DLT)")
-        ax.plot(xs, ys[:, 1], "s-", label="affine (no depth)")
+    sweeps = []
+    for i, (name, label, values, scene_settings, noise) in enumerate(_sweeps(args.quick)):
+        rows = []
+        for value in values:
+            settings = {"n_per_plane": 20, **scene_settings(value)}
+            e = evaluate(
+                Scene(**settings),
+                repeats // 2,
+                looped // 2,
+                seed=10 + i,
+                annotation_sigma=0.0,
+                test_depth=False,
+                **noise(value),
+            )
+            rows.append({m: float(np.mean(v)) for m, v in e.items()})
+        sweeps.append((name, label, values, rows))
+    fig, axes = plt.subplots(2, 2, figsize=(11, 8), layout="constrained")
+    for ax, (_, label, values, rows) in zip(axes.ravel(), sweeps, strict=True):
+        for method, style in zip(METHODS, ("o-", "s-", "x--", "^-", "v-", "D-"), strict=True):
+            ax.plot(values, [r[method] for r in rows], style, label=method)
         ax.set_xlabel(label)
         ax.set_ylabel("mean error at the 39 points, px")
         ax.set_yscale("log")
-        ax.legend()
+        ax.grid(alpha=0.3)
+    fig.legend(*axes[0, 0].get_legend_handles_labels(), loc="outside upper center", ncols=len(METHODS))
     fig.savefig(args.out / "error_models_projection_mapping_sweeps.png", dpi=90)
     plt.close(fig)
     seconds = time.perf_counter() - started
 
-    lines = ["# The projection-mapping report's Fig. 3, and sweeps of the depth → projector fits", "",
+    head = "| " + " | ".join(METHODS) + " |"
+    rule = "|---" * (len(METHODS) + 1) + "|"
+    lines = ["# The projection-mapping report's Fig. 3, and sweeps of the depth → projector error models", "",
              f"Recorded run of `python -m experiments.error_models_projection_mapping{' --quick' if args.quick else ''}` "
-             f"(shared 2-core CPU, float64, {seconds:.0f} s). Method: the script's docstring.", "",
-             f"## Fig. 3: 39 test correspondences, {repeats} noise draws", "",
-             "| fit | mean | median | 90th pct (px) |", "|---|---|---|---|",
-             *[f"| {k} | {v[0]:.2f} | {v[1]:.2f} | {v[2]:.2f} |" for k, v in rows.items()], "",
+             f"(shared 2-core CPU under load from other jobs, float64, {seconds:.0f} s). Method and the error "
+             "models compared: the script's docstring.", "",
+             f"## Fig. 3: 39 test correspondences, {repeats} noise draws ({looped} for the looped fits)", "",
+             "Errors at the test points as the report measures them (1 px annotation noise on their camera "
+             "pixels, Kinect noise on their depths), and with exact test inputs (the calibration's own error):", "",
+             "| fit | mean | median | 90th pct (px) | exact inputs: mean | median | 90th pct (px) | draws |",
+             "|---|---|---|---|---|---|---|---|",
+             *[f"| {k} | {v[0]:.2f} | {v[1]:.2f} | {v[2]:.2f} | {stats_exact[k][0]:.2f} | {stats_exact[k][1]:.2f} | "
+               f"{stats_exact[k][2]:.2f} | {v[3]} |" for k, v in stats.items()], "",
              "| | report (Fig. 3) | ours |", "|---|---|---|",
-             "| full direct matrix vs affine | the matrix far better: \"depth information is imperative ... even "
+             "| direct matrix vs affine | the matrix far better: \"depth information is imperative ... even "
              "with a baseline as small as 15 cm\" (a plot, no numbers given) | "
-             f"{rows['affine (no depth)'][0] / rows['direct matrix, DLT'][0]:.0f}× lower mean error with the matrix |", "",
-             "![Fig. 3](error_models_projection_mapping_fig3.png)", "",
-             "The report gives its Fig. 3 as a plot without a table, so the comparison is of its finding: the "
-             "affine map fits the calibration data's dominant depth and is wrong by tens of projector pixels "
-             "elsewhere (parallax across a 25 cm baseline over 0.8–3.5 m), the direct matrix is within the "
-             "annotation and depth noise everywhere. Leung's two-subset solution and the DLT agree to a few "
-             "hundredths of a pixel: with Hartley normalisation the DLT is already well conditioned.", "",
-             "## Sweeps (mean error at the 39 points)", "",
-             "| Kinect depth noise × | direct matrix | affine |", "|---|---|---|",
-             *[f"| {s:g} | {d:.2f} | {a:.2f} |" for s, (d, a) in zip(scales, sweep_depth, strict=True)], "",
-             "| calibration correspondences | direct matrix | affine |", "|---|---|---|",
-             *[f"| {6 * n} | {d:.2f} | {a:.2f} |" for n, (d, a) in zip(counts, sweep_count, strict=True)], "",
-             "![sweeps](error_models_projection_mapping_sweeps.png)", "",
-             "The affine map's error is model error: no amount of data or depth precision removes it. The direct "
-             "matrix's error falls with more correspondences and rises with depth noise, which enters through "
-             "the test points' depth as much as through the fit."]  # fmt: skip
+             f"{stats['affine'][0] / stats['direct, DLT'][0]:.1f}× lower mean error with the matrix "
+             f"({stats['direct, DLT'][0]:.2f} against {stats['affine'][0]:.2f} px) |", "",
+             "![Fig. 3](error_models_projection_mapping_fig3.png)", ""]  # fmt: skip
+    for _, label, values, rows in sweeps:
+        lines += [f"## Sweep: {label} (mean error at the 39 points with exact test inputs, px)", "", f"| {label} " + head, rule,
+                  *[f"| {v:g} | " + " | ".join(f"{r[m]:.2f}" for m in METHODS) + " |" for v, r in zip(values, rows, strict=True)],
+                  ""]  # fmt: skip
+    lines += ["![sweeps](error_models_projection_mapping_sweeps.png)", ""]
+    mean = {m: v[0] for m, v in stats_exact.items()}
+    pixel, counts, distortion = (dict(zip(sweeps[k][2], sweeps[k][3], strict=True)) for k in (1, 2, 3))
+    undistorted, strongest = distortion[min(distortion)], distortion[max(distortion)]
+    lines += ["**Reading it.**", "",
+              f"- *Fig. 3.* The report's finding holds: ignoring depth costs a factor "
+              f"{stats['affine'][0] / stats['direct, DLT'][0]:.0f} in projector error (parallax across the baseline "
+              "over 0.8–3.5 m: no sweep's data or noise level brings the affine error down; it changes only with "
+              "the scene drawn). "
+              f"Measured as the report does, every depth-aware model is at {min(v[0] for k, v in stats.items() if k != 'affine'):.1f}–"
+              f"{max(v[0] for k, v in stats.items() if k != 'affine'):.1f} px: the test points' own 1 px annotation "
+              "error, magnified by the projector's finer pixels, and their depth noise dominate.",
+              f"- *Error models* (exact test inputs): full rig {mean['full rig']:.2f} px, direct + distortion "
+              f"{mean['direct + distortion']:.2f}, direct by LM {mean['direct, LM']:.2f}, by DLT {mean['direct, DLT']:.2f}, "
+              f"by Leung's two-subset {mean['direct, two-subset']:.2f} px. Without lens distortion the direct matrix "
+              f"is the exact model and the DLT matches the full rig ({undistorted['direct, DLT']:.2f} against "
+              f"{undistorted['full rig']:.2f} px); its error grows with the distortion ({strongest['direct, DLT']:.2f} px at "
+              f"×{max(distortion):g}) while the full rig's stays ({strongest['full rig']:.2f} px): model error. The projector "
+              "radial term of direct + distortion removes part of it; the depth camera's own distortion, which acts "
+              "on its pixels before the matrix, a radial term about a point of the projector's image can only "
+              "partly absorb.",
+              "- *Leung's two-subset* is worse than the DLT at every setting: it uses each correspondence for only "
+              "one of its two constraints. *LM on projector pixels* is within a few hundredths of a pixel of the "
+              f"algebraic DLT except with the fewest correspondences ({counts[min(counts)]['direct, LM']:.2f} against "
+              f"{counts[min(counts)]['direct, DLT']:.2f} px at {min(counts)}).",
+              "- *Noise*: the full rig's error follows the noise (detection noise "
+              f"{min(pixel):g} → {max(pixel):g} px: {pixel[min(pixel)]['full rig']:.2f} → {pixel[max(pixel)]['full rig']:.2f} px; "
+              f"{min(counts)} → {max(counts)} correspondences: {counts[min(counts)]['full rig']:.2f} → "
+              f"{counts[max(counts)]['full rig']:.2f} px); the direct matrix's barely moves (DLT "
+              f"{pixel[min(pixel)]['direct, DLT']:.2f} → {pixel[max(pixel)]['direct, DLT']:.2f} px over the same "
+              "detection noise): its error is model error."]  # fmt: skip
     (args.out / "error_models_projection_mapping.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
     return 0
