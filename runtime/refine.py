@@ -24,6 +24,7 @@ whose projector is knocked at ``--bump-at``.
 
 import dataclasses
 import json
+import os
 import threading
 import time
 from collections.abc import Callable
@@ -79,6 +80,16 @@ class _Window:
     @property
     def full(self) -> bool:
         return len(self.frames) == self.size
+
+
+def _background_priority() -> None:
+    """Give the calling thread the lowest scheduling priority but one (Linux applies nice per thread), so
+    that on a machine with few cores the loop's threads win every contest for a core and the refinement
+    takes the time they leave; where that is not possible, the thread keeps its priority."""
+    try:
+        os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), 18)
+    except (AttributeError, OSError):
+        pass
 
 
 def _grey(image: np.ndarray) -> np.ndarray:
@@ -183,6 +194,7 @@ class LiveRefiner:
         self.log(f"refine: {line}")
 
     def _run(self) -> None:
+        _background_priority()
         while True:
             try:
                 item = self._box.take(0.05)

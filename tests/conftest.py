@@ -3,6 +3,9 @@
 import os
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+# Idle OpenMP workers sleep instead of spinning, as in the runtime: torch, imported below, starts the
+# OpenMP runtime before the runtime could say so, and spinning workers starve the warp's threads.
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 import pathlib
 
