@@ -47,6 +47,11 @@ from diffprocam.structured_light import (
 
 BOARD = {"kind": "chessboard", "inner_corners": [9, 6], "square_m": 0.03, "margin_m": 0.02}
 N_VIEWS = 9
+# The simulated lenses have k3 = 0, and the views do not reach the image corners where k3 would show: the
+# mapping is compared with k3 held at zero, as OpenCV's CALIB_FIX_K3 holds it, the peer's best setting.
+# Chosen from the data (the default), k3 stays free because it is correlated with k2, with the σ the
+# views support; tests/test_error_models.py checks that choice on lenses whose k3 is real.
+HELD_K3 = "k1k2p1p2"
 
 
 def _board(pose):
@@ -189,8 +194,9 @@ def test_calibrate_procam_cli_against_truth_and_opencv(procam_capture, decoded_v
     capture_dir, rig = procam_capture
     out = tmp_path / "rig.json"
     assert (
-        main(["calibrate", "procam", str(capture_dir), "--out", str(out), "--cross-validate", "--json"]) == 0
-    )
+        main(["calibrate", "procam", str(capture_dir), "--out", str(out), "--cross-validate", "--json",
+              "--distortion", HELD_K3]) == 0
+    )  # fmt: skip
     summary = json.loads(capsys.readouterr().out)
     assert summary["views_used"] == N_VIEWS
     assert out.with_suffix(".uncertainty.png").exists() and out.with_suffix(".residuals.png").exists()
@@ -213,8 +219,8 @@ def test_calibrate_procam_cli_against_truth_and_opencv(procam_capture, decoded_v
         f" {peer_k3[0]:.3f} / {peer_k3[1]:.3f} (CALIB_FIX_K3); held-out projector corners {cross:.3f} px"
     )
     # The camera corners dominate the error: cornerSubPix is biased on these images, the X-junction fit
-    # much less. Both devices keep k3 = 0 by default here, so the peer with CALIB_FIX_K3 is the like-for-
-    # like comparison; its default flags fit a k3 the views cannot determine.
+    # much less. Both devices hold k3 = 0 here, so the peer with CALIB_FIX_K3 is the like-for-like
+    # comparison; its default flags fit a k3 the views cannot determine.
     assert ours[0] <= 0.08 and ours[1] <= 0.25
     assert ours[0] <= 0.3 * peer[0] and ours[1] <= 0.2 * peer[1]
     assert ours[0] <= 0.7 * peer_k3[0] and ours[1] <= 0.7 * peer_k3[1]
@@ -225,7 +231,7 @@ def test_calibrate_procam_cli_against_truth_and_opencv(procam_capture, decoded_v
     assert 0 < std["projector.cy"] < 5.0 and std["camera.k3"] == 0.0
 
     # The library function is the command: the same calibration, to rounding.
-    library = diffprocam.calibrate_procam(capture_dir, cross_validation=True)
+    library = diffprocam.calibrate_procam(capture_dir, cross_validation=True, distortion=HELD_K3)
     for device in ("camera", "projector"):
         ours_device, cli_device = getattr(library, device), getattr(calibration, device)
         np.testing.assert_allclose(np.asarray(ours_device.K), np.asarray(cli_device.K), rtol=1e-9, atol=1e-9)
@@ -249,7 +255,7 @@ def test_calibrate_procam_cli_phase_capture_fits_dense_points(procam_phase_captu
     default (and says so)."""
     capture_dir, rig = procam_phase_capture
     out = tmp_path / "rig.json"
-    assert main(["calibrate", "procam", str(capture_dir), "--out", str(out)]) == 0
+    assert main(["calibrate", "procam", str(capture_dir), "--out", str(out), "--distortion", HELD_K3]) == 0
     assert "with dense board points" in capsys.readouterr().err
     calibration = load(out)
     assert calibration.extra["options"]["dense_points"] is True
