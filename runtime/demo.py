@@ -138,6 +138,11 @@ def _live_rig(truth, depth_scale: float) -> RgbdRig:
     return RgbdRig(sensor, sensor, truth.projector, RigidTransform.identity(), truth.T_projector_camera)
 
 
+DEMO_DISTORTION = "k1k2p1p2"
+"""The lens model the demo calibrates (``calibrate procam --distortion``): k3 held at zero, as the
+simulated lenses have it."""
+
+
 def run_demo(out: pathlib.Path, views: int = 9, frames: int = 150, seed: int = 0, scale: float = 1.0,
              log=print) -> dict:  # fmt: skip
     """Run the main job into ``out`` and return the summary written to ``out/summary.json``."""
@@ -149,8 +154,13 @@ def run_demo(out: pathlib.Path, views: int = 9, frames: int = 150, seed: int = 0
     log(f"demo: simulating {views} views of a chessboard under Gray-code patterns into {capture}")
     simulate_procam_capture(capture, views=views, seed=seed, scale=scale, progress=log)
     log(f"demo: calibrating the rig from {capture}")
+    # The simulated lenses have no k3, and boards that never reach the image corners cannot tell that:
+    # chosen from the data, k3 would stay free (correlated with k2) and the corners extrapolate by pixels.
     estimate = calibrate_procam(
-        capture, figures=rig_path.with_suffix(""), progress=lambda text: log(f"calibrate procam: {text}")
+        capture,
+        figures=rig_path.with_suffix(""),
+        progress=lambda text: log(f"calibrate procam: {text}"),
+        distortion=DEMO_DISTORTION,
     )
     diffprocam.save(estimate, rig_path)
     for note in estimate.extra["warnings"]:
@@ -253,7 +263,10 @@ def _write_report(out, truth, estimate, summary, pictures, sizes) -> None:
         "",
         "## 2. Calibration against the truth",
         "",
-        f"Reprojection RMS: {rms}.",
+        f"Reprojection RMS: {rms}. Lens model: `{DEMO_DISTORTION}` on both devices (k3 held at zero, as the "
+        "simulated lenses have it; `diffprocam calibrate procam` chooses the terms from the data unless "
+        "`--distortion` forces them, and on views that never reach the image corners keeps k3 free, with "
+        "the larger uncertainty it brings there).",
         "",
         *_intrinsics_table(truth, estimate),
         "",
