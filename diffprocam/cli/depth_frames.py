@@ -7,6 +7,21 @@ depth images must have the camera's size: a recording of another camera is an er
 
 from . import CommandError
 
+SOURCES = "dir:DIR, sim, realsense or bag:PATH"
+
+
+def parse_source(spec: str, depth_scale: float) -> tuple[str, str]:
+    """``(kind, argument)`` of a ``--source`` spec of :data:`SOURCES`, its ``--depth-scale`` checked.
+
+    **Raises:** :class:`CommandError` naming the option.
+    """
+    kind, _, arg = spec.partition(":")
+    if not ((kind in ("dir", "bag") and arg) or (kind in ("sim", "realsense") and not arg)):
+        raise CommandError(f"--source: expected {SOURCES}, got {spec!r}")
+    if not depth_scale > 0:
+        raise CommandError(f"--depth-scale: expected a positive number of metres per unit, got {depth_scale}")
+    return kind, arg
+
 
 def depth_frames(spec: str, depth_scale: float, size):
     """``(index, t, depth)`` of ``spec`` (``dir:PATH``, ``bag:PATH``, ``realsense``, …), depth in metres

@@ -71,8 +71,8 @@ def register(subparsers) -> None:
         "person tracker, follower on a 1 m target circle, laser corridor. Reports the distance error to the "
         "circle, collisions and the time without a track.",
         epilog="example:\n  diffprocam simulate follow --walks 5 --json\n"
-        "--json prints one line: {\"walks\": [per walk], \"frames\", \"mean_distance_error_m\", \"collisions\", "
-        "\"min_clearance_m\", \"track_kept\", \"lost_track_s\"}.",
+        '--json prints one line: {"walks": [per walk], "frames", "mean_distance_error_m", "collisions", '
+        '"min_clearance_m", "track_kept", "lost_track_s"}.',
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     follow.add_argument("--walks", type=int, default=5, help="how many of the 5 scripted walks (default 5)")
@@ -89,8 +89,12 @@ def register(subparsers) -> None:
     refine.add_argument("--out", type=pathlib.Path, required=True, help="output frames folder")
     refine.add_argument("--frames", type=int, default=4, help="content frames (default 4)")
     refine.add_argument("--seed", type=int, default=0, help="scene, content, bump and noise (default 0)")
-    refine.add_argument("--scale", type=float, default=1.0, help="image size factor (default 1: 640x480 camera)")
-    refine.add_argument("--bump-deg", type=float, default=0.8, help="stale.json's projector rotation (default 0.8)")
+    refine.add_argument(
+        "--scale", type=float, default=1.0, help="image size factor (default 1: 640x480 camera)"
+    )
+    refine.add_argument(
+        "--bump-deg", type=float, default=0.8, help="stale.json's projector rotation (default 0.8)"
+    )
     refine.add_argument("--bump-mm", type=float, default=8.0, help="stale.json's projector shift (default 8)")
     refine.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
     refine.set_defaults(handler=run_refine)

@@ -5,7 +5,7 @@ import json
 import sys
 
 from . import CommandError
-from .depth_frames import depth_frames
+from .depth_frames import depth_frames, parse_source
 
 _EXAMPLE = """examples:
   diffprocam touch --source sim --json                                  # the hand simulator
@@ -58,13 +58,7 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    kind, _, arg = args.source.partition(":")
-    if not ((kind in ("dir", "bag") and arg) or (kind in ("sim", "realsense") and not arg)):
-        raise CommandError(f"--source: expected dir:DIR, sim, realsense or bag:PATH, got {args.source!r}")
-    if not args.depth_scale > 0:
-        raise CommandError(
-            f"--depth-scale: expected a positive number of metres per unit, got {args.depth_scale}"
-        )
+    kind, arg = parse_source(args.source, args.depth_scale)
     if args.learn_frames < 2:
         raise CommandError(f"--learn-frames: expected at least 2 frames, got {args.learn_frames}")
     if args.frames is not None and args.frames < 1:
