@@ -1,7 +1,8 @@
 """Keeping the live loop's calibration true: photometric refinement in the background (``live --refine``).
 
 The loop already has what :func:`diffprocam.refine` needs: every frame's colour and depth, and the
-projector image that was on while it was exposed. :class:`LiveRefiner` watches them from its own thread:
+projector image that was on while it was exposed. :class:`LiveRefiner` watches them from its own thread
+and refines in a worker process of its own:
 
 1. *Frames.* It keeps the last ``window`` frames whose projector images differ (a mean change of at
    least ``min_change`` grey levels: the refinement needs content that varies at every pixel) and whose
@@ -17,17 +18,26 @@ projector image that was on while it was exposed. :class:`LiveRefiner` watches t
    (:meth:`diffprocam.render.Warper.set_calibration`: one assignment, between two frames) and logged.
 
 The loop never waits for any of this: :meth:`LiveRefiner.observe` only leaves the newest frame in a
-mailbox (older ones are dropped while the refiner is busy). ``diffprocam live --refine`` runs it
-(:func:`run`); with ``--source sim`` the source is a closed loop, :class:`~runtime.sources.PhotometricSimSource`,
-whose projector is knocked at ``--bump-at``.
+mailbox (older ones are dropped while the refiner is busy). The refiner's thread only keeps the window;
+steps 2–3 run in a worker process at a low scheduling priority (nice 18), so that the loop wins every
+contest for a core and the refinement takes the time it leaves. A process, not a low-priority thread,
+for two reasons: XLA runs a compiled program on a pool of threads that take the priority of the thread
+that created them (the loop's, which compiled its own programs first); and a low-priority thread that
+is preempted while it holds Python's interpreter lock stalls the loop until it runs again. ``diffprocam live --refine`` runs it
+(:func:`run`); with ``--source sim`` the source is a closed loop,
+:class:`~runtime.sources.PhotometricSimSource`, whose projector is knocked at ``--bump-at``.
 """
 
 import dataclasses
 import json
 import os
+import socket
+import subprocess
+import sys
 import threading
 import time
 from collections.abc import Callable
+from multiprocessing.connection import Connection
 
 import numpy as np
 
@@ -36,6 +46,8 @@ from .mailbox import Mailbox, MailboxClosed
 
 _BLOCK = 16  # camera pixels: the checkerboard of fitted and held-back pixels
 _EVAL_PIXELS = 4096  # pixels a drift check or a held-back comparison predicts
+_NICE = 18  # the refinement's scheduling priority: the lowest but one
+_STRIDE = 4  # pixels: the window's change tests look at every fourth pixel each way
 
 
 @dataclasses.dataclass(frozen=True)
@@ -57,23 +69,32 @@ class RefineEvent:
 
 
 class _Window:
-    """The last frames of distinct content of a static scene."""
+    """The last frames of distinct content of a static scene. The tests compare every ``_STRIDE``-th
+    pixel each way: a mean over a sixteenth of the image says as much, and the loop's thread, which
+    runs them, stays light."""
 
     def __init__(self, size: int, min_change: float, max_depth_change: float = 0.02):
         self.size, self.min_change, self.max_depth_change = size, min_change, max_depth_change
         self.frames: list = []
+        self._last = None  # the newest kept frame's (depth, projector image), subsampled
 
-    def add(self, index: int, depth: np.ndarray, camera: np.ndarray, shown: np.ndarray) -> bool:
+    def add(self, index: int, depth: np.ndarray, colour: np.ndarray, shown: np.ndarray) -> bool:
         """Add a frame; whether the window changed."""
-        if self.frames:
-            last = self.frames[-1]
-            if np.mean(np.abs(shown.astype(np.float32) - last[3])) < self.min_change:
+        sparse_depth = np.where(np.isfinite(d := depth[::_STRIDE, ::_STRIDE]), d, 0.0)
+        sparse_shown = shown[::_STRIDE, ::_STRIDE].astype(np.float32)
+        if self._last is not None:
+            last_depth, last_shown = self._last
+            if np.mean(np.abs(sparse_shown - last_shown)) < self.min_change:
                 return False
-            both = (depth > 0) & (last[1] > 0)
-            moved = np.abs(depth - last[1]) > self.max_depth_change * np.where(both, depth, 1.0)
+            both = (sparse_depth > 0) & (last_depth > 0)
+            moved = np.abs(sparse_depth - last_depth) > self.max_depth_change * np.where(
+                both, sparse_depth, 1.0
+            )
             if both.any() and np.mean(moved[both]) > 0.05:
                 self.frames.clear()  # the scene moved: start again
-        self.frames.append((index, depth, camera, shown.astype(np.float32)))
+        self._last = sparse_depth, sparse_shown
+        depth = np.where(np.isfinite(depth), depth, 0.0).astype(np.float64)
+        self.frames.append((index, depth, _grey(colour), np.round(shown).astype(np.uint8)))
         del self.frames[: -self.size]
         return True
 
@@ -82,12 +103,10 @@ class _Window:
         return len(self.frames) == self.size
 
 
-def _background_priority() -> None:
-    """Give the calling thread the lowest scheduling priority but one (Linux applies nice per thread), so
-    that on a machine with few cores the loop's threads win every contest for a core and the refinement
-    takes the time they leave; where that is not possible, the thread keeps its priority."""
+def _lower_priority() -> None:
+    """Nice the calling process to :data:`_NICE`; where that is not possible it keeps its priority."""
     try:
-        os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), 18)
+        os.setpriority(os.PRIO_PROCESS, 0, _NICE)
     except (AttributeError, OSError):
         pass
 
@@ -108,6 +127,8 @@ class LiveRefiner:
     drift (each check predicts the window: CPU time the loop may need); ``seed``: the pixel samples'.
 
     **Attributes:** ``calibration``: the current one; ``events``: :class:`RefineEvent` s so far.
+
+    The worker process starts at :meth:`warm_up` (or :meth:`start`) and ends at :meth:`stop`.
     """
 
     def __init__(self, calibration, warper, log: Callable[[str], None] | None = None, window: int = 4,
@@ -120,20 +141,16 @@ class LiveRefiner:
             calibration = diffprocam.Calibration.from_rig(calibration)
         self.calibration = calibration
         self.warper, self.log = warper, log or (lambda _: None)
-        self.drift_ratio = float(drift_ratio)
         self.check_every_s = float(check_every_s)
         self._last_check = -np.inf
-        self.options = options or PhotometricOptions(max_pixels=4096, max_steps=10)
-        self.gamma = self.options.gamma
+        options = options or PhotometricOptions(max_pixels=4096, max_steps=10)
         self.events: list[RefineEvent] = []
         self._window = _Window(int(window), float(min_change))
         self._box = Mailbox()
-        self._rng = np.random.default_rng(seed)
-        self._baseline: float | None = None
-        self._drift_frame: int | None = None
+        self._settings = (calibration, options, float(drift_ratio), seed)
+        self._worker = self._pipe = None
         self._thread: threading.Thread | None = None
         self._lock = threading.Lock()
-        self._evaluate = None
         self._latest = -1  # the newest frame the loop has offered
 
     # --- the loop's side -------------------------------------------------------------------------------
@@ -146,20 +163,142 @@ class LiveRefiner:
         self._box.put((frame.index, frame.depth, frame.colour, shown))
 
     def start(self) -> "LiveRefiner":
+        self._start_worker()
         self._thread = threading.Thread(target=self._run, name="live-refine", daemon=True)
         self._thread.start()
         return self
 
     def stop(self, timeout_s: float = 60.0) -> None:
-        """Stop after the current step (a refinement in progress finishes first)."""
+        """Stop after the current step (a refinement in progress finishes first), and end the worker."""
         self._box.close()
         if self._thread is not None:
             self._thread.join(timeout_s)
+        if self._worker is not None:
+            try:
+                self._pipe.send(("stop",))
+                self._worker.wait(timeout_s)
+            except (OSError, subprocess.TimeoutExpired):
+                self._worker.kill()
+                self._worker.wait()
+            self._pipe.close()
+            self._worker = None
 
     def warm_up(self, distance_m: float = 2.0) -> None:
-        """Compile the refinement now, before the loop starts, so that the first drift does not wait for
-        it: one refinement of frames the model itself predicts for a wall ``distance_m`` ahead (the
-        compiled programs depend on the image sizes only)."""
+        """Start the worker and compile the refinement now, before the loop starts, so that the first
+        drift does not wait for it: one refinement of frames the model itself predicts for a wall
+        ``distance_m`` ahead (the compiled programs depend on the image sizes only)."""
+        self._start_worker()
+        self._ask(("warm_up", float(distance_m), self._window.size))
+
+    # --- the refiner's thread --------------------------------------------------------------------------
+
+    def _start_worker(self) -> None:
+        """Start the worker: a fresh interpreter (as ``multiprocessing``'s spawn, but without
+        re-running the caller's main script) on this one's module path, connected by a socket pair."""
+        if self._worker is not None:
+            return
+        ours, theirs = socket.socketpair()
+        code = "import json, sys; sys.path[:0] = json.loads(sys.argv[1]); import runtime.refine as r; r._serve(int(sys.argv[2]))"
+        self._worker = subprocess.Popen([sys.executable, "-c", code, json.dumps(sys.path), str(theirs.fileno())],
+                                        pass_fds=[theirs.fileno()])  # fmt: skip
+        theirs.close()
+        self._pipe = Connection(ours.detach())
+        self._pipe.send(self._settings)
+
+    def _ask(self, request):
+        """Send the worker a request and wait for its answer; a worker's error is raised here."""
+        self._pipe.send(request)
+        status, answer = self._pipe.recv()
+        if status == "error":
+            raise RuntimeError(f"the refinement worker failed: {answer}")
+        return answer
+
+    def _event(self, event: RefineEvent, line: str) -> None:
+        with self._lock:
+            self.events.append(event)
+        self.log(f"refine: {line}")
+
+    def _run(self) -> None:
+        while True:
+            try:
+                item = self._box.take(0.05)
+            except MailboxClosed:
+                return
+            if item is None:
+                continue
+            index, depth, colour, shown = item
+            if not self._window.add(index, depth, colour, shown) or not self._window.full:
+                continue
+            if time.perf_counter() - self._last_check < self.check_every_s:
+                continue
+            self._last_check = time.perf_counter()
+            try:
+                outcome = self._ask(("step", index, list(self._window.frames)))
+            except (RuntimeError, EOFError, OSError) as error:
+                self.log(f"refine: stopped: {error or 'the refinement worker ended'}")
+                return
+            self._apply(index, outcome)
+
+    def _apply(self, index: int, outcome) -> None:
+        """Act on what the worker found for the window ending at frame ``index``."""
+        kind, values, line, refined = outcome
+        if kind is None:
+            return
+        if kind == "skipped":
+            self.log(f"refine: frame {index}: skipped: {line}")
+            return
+        if kind == "swap":
+            self.warper.set_calibration(refined)
+            self.calibration = refined
+        self._event(
+            RefineEvent(kind, index, self._latest, time.perf_counter(), *values), f"frame {index}: {line}"
+        )
+
+
+def _serve(fd: int) -> None:
+    """The worker process: reads its settings from the socket ``fd``, then answers
+    :class:`LiveRefiner`'s requests with a :class:`_Refinement` until it is told to stop or the socket
+    closes (the loop's process ended)."""
+    _lower_priority()  # before JAX starts its threads: they inherit it
+    pipe = Connection(fd)
+    try:
+        refinement = _Refinement(*pipe.recv())
+    except (EOFError, OSError):
+        return
+    while True:
+        try:
+            request = pipe.recv()
+        except (EOFError, OSError):
+            return
+        if request[0] == "stop":
+            return
+        try:
+            if request[0] == "warm_up":
+                answer = refinement.warm_up(*request[1:])
+            else:
+                answer = refinement.step(*request[1:])
+            pipe.send(("ok", answer))
+        except Exception as error:  # noqa: BLE001 — the loop's side logs it and stops refining
+            pipe.send(("error", f"{type(error).__name__}: {error}"))
+
+
+class _Refinement:
+    """The worker's state: the calibration it holds true, its drift baseline, and the compiled
+    prediction."""
+
+    def __init__(self, calibration, options, drift_ratio: float, seed: int):
+        import jax
+
+        jax.config.update("jax_enable_x64", True)
+        self.calibration, self.options, self.drift_ratio = calibration, options, drift_ratio
+        self.gamma = options.gamma
+        self._rng = np.random.default_rng(seed)
+        self._baseline: float | None = None
+        self._drift_frame: int | None = None
+        self._evaluate = None
+
+    def warm_up(self, distance_m: float, window: int) -> None:
+        """Compile the refinement on a window of ``window`` frames of a wall ``distance_m`` ahead."""
         import jax
         import jax.numpy as jnp
 
@@ -167,10 +306,9 @@ class LiveRefiner:
         from diffprocam.render import blurred_content, projector_light
         from diffprocam.sim import ordinary_content
 
-        jax.config.update("jax_enable_x64", True)
         rig = self.calibration.rig
         w, h = rig.camera.size
-        content = ordinary_content(rig.projector.size, self._window.size, seed=7)
+        content = ordinary_content(rig.projector.size, window, seed=7)
         grid = np.stack(np.meshgrid(np.arange(w, dtype=float), np.arange(h, dtype=float)), axis=-1).reshape(
             -1, 2
         )
@@ -186,61 +324,37 @@ class LiveRefiner:
         except ValueError:  # the wall is not in the projector's view: the first drift compiles instead
             pass
 
-    # --- the refiner's thread --------------------------------------------------------------------------
-
-    def _event(self, event: RefineEvent, line: str) -> None:
-        with self._lock:
-            self.events.append(event)
-        self.log(f"refine: {line}")
-
-    def _run(self) -> None:
-        _background_priority()
-        while True:
-            try:
-                item = self._box.take(0.05)
-            except MailboxClosed:
-                return
-            if item is None:
-                continue
-            index, depth, colour, shown = item
-            depth = np.where(np.isfinite(depth), depth, 0.0).astype(np.float64)
-            if not self._window.add(index, depth, _grey(colour), shown) or not self._window.full:
-                continue
-            if time.perf_counter() - self._last_check < self.check_every_s:
-                continue
-            self._last_check = time.perf_counter()
-            try:
-                self._step(index)
-            except ValueError as error:  # a window the model cannot use (no lit pixel, flat content)
-                self.log(f"refine: frame {index}: skipped: {error}")
-
-    def _frames(self):
+    def step(self, index: int, window):
+        """Judge the window ``[(frame index, depth, grey camera image, projector image), …]`` ending at
+        frame ``index``: ``(kind, (residual, before, seconds), line, refined calibration)``, where
+        ``kind`` is an event's, ``"skipped"`` (``line`` says why) or ``None`` (nothing happened)."""
         from diffprocam.pipelines import RefineFrame
 
-        return [RefineFrame(np.round(shown).astype(np.uint8), camera, depth, f"frame {index}")
-                for index, depth, camera, shown in self._window.frames]  # fmt: skip
+        frames = [RefineFrame(shown, camera, depth, f"frame {i}") for i, depth, camera, shown in window]
+        try:
+            residual = self._residual(self.calibration, self.gamma, frames, held_back=None)
+            if self._baseline is None:
+                self._baseline = residual
+                return (
+                    "baseline",
+                    (residual,),
+                    f"prediction residual {residual:.2f} grey levels (baseline)",
+                    None,
+                )
+            if self._drift_frame is None:
+                if residual <= self.drift_ratio * self._baseline:
+                    return None, (), "", None
+                self._drift_frame = index
+                line = (f"prediction residual {residual:.2f} grey levels, {residual / self._baseline:.1f}x the "
+                        "baseline: the projector moved")  # fmt: skip
+                return "drift", (residual,), line, None
+            if window[0][0] <= self._drift_frame:
+                return None, (), "", None  # wait for a window taken wholly after the drift
+            return self._refine(frames)
+        except ValueError as error:  # a window the model cannot use (no lit pixel, flat content)
+            return "skipped", (), str(error), None
 
-    def _step(self, index: int) -> None:
-        frames = self._frames()
-        residual = self._residual(self.calibration, self.gamma, frames, held_back=None)
-        if self._baseline is None:
-            self._baseline = residual
-            self._event(RefineEvent("baseline", index, self._latest, time.perf_counter(), residual),
-                        f"frame {index}: prediction residual {residual:.2f} grey levels (baseline)")  # fmt: skip
-            return
-        if self._drift_frame is None:
-            if residual <= self.drift_ratio * self._baseline:
-                return
-            self._drift_frame = index
-            self._event(RefineEvent("drift", index, self._latest, time.perf_counter(), residual),
-                        f"frame {index}: prediction residual {residual:.2f} grey levels, "
-                        f"{residual / self._baseline:.1f}x the baseline: the projector moved")  # fmt: skip
-            return
-        if self._window.frames[0][0] <= self._drift_frame:
-            return  # wait for a window taken wholly after the drift
-        self._refine(index, frames)
-
-    def _refine(self, index: int, frames) -> None:
+    def _refine(self, frames):
         import dataclasses as dc
 
         from diffprocam.pipelines import RefineFrame
@@ -258,17 +372,15 @@ class LiveRefiner:
         before = self._residual(self.calibration, self.gamma, frames, held_back=~fitted)
         after = self._residual(refined, gamma, frames, held_back=~fitted)
         seconds = time.perf_counter() - start
-        if after < before:
-            self.warper.set_calibration(refined)
-            self.calibration, self.gamma = refined, gamma
-            self._baseline, self._drift_frame = self._residual(refined, gamma, frames, None), None
-            self._event(RefineEvent("swap", index, self._latest, time.perf_counter(), after, before, seconds),
-                        f"frame {index}: swapped in the refined calibration: held-back residual {before:.2f} -> "
-                        f"{after:.2f} grey levels (refined in {seconds:.1f} s)")  # fmt: skip
-        else:
-            self._event(RefineEvent("rejected", index, self._latest, time.perf_counter(), after, before, seconds),
-                        f"frame {index}: kept the calibration: the refined one predicts held-back pixels "
-                        f"worse ({after:.2f} vs {before:.2f} grey levels)")  # fmt: skip
+        if after >= before:
+            line = (f"kept the calibration: the refined one predicts held-back pixels worse ({after:.2f} vs "
+                    f"{before:.2f} grey levels)")  # fmt: skip
+            return "rejected", (after, before, seconds), line, None
+        self.calibration, self.gamma = refined, gamma
+        self._baseline, self._drift_frame = self._residual(refined, gamma, frames, None), None
+        line = (f"swapped in the refined calibration: held-back residual {before:.2f} -> {after:.2f} grey levels "
+                f"(refined in {seconds:.1f} s)")  # fmt: skip
+        return "swap", (after, before, seconds), line, refined
 
     def _residual(self, calibration, gamma, frames, held_back) -> float:
         """RMS prediction residual (grey levels per frame) of ``calibration`` on the window: each pixel's

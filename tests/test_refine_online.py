@@ -1,7 +1,8 @@
 """Online refinement: the live loop on a simulated closed loop (the camera films what the loop projects)
 whose projector is knocked at the loop's frame 100; the background refiner must notice and swap in a
 calibration within 0.5 px of the true one within 10 s of frames (300 frames at 30 fps), without slowing
-the loop: at least 30 frames in every second where the machine runs the loop alone at 30 fps."""
+the loop: 30 fps over the run, and no second below 27 fps where the machine runs the loop alone at
+30 fps in every second."""
 
 import time
 
@@ -107,6 +108,9 @@ def test_the_loop_keeps_its_frame_rate_while_refining(run):
         pytest.skip(f"this machine runs the loop alone at {alone.fps:.1f} fps: 30 fps cannot be shown here")
     assert result.fps >= _FPS * _SLACK
     # No second of the run stalls: a refinement that held the loop up (a compilation in the loop, the
-    # refiner at the loop's priority) drops the slowest second to 10-20 fps. 30 fps in every second
-    # needs a core the refiner does not share with other jobs (docs/refine.md has the measured seconds).
+    # refinement at the loop's priority) drops the slowest second to 10-20 fps. With the refinement in
+    # its low-priority process the slowest second was 29.4-29.6 fps with nothing else running; other
+    # jobs on the cores cost the loop frames whatever the refiner does (docs/refine.md).
+    if slowest_alone >= _FPS * _SLACK:
+        assert slowest >= 0.9 * _FPS
     assert slowest >= 0.8 * _FPS
