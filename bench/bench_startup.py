@@ -98,7 +98,7 @@ def run() -> list[dict]:
         {"case": "diffprocam --help", "median_ms": help_ms, "baseline": baseline, "baseline_ms": python,
          "note": "fresh processes, median of 7"},
         {"case": "diffprocam info rig.json", "median_ms": info_ms, "baseline": baseline, "baseline_ms": python,
-         "note": "fresh processes, median of 7; imports JAX to read the models"},
+         "note": "fresh processes, median of 7; reads NumPy parameters, no JAX"},
         {"case": "diffprocam warp 512x424 -> 1280x800, first run (empty caches)", "median_ms": first_ms,
          "baseline": baseline, "baseline_ms": python,
          "note": f"empty JAX and numba caches each run, median of {first_runs}"},

@@ -6,8 +6,9 @@ The names here are what a script needs: the models, ``load``/``save`` for every 
 fitting and rasterising stacks before a name is used.
 """
 
-import importlib
 from typing import TYPE_CHECKING
+
+from ._lazy import lazy_exports
 
 if TYPE_CHECKING:  # what type checkers and editors see; at run time, __getattr__ below
     from .boards import Board as Board
@@ -54,14 +55,4 @@ _LAZY = {
 }
 
 
-def __getattr__(name: str):
-    module = _LAZY.get(name)
-    if module is None:
-        raise AttributeError(f"module 'diffprocam' has no attribute {name!r}")
-    value = getattr(importlib.import_module(module), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__():
-    return sorted(set(globals()) | set(_LAZY))
+__getattr__, __dir__ = lazy_exports(__name__, _LAZY)

@@ -25,6 +25,8 @@ ALLOWED = {
     "diffprocam.perceive": {"diffprocam.models", "diffprocam.fit", "diffprocam.structured_light"},
     "diffprocam.control": {"diffprocam.models"},
 }
+EVERYWHERE = {"diffprocam._lazy"}
+"""What every layer may import: the packages' lazy-export helper (standard library only)."""
 FORBIDDEN = {
     "diffprocam.pipelines": {"diffprocam.cli", "runtime"},
     "runtime": {"diffprocam.cli"},
@@ -94,7 +96,7 @@ def test_layer_imports_only_what_it_may(layer):
         for name, targets in GRAPH.items()
         if _layer(name) == layer
         for target in targets
-        if _layer(target) != layer and _layer(target) not in ALLOWED[layer]
+        if _layer(target) != layer and _layer(target) not in ALLOWED[layer] | EVERYWHERE
     )
     assert not wrong, "\n".join(wrong)
 

@@ -2,6 +2,8 @@
 
 import json
 import math
+import subprocess
+import sys
 
 import cv2
 import numpy as np
@@ -157,3 +159,40 @@ def test_roomalive_options_and_misplaced_options(capsys, tmp_path, shared_data, 
     assert code == 0 and summary["camera"]["width"] == 512 and summary["projector"]["height"] == 720
     code, _, err = run(capsys, "info", rig_file, "--kinect", "center")
     assert code == 2 and "--kinect do not apply" in err
+
+
+def test_info_and_convert_never_import_jax(tmp_path, rig_file):
+    """Reading, summarising and converting a file is NumPy work: a fresh process runs ``info`` on every
+    kind of file and ``convert`` between them without JAX (or equinox) in ``sys.modules``; what it prints
+    matches the numbers the files hold."""
+    save(DirectCalibration(np.eye(3, 4) / np.sqrt(3), 1280, 800, 0.4, 180, 200), tmp_path / "direct.json")
+    save(TrifocalCalibration(np.ones((3, 3, 3)), np.ones((3, 3, 4)), 0.07, 20, 20), tmp_path / "tri.json")
+    patterns = PatternManifest("graycode", 4, 4, [PatternImage("white.png", "white")])
+    save(CaptureManifest(4, 4, {"kind": "chessboard", "inner_corners": [9, 6]}, patterns, ["v0"]), tmp_path)
+    commands = [
+        ["convert", rig_file, tmp_path / "camera.yml", "--device", "camera"],
+        ["convert", rig_file, tmp_path / "projector.yaml", "--device", "projector", "--to", "ros"],
+        ["convert", tmp_path / "projector.yaml", tmp_path / "projector.json"],
+        ["info", "--json", rig_file],
+        *[["info", tmp_path / name] for name in ("camera.yml", "projector.json", "direct.json", "tri.json")],
+        ["info", tmp_path],
+    ]
+    code = (
+        "import json, sys\nfrom diffprocam.cli import main\n"
+        f"codes = [main(argv) for argv in {[[str(a) for a in c] for c in commands]!r}]\n"
+        "heavy = [m for m in ('jax', 'equinox', 'jaxlib') if m in sys.modules]\n"
+        "print(json.dumps({'codes': codes, 'heavy': heavy}))"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    *printed, result = done.stdout.strip().splitlines()
+    result = json.loads(result)
+    assert result == {"codes": [0] * len(commands), "heavy": []}, done.stderr
+    summary = json.loads("\n".join(printed[3 : printed.index("}", 3) + 1]))
+    assert summary["camera"]["fx"] == 1400.0 and summary["projector"]["lens_shift"] == pytest.approx(
+        [0.0, 0.6]
+    )
+    assert summary["T_projector_camera"]["rotation_deg"] == pytest.approx(math.degrees(np.linalg.norm(RVEC)))
+    projector = load(tmp_path / "projector.json").camera_parameters
+    original = load(rig_file).projector_parameters
+    np.testing.assert_array_equal(projector.K, original.K)
+    np.testing.assert_array_equal(projector.dist, original.dist)

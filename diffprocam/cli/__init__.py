@@ -76,12 +76,19 @@ def build_parser() -> argparse.ArgumentParser:
 def _enable_compilation_cache() -> None:
     """Reuse compiled XLA programs across runs (first calls compile for seconds); opt out with
     ``JAX_COMPILATION_CACHE_DIR=""``. Every program is cached, not only those that took over a second to
-    compile (JAX's default): a calibration traces many small ones, and together they dominate a run."""
+    compile (JAX's default): a calibration traces many small ones, and together they dominate a run.
+
+    Set through JAX's environment variables, which it reads when it is imported, so that a command that
+    never computes (``info``, ``convert``) does not import JAX for this; where JAX is already imported
+    (``main`` called from a script), through its configuration."""
     cache_home = pathlib.Path(os.environ.get("XDG_CACHE_HOME", pathlib.Path.home() / ".cache"))
     path = os.environ.get("JAX_COMPILATION_CACHE_DIR", str(cache_home / "diffprocam" / "jax"))
-    if path:
-        import jax
-
+    if not path:
+        return
+    os.environ["JAX_COMPILATION_CACHE_DIR"] = path
+    os.environ["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"] = "0"
+    jax = sys.modules.get("jax")
+    if jax is not None:
         jax.config.update("jax_compilation_cache_dir", path)
         jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
 

@@ -39,12 +39,9 @@ def register(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    import jax
-
     from ..io import save, target_for
 
     output_path(args.output, option="OUT")
-    jax.config.update("jax_enable_x64", True)  # carry every digit through the conversion
     record = load_with_options(args, args.input)
     to = args.to or target_for(args.output)
     save(record, args.output, to=to, device=args.device)

@@ -1,7 +1,7 @@
 """``diffprocam info FILE``: what a calibration, manifest or camera file holds, in a few lines.
 
-The parser imports nothing heavy (``diffprocam --help`` stays fast); :func:`run` imports the file
-readers, and with them JAX, because a calibration's devices are the JAX models.
+The parser imports nothing heavy (``diffprocam --help`` stays fast), and :func:`run` imports only the
+file readers: they read devices as NumPy parameters, so a summary never starts JAX.
 """
 
 from __future__ import annotations
@@ -143,17 +143,17 @@ def rotation_angle_deg(R: np.ndarray) -> float:
 
 
 def summarize_calibration(calibration: Calibration) -> dict:
-    out = {"kind": "calibration", "camera": _device(calibration.camera)}
-    if calibration.projector is not None:
-        projector = calibration.projector
+    out = {"kind": "calibration", "camera": _device(calibration.camera_parameters)}
+    if calibration.projector_parameters is not None:
+        projector = calibration.projector_parameters
         out["projector"] = _device(projector)
-        out["projector"]["lens_shift"] = np.asarray(projector.lens_shift, dtype=np.float64).tolist()
-        out["projector"]["throw_ratio"] = float(projector.throw_ratio)
-        pose = calibration.T_projector_camera
+        out["projector"]["lens_shift"] = projector.lens_shift.tolist()
+        out["projector"]["throw_ratio"] = projector.throw_ratio
+        pose = calibration.T_projector_camera_matrix
         out["T_projector_camera"] = {
-            "baseline_mm": 1000.0 * float(np.linalg.norm(np.asarray(pose.t))),
-            "rotation_deg": rotation_angle_deg(pose.R),
-            "t_m": np.asarray(pose.t, dtype=np.float64).tolist(),
+            "baseline_mm": 1000.0 * float(np.linalg.norm(pose[:3, 3])),
+            "rotation_deg": rotation_angle_deg(pose[:3, :3]),
+            "t_m": pose[:3, 3].tolist(),
         }
     if calibration.rms_px:
         out["rms_px"] = {key: float(value) for key, value in calibration.rms_px.items()}
@@ -327,9 +327,6 @@ def format_summary(summary: dict, path) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    import jax
-
-    jax.config.update("jax_enable_x64", True)  # report stored values exactly
     record = load_with_options(args, args.file)
     summary = summarize(record, args.file)
     print(json.dumps(summary, indent=2) if args.json else format_summary(summary, args.file))

@@ -2,8 +2,8 @@
 
 import json
 import math
+import sys
 
-import jax
 import numpy as np
 
 from ._errors import FileFormatError
@@ -47,6 +47,12 @@ def _scalar(value) -> str:
     return json.dumps(value, ensure_ascii=False)
 
 
+def _is_jax_array(value) -> bool:
+    """Whether ``value`` is a JAX array, without importing JAX (none exists before it is imported)."""
+    jax = sys.modules.get("jax")
+    return jax is not None and isinstance(value, jax.Array)
+
+
 def _is_scalar(value) -> bool:
     return value is None or isinstance(value, bool | int | float | str)
 
@@ -62,8 +68,8 @@ def dumps_json(value, indent: int = 2) -> str:
 
 
 def _dumps(value, level: int, indent: int) -> str:
-    if isinstance(value, np.generic | np.ndarray | jax.Array):  # numbers from a fit, written as plain JSON
-        value = np.asarray(value).tolist()
+    if isinstance(value, np.generic | np.ndarray) or _is_jax_array(value):
+        value = np.asarray(value).tolist()  # numbers from a fit, written as plain JSON
     if _is_scalar(value):
         return _scalar(value)
     pad, inner = " " * (indent * level), " " * (indent * (level + 1))

@@ -46,7 +46,7 @@ def is_ofx_kinect_projector(text: str) -> bool:
 
 
 def _intrinsics(depth_camera) -> tuple[float, float, float, float]:
-    camera = getattr(depth_camera, "camera", depth_camera)  # a Calibration: its camera
+    camera = getattr(depth_camera, "camera_parameters", depth_camera)  # a Calibration: its camera
     if all(hasattr(camera, name) for name in ("fx", "fy", "cx", "cy")):
         values = [float(getattr(camera, name)) for name in ("fx", "fy", "cx", "cy")]
     else:

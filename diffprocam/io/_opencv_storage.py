@@ -22,7 +22,6 @@ at a time). The text is produced by ``cv2.FileStorage`` itself (in memory) and w
 import cv2
 import numpy as np
 
-from ..models import Camera, Projector
 from ._atomic import atomic_write_text
 from ._calibration import Calibration, device_from_arrays, transform_from_matrix
 from ._errors import FileFormatError
@@ -203,7 +202,7 @@ def _procam_projector(path, values, projector_size, translation_unit):
         _distortion(path, "proj_dist", values.get("proj_dist")),
         width,
         height,
-        Projector,
+        projector=True,
     )
     r_key, R = _first(values, _ROTATION_KEYS)
     if r_key is None:
@@ -217,7 +216,7 @@ def _procam_projector(path, values, projector_size, translation_unit):
     return projector, transform_from_matrix(Field(str(path), r_key, None), T)
 
 
-def opencv_text(camera: Camera, *, xml: bool = False, rms_px: float | None = None) -> str:
+def opencv_text(camera, *, xml: bool = False, rms_px: float | None = None) -> str:
     """The FileStorage text for one device, with the keys of OpenCV's calibration sample."""
     flags = cv2.FILE_STORAGE_WRITE | cv2.FILE_STORAGE_MEMORY
     flags |= cv2.FILE_STORAGE_FORMAT_XML if xml else cv2.FILE_STORAGE_FORMAT_YAML
@@ -231,6 +230,6 @@ def opencv_text(camera: Camera, *, xml: bool = False, rms_px: float | None = Non
     return storage.releaseAndGetString()
 
 
-def write_opencv(camera: Camera, path, *, xml: bool = False, rms_px: float | None = None) -> None:
+def write_opencv(camera, path, *, xml: bool = False, rms_px: float | None = None) -> None:
     """Write one device as OpenCV FileStorage YAML (or XML), atomically."""
     atomic_write_text(path, opencv_text(camera, xml=xml, rms_px=rms_px))

@@ -3,7 +3,6 @@
 import pathlib
 import re
 
-from ..models import Camera, ProcamRig
 from ..structured_light import CaptureManifest, PatternManifest
 from ._atomic import atomic_write_text
 from ._calibration import FORMAT as CALIBRATION_FORMAT
@@ -121,6 +120,12 @@ def load(path, **options):
 
 
 def _as_record(obj):
+    if isinstance(
+        obj, Calibration | DirectCalibration | TrifocalCalibration | PatternManifest | CaptureManifest
+    ):
+        return obj
+    from ..models import Camera, ProcamRig
+
     if isinstance(obj, ProcamRig):
         return Calibration.from_rig(obj)
     if isinstance(obj, Camera):
@@ -170,7 +175,7 @@ def save(obj, path, *, to: str | None = None, device: str | None = None) -> None
     if not isinstance(record, Calibration):
         raise TypeError(f"{to} files hold a camera; cannot save a {type(obj).__name__} there")
     device = _pick_device(record, device, to)
-    camera = record.camera if device == "camera" else record.projector
+    camera = record.camera_parameters if device == "camera" else record.projector_parameters
     if to == "ros":
         write_ros_camera_info(camera, path, camera_name=device)
     else:
@@ -180,7 +185,7 @@ def save(obj, path, *, to: str | None = None, device: str | None = None) -> None
 
 def _pick_device(record: Calibration, device: str | None, to: str) -> str:
     if device is None:
-        if record.projector is not None:
+        if record.projector_parameters is not None:
             raise ValueError(
                 f"{'a ROS' if to == 'ros' else 'an OpenCV'} file holds one device and this calibration has"
                 " a camera and a projector:"
@@ -189,6 +194,6 @@ def _pick_device(record: Calibration, device: str | None, to: str) -> str:
         return "camera"
     if device not in ("camera", "projector"):
         raise ValueError(f"device: expected 'camera' or 'projector', got {device!r}")
-    if device == "projector" and record.projector is None:
+    if device == "projector" and record.projector_parameters is None:
         raise ValueError("device='projector': this calibration holds a camera only")
     return device

@@ -25,7 +25,6 @@ import xml.etree.ElementTree as ElementTree
 
 import numpy as np
 
-from ..models import Camera, Projector
 from ._calibration import Calibration, device_from_arrays, transform_from_matrix
 from ._errors import FileFormatError
 from ._textfile import read_text
@@ -123,7 +122,6 @@ def read_roomalive_ensemble(path, *, kinect: str | None = None, projector: str |
         _radial(path, calibration, "depthLensDistortion", cam_where),
         width,
         height,
-        Camera,
     )
 
     size_text = [_text(path, projector_element, key, proj_where) for key in ("width", "height")]
@@ -141,7 +139,7 @@ def read_roomalive_ensemble(path, *, kinect: str | None = None, projector: str |
         _radial(path, projector_element, "lensDistortion", proj_where),
         p_width,
         p_height,
-        Projector,
+        projector=True,
     )
 
     T_world_camera = _matrix(path, kinect_element, "pose", f"cameras[{kinect_name}]", (4, 4))

@@ -22,7 +22,6 @@ import re
 
 import numpy as np
 
-from ..models import Camera
 from ._atomic import atomic_write_text
 from ._calibration import Calibration, device_from_arrays
 from ._errors import FileFormatError
@@ -223,7 +222,7 @@ def _block_matrix(name: str, matrix: np.ndarray) -> str:
     return f"{name}:\n  rows: {matrix.shape[0]}\n  cols: {matrix.shape[1]}\n  data: [{data}]\n"
 
 
-def ros_camera_info_text(camera: Camera, camera_name: str = "camera") -> str:
+def ros_camera_info_text(camera, camera_name: str = "camera") -> str:
     """The ``camera_info`` YAML for ``camera`` (``R = I``, ``P = [K | 0]``)."""
     K = np.asarray(camera.K, dtype=np.float64)
     dist = np.asarray(camera.dist, dtype=np.float64)
@@ -241,6 +240,6 @@ def ros_camera_info_text(camera: Camera, camera_name: str = "camera") -> str:
     )
 
 
-def write_ros_camera_info(camera: Camera, path, camera_name: str = "camera") -> None:
+def write_ros_camera_info(camera, path, camera_name: str = "camera") -> None:
     """Write ``camera`` as ROS ``camera_info`` YAML, atomically."""
     atomic_write_text(path, ros_camera_info_text(camera, camera_name))

@@ -1,30 +1,40 @@
 """Geometric models: cameras, projectors, rigid transforms, the direct depth→projector matrix, the trifocal
-tensor. Pure JAX; imports nothing else of ours."""
+tensor. Pure JAX (and the NumPy parameter records files are read into, :class:`DeviceParameters`);
+imports nothing else of ours but the lazy-export helper."""
 
-from ._camera import Camera as Camera
-from ._camera import InvalidModelError as InvalidModelError
-from ._camera import Projector as Projector
-from ._direct import DirectMatrix as DirectMatrix
-from ._distortion import distort_normalized as distort_normalized
-from ._distortion import undistort_normalized as undistort_normalized
-from ._lie import hat as hat
-from ._lie import se3_exp as se3_exp
-from ._lie import se3_log as se3_log
-from ._lie import so3_exp as so3_exp
-from ._lie import so3_log as so3_log
-from ._rig import ProcamRig as ProcamRig
-from ._torch_interop import as_jax_array as as_jax_array
-from ._torch_interop import as_numpy_array as as_numpy_array
-from ._torch_interop import from_torch as from_torch
-from ._torch_interop import is_torch_tensor as is_torch_tensor
-from ._torch_interop import to_torch as to_torch
-from ._transform import RigidTransform as RigidTransform
-from ._trifocal import cameras_from_trifocal as cameras_from_trifocal
-from ._trifocal import epipoles_from_trifocal as epipoles_from_trifocal
-from ._trifocal import fundamental_from_trifocal as fundamental_from_trifocal
-from ._trifocal import line_line_line_residual as line_line_line_residual
-from ._trifocal import point_line_point_residual as point_line_point_residual
-from ._trifocal import point_point_point_residual as point_point_point_residual
-from ._trifocal import transfer_point as transfer_point
-from ._trifocal import trifocal_from_cameras as trifocal_from_cameras
-from ._trifocal import trifocal_from_canonical_cameras as trifocal_from_canonical_cameras
+from .._lazy import lazy_exports
+
+# public name -> the module that defines it, imported on first use
+_EXPORTS = {
+    "Camera": "._camera",
+    "InvalidModelError": "._device_parameters",
+    "DeviceParameters": "._device_parameters",
+    "Projector": "._camera",
+    "device_model": "._camera",
+    "DirectMatrix": "._direct",
+    "distort_normalized": "._distortion",
+    "undistort_normalized": "._distortion",
+    "hat": "._lie",
+    "se3_exp": "._lie",
+    "se3_log": "._lie",
+    "so3_exp": "._lie",
+    "so3_log": "._lie",
+    "ProcamRig": "._rig",
+    "as_jax_array": "._torch_interop",
+    "as_numpy_array": "._torch_interop",
+    "from_torch": "._torch_interop",
+    "is_torch_tensor": "._torch_interop",
+    "to_torch": "._torch_interop",
+    "RigidTransform": "._transform",
+    "cameras_from_trifocal": "._trifocal",
+    "epipoles_from_trifocal": "._trifocal",
+    "fundamental_from_trifocal": "._trifocal",
+    "line_line_line_residual": "._trifocal",
+    "point_line_point_residual": "._trifocal",
+    "point_point_point_residual": "._trifocal",
+    "transfer_point": "._trifocal",
+    "trifocal_from_cameras": "._trifocal",
+    "trifocal_from_canonical_cameras": "._trifocal",
+}
+__all__ = list(_EXPORTS)
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

@@ -19,23 +19,14 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
-from ._distortion import SUPPORTED_COEFFICIENT_COUNTS, distort_normalized, undistort_normalized
-
-
-class InvalidModelError(ValueError):
-    """A camera or projector was built from parameters that do not describe a valid model."""
-
-
-def _normalise_dist(dist) -> Array:
-    dist = jnp.ravel(jnp.asarray(dist if dist is not None else np.zeros(5)))
-    n = dist.shape[0]
-    if n in (0, 4):  # OpenCV accepts these: no distortion, or (k1, k2, p1, p2) with k3 = 0
-        dist = jnp.concatenate([dist, jnp.zeros(5 - n, dtype=dist.dtype)])
-    elif n not in SUPPORTED_COEFFICIENT_COUNTS:
-        raise InvalidModelError(
-            f"dist: expected 4, 5 or 8 coefficients in OpenCV order (k1, k2, p1, p2, k3[, k4, k5, k6]), got {n}"
-        )
-    return dist
+from ._device_parameters import (
+    DeviceParameters,
+    check_camera_matrix,
+    check_device,
+    lens_shift_fraction,
+    normalised_coefficients,
+)
+from ._distortion import distort_normalized, undistort_normalized
 
 
 def _is_concrete(x) -> bool:
@@ -76,30 +67,32 @@ class Camera(eqx.Module):
         self.cx = jnp.asarray(cx, dtype=dtype)
         self.cy = jnp.asarray(cy, dtype=dtype)
         self.skew = jnp.asarray(skew, dtype=dtype)
-        self.dist = _normalise_dist(dist).astype(dtype)
+        self.dist = normalised_coefficients(dist, jnp).astype(dtype)
         self.width = int(width)
         self.height = int(height)
 
     def __check_init__(self):
-        if self.width <= 0 or self.height <= 0:
-            raise InvalidModelError(f"image size must be positive, got {self.width}x{self.height}")
-        values = (self.fx, self.fy, self.cx, self.cy, self.skew, self.dist)
-        if all(_is_concrete(v) for v in values):
-            for name, value in zip(("fx", "fy", "cx", "cy", "skew", "dist"), values, strict=True):
-                if not np.all(np.isfinite(np.asarray(value))):
-                    raise InvalidModelError(f"{name}: must be finite, got {np.asarray(value)}")
-            if np.any(np.asarray(self.fx) <= 0) or np.any(np.asarray(self.fy) <= 0):
-                raise InvalidModelError(f"fx, fy: focal lengths must be positive, got {self.fx}, {self.fy}")
+        values = {
+            "fx": self.fx,
+            "fy": self.fy,
+            "cx": self.cx,
+            "cy": self.cy,
+            "skew": self.skew,
+            "dist": self.dist,
+        }
+        concrete = all(_is_concrete(v) for v in values.values())  # traced ones were checked where concrete
+        check_device(self.width, self.height, **(values if concrete else {}))
 
     @classmethod
     def from_opencv(cls, K: ArrayLike, dist: ArrayLike | None, width: int, height: int, dtype=None):
         """From OpenCV's ``cameraMatrix`` (3×3) and ``distCoeffs`` (4, 5 or 8 values, any shape)."""
-        K = np.asarray(K, dtype=np.float64)
-        if K.shape != (3, 3):
-            raise InvalidModelError(f"K: expected a 3x3 camera matrix, got shape {K.shape}")
-        if not np.allclose(K[2], [0.0, 0.0, 1.0]) or K[1, 0] != 0.0:
-            raise InvalidModelError(f"K: expected [[fx, s, cx], [0, fy, cy], [0, 0, 1]], got {K.tolist()}")
+        K = check_camera_matrix(K)
         return cls(K[0, 0], K[1, 1], K[0, 2], K[1, 2], width, height, dist=dist, skew=K[0, 1], dtype=dtype)
+
+    def parameters(self) -> DeviceParameters:
+        """The parameters as a file holds them (NumPy float64; concrete values only)."""
+        return DeviceParameters(self.width, self.height, np.asarray(self.K, dtype=np.float64),
+                                np.asarray(self.dist, dtype=np.float64), isinstance(self, Projector))  # fmt: skip
 
     @property
     def K(self) -> Float[Array, "3 3"]:
@@ -212,11 +205,15 @@ class Projector(Camera):
         ``sy = 0.5`` means the principal point lies on the bottom edge; values beyond 0.5 are normal for
         ceiling- or table-mounted projectors.
         """
-        sx = (self.cx - (self.width - 1) / 2) / self.width
-        sy = (self.cy - (self.height - 1) / 2) / self.height
-        return jnp.stack([sx, sy], axis=-1)
+        return jnp.stack(lens_shift_fraction(self.cx, self.cy, self.width, self.height), axis=-1)
 
     @property
     def throw_ratio(self) -> Float[Array, ""]:
         """Throw distance / image width, ``fx / width``."""
         return self.fx / self.width
+
+
+def device_model(parameters: DeviceParameters, dtype=None) -> Camera:
+    """The :class:`Camera` (or :class:`Projector`) that ``parameters`` describe."""
+    cls = Projector if parameters.projector else Camera
+    return cls.from_opencv(parameters.K, parameters.dist, parameters.width, parameters.height, dtype=dtype)

@@ -15,7 +15,6 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
-SUPPORTED_COEFFICIENT_COUNTS = (5, 8)
 _NEWTON_MAX_STEPS = 50
 
 

@@ -5,23 +5,30 @@ checker patterns of projected-target calibration.
 Pure functions over arrays; nothing here reads or writes files (:mod:`diffprocam.io` does).
 """
 
-from ._checker import checker_pattern as checker_pattern
-from ._circles import CircleDetection as CircleDetection
-from ._circles import circle_correspondences as circle_correspondences
-from ._circles import circle_patterns as circle_patterns
-from ._circles import detect_circles as detect_circles
-from ._decode_quality import DecodeQuality as DecodeQuality
-from ._decode_quality import decode_quality as decode_quality
-from ._direct_global import classify_bits_robust as classify_bits_robust
-from ._direct_global import separate_direct_global as separate_direct_global
-from ._gray_code import GrayDecoding as GrayDecoding
-from ._gray_code import decode_gray as decode_gray
-from ._gray_code import gray_code_bits as gray_code_bits
-from ._gray_code import gray_code_patterns as gray_code_patterns
-from ._gray_code import image_full_scale as image_full_scale
-from ._gray_code import opencv_graycode_manifest as opencv_graycode_manifest
-from ._manifest import CaptureManifest as CaptureManifest
-from ._manifest import PatternImage as PatternImage
-from ._manifest import PatternManifest as PatternManifest
-from ._phase_shift import phase_shift_patterns as phase_shift_patterns
-from ._phase_shift import refine_with_phase as refine_with_phase
+from .._lazy import lazy_exports
+
+# public name -> the module that defines it, imported on first use
+_EXPORTS = {
+    "checker_pattern": "._checker",
+    "CircleDetection": "._circles",
+    "circle_correspondences": "._circles",
+    "circle_patterns": "._circles",
+    "detect_circles": "._circles",
+    "DecodeQuality": "._decode_quality",
+    "decode_quality": "._decode_quality",
+    "classify_bits_robust": "._direct_global",
+    "separate_direct_global": "._direct_global",
+    "GrayDecoding": "._gray_code",
+    "decode_gray": "._gray_code",
+    "gray_code_bits": "._gray_code",
+    "gray_code_patterns": "._gray_code",
+    "image_full_scale": "._gray_code",
+    "opencv_graycode_manifest": "._gray_code",
+    "CaptureManifest": "._manifest",
+    "PatternImage": "._manifest",
+    "PatternManifest": "._manifest",
+    "phase_shift_patterns": "._phase_shift",
+    "refine_with_phase": "._phase_shift",
+}
+__all__ = list(_EXPORTS)
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
