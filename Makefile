@@ -39,6 +39,7 @@ experiments: $(STAMP)
 	$(PY) -m experiments.error_models_projection_mapping $(if $(QUICK),--quick) --out $(EXPERIMENTS_OUT)
 	$(PY) -m experiments.trifocal_accuracy $(if $(QUICK),--quick) --out $(EXPERIMENTS_OUT)
 	$(PY) -m experiments.corner_detector_error $(if $(QUICK),--quick) --out $(EXPERIMENTS_OUT)
+	$(PY) -m experiments.error_models_images $(if $(QUICK),--quick) --out $(EXPERIMENTS_OUT)
 	$(PY) -m experiments.kamino410_cross_validation --simulated --out $(EXPERIMENTS_OUT)
 
 lint: $(STAMP)

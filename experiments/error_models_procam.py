@@ -146,8 +146,10 @@ def parameter_coverage(study: dict, params: np.ndarray, cov: np.ndarray) -> floa
 
 
 def opencv_moreno_taubin(X, cam, proj, rig, flags):
-    """``(K1, d1, K2, d2, R, t)`` of the OpenCV pipeline."""
-    obj = [X.astype(np.float32)] * len(cam)
+    """``(K1, d1, K2, d2, R, t)`` of the OpenCV pipeline: each device by ``calibrateCamera`` (with
+    ``flags``), then ``stereoCalibrate`` with the intrinsics fixed. ``X``: the board's corners, one
+    array for every view or a list of one per view (where views keep different corners)."""
+    obj = [x.astype(np.float32) for x in X] if isinstance(X, list) else [X.astype(np.float32)] * len(cam)
     cams, projs = [c.astype(np.float32) for c in cam], [p.astype(np.float32) for p in proj]
     _, K1, d1, _, _ = cv2.calibrateCamera(obj, cams, rig.camera.size, None, None, flags=flags)
     _, K2, d2, _, _ = cv2.calibrateCamera(obj, projs, rig.projector.size, None, None, flags=flags)
@@ -182,16 +184,21 @@ def working_volume(study: dict, n: int = 3000):
     return uv, depth, np.asarray(rig.projector.project(rig.T_projector_camera.apply(points)))
 
 
-def mapping_error(model, volume) -> float:
-    """Mean projector-pixel error of camera pixel + depth → projector pixel (OpenCV's undistortion and
-    projection, an independent implementation of the model) over ``volume``."""
+def mapping_errors(model, volume) -> np.ndarray:
+    """Projector-pixel errors of camera pixel + depth → projector pixel (OpenCV's undistortion and
+    projection, an independent implementation of the model) at the points of ``volume``."""
     K1, d1, K2, d2, R, t = model
     uv, depth, truth = volume
     criteria = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-12)
     xy = cv2.undistortPoints(uv.reshape(-1, 1, 2), K1, d1, criteria=criteria).reshape(-1, 2)
     points = np.concatenate([xy * depth[:, None], depth[:, None]], axis=1)
     mapped = cv2.projectPoints(points, cv2.Rodrigues(R)[0], t, K2, d2)[0].reshape(-1, 2)
-    return float(np.mean(np.linalg.norm(mapped - truth, axis=1)))
+    return np.linalg.norm(mapped - truth, axis=1)
+
+
+def mapping_error(model, volume) -> float:
+    """The mean of :func:`mapping_errors`."""
+    return float(np.mean(mapping_errors(model, volume)))
 
 
 OPENCV_FLAGS = (("default flags", 0), ("CALIB_FIX_K3", cv2.CALIB_FIX_K3))

@@ -12,9 +12,8 @@ calibration chooses its lens models from one noise draw; 64 more draws are calib
   projector pixel contain the truth 90–99 % of the time;
 - the mapping error over the working volume is no worse than that of the OpenCV Moreno–Taubin pipeline
   (each device by ``calibrateCamera``, then ``stereoCalibrate`` with the intrinsics fixed) on the same
-  corners, with whichever of its default flags and ``CALIB_FIX_K3`` does better on the rig. (On
-  rendered images, where the corner detector's bias enters, ``tests/test_procam.py`` compares the whole
-  pipelines.)
+  corners, with whichever of its default flags and ``CALIB_FIX_K3`` does better on the rig; and, through
+  rendered images of the same rigs, where each pipeline finds its own corners, at most half of it.
 
 The set-up and the measures are those of ``experiments/error_models_procam.py``, which reports them with
 more repeats.
@@ -24,6 +23,7 @@ import numpy as np
 import pytest
 
 from diffprocam.sim import LENS_RIGS
+from experiments.error_models_images import image_comparison
 from experiments.error_models_procam import (
     CHI2_2_95,
     lens_study,
@@ -93,3 +93,22 @@ def test_mapping_error_against_the_opencv_pipeline(study, repeats):
     # On the same unbiased corners the joint fit's only advantage is that every board pose is the same for
     # both devices: it is never worse, and clearly better where the projector's own views are weak.
     assert ours <= 1.02 * best
+
+
+@pytest.mark.slow  # renders 9 views of 40 images and calibrates them three ways: about 30 s a rig
+@pytest.mark.parametrize("kind", LENS_RIGS)
+def test_mapping_error_through_images_is_at_most_half_opencvs(kind, tmp_path):
+    """The whole pipelines, from rendered images to the mapping: ours against the OpenCV Moreno–Taubin
+    pipeline at its better flag set on the rig (``experiments/error_models_images.py``), both scored
+    against the simulator's true rig by OpenCV's own undistortion and projection."""
+    result = image_comparison(kind, tmp_path)
+    ours = result["ours"].mean()
+    peer = {name: errors.mean() for name, errors in result["peer"].items()}
+    best = min(peer.values())
+    print(f"\n{kind}: mapping error through images (mean, projector px): ours {ours:.3f}, OpenCV Moreno-Taubin "
+          + ", ".join(f"{k} {v:.3f}" for k, v in peer.items()) + f"; ratio to the better {ours / best:.2f}")  # fmt: skip
+    assert ours <= 0.5 * best
+    assert np.percentile(result["ours"], 95) <= 0.5 * min(
+        np.percentile(e, 95) for e in result["peer"].values()
+    )
+    assert ours <= 0.15  # a tenth of a projector pixel, about: the corners' and the decoding's error alone

@@ -10,6 +10,7 @@ from diffprocam import pipelines
 from diffprocam.cli import main
 from diffprocam.fit import NonFiniteInputError, ShapeMismatchError
 from diffprocam.io import DirectCalibration, FileFormatError, TrifocalCalibration, load
+from diffprocam.sim import lens_procam_rig
 from diffprocam.structured_light import CaptureManifest
 from experiments.trifocal_scene import cube_scene
 
@@ -150,6 +151,8 @@ def test_simulation_settings_are_checked_and_worded_for_the_flags(tmp_path, caps
         "scale",
         "expected a factor between 0.05 and 4, got 9",
     )
+    with pytest.raises(pipelines.SettingError, match="^scale: a given rig is rendered at its own size"):
+        pipelines.simulate_procam_capture(tmp_path / "c", rig=lens_procam_rig("k3"), scale=0.5)
     with pytest.raises(pipelines.SettingError, match="^frames: expected at least 1"):
         pipelines.simulate_rgbd_sequence(tmp_path / "s", frames=0)
     assert main(["simulate", "rgbd", "--out", str(tmp_path / "s"), "--noise", "-1"]) == 2

@@ -44,6 +44,8 @@ from diffprocam.structured_light import (
     gray_code_patterns,
     phase_shift_patterns,
 )
+from experiments.error_models_images import moreno_taubin_projector_corners
+from experiments.error_models_procam import opencv_moreno_taubin
 
 BOARD = {"kind": "chessboard", "inner_corners": [9, 6], "square_m": 0.03, "margin_m": 0.02}
 N_VIEWS = 9
@@ -156,36 +158,19 @@ def _opencv_moreno_taubin(views, half_window=12, flags=0):
     nx, ny = BOARD["inner_corners"]
     k = np.arange(nx * ny)
     obj = np.stack([(k % nx) * BOARD["square_m"], (k // nx) * BOARD["square_m"], np.zeros(nx * ny)], 1)
-    obj = obj.astype(np.float32)
-    r = np.arange(-half_window, half_window + 1)
-    offsets = np.stack(np.meshgrid(r, r), -1).reshape(-1, 2)
-    objs, cams, projs = [], [], []
+    objects, cams, projs = [], [], []
     for corners, proj_map, valid in views:
-        keep, pp = [], []
-        for c in corners:
-            pix = np.round(c).astype(int) + offsets
-            ok = valid[pix[:, 1], pix[:, 0]]
-            src, dst = pix[ok].astype(np.float32), proj_map[pix[ok, 1], pix[ok, 0]].astype(np.float32)
-            H, _ = cv2.findHomography(src, dst, cv2.RANSAC, 1.5) if len(src) >= 8 else (None, None)
-            keep.append(H is not None)
-            if H is not None:
-                h = H @ np.array([c[0], c[1], 1.0])
-                pp.append(h[:2] / h[2])
-        keep = np.array(keep)
-        objs.append(obj[keep])
-        cams.append(corners[keep].astype(np.float32))
-        projs.append(np.array(pp, np.float32))
+        corners = np.asarray(corners, np.float64).reshape(-1, 2)
+        found, kept = moreno_taubin_projector_corners(corners, proj_map, valid, half_window)
+        objects.append(obj[kept])
+        cams.append(corners[kept])
+        projs.append(found)
     rig = default_procam_rig(0.5)
-    cam, proj = rig.camera, rig.projector
-    _, K1, d1, _, _ = cv2.calibrateCamera(objs, cams, cam.size, None, None, flags=flags)
-    _, K2, d2, _, _ = cv2.calibrateCamera(objs, projs, proj.size, None, None, flags=flags)
-    _, K1, d1, K2, d2, R, T, _, _ = cv2.stereoCalibrate(
-        objs, cams, projs, K1, d1, K2, d2, None, flags=cv2.CALIB_FIX_INTRINSIC
-    )
+    K1, d1, K2, d2, R, T = opencv_moreno_taubin(objects, cams, projs, rig, flags)
     return (
-        Camera.from_opencv(K1, d1.ravel(), *cam.size),
-        Projector.from_opencv(K2, d2.ravel(), *proj.size),
-        RigidTransform.from_rvec_tvec(cv2.Rodrigues(R)[0].ravel(), T.ravel()),
+        Camera.from_opencv(K1, d1, *rig.camera.size),
+        Projector.from_opencv(K2, d2, *rig.projector.size),
+        RigidTransform.from_rvec_tvec(cv2.Rodrigues(R)[0].ravel(), T),
     )
 
 

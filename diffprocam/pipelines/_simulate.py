@@ -19,7 +19,7 @@ import numpy as np
 
 from ..io import Calibration, FileFormatError, load, save
 from ..io._calibration import device_to_json, transform_to_json
-from ..models import RigidTransform
+from ..models import ProcamRig, RigidTransform
 from ..sim import (
     ROOM_LIGHT_MODEL,
     Chessboard,
@@ -91,6 +91,7 @@ def simulate_procam_capture(
     noise: float = 1.0,
     supersample: int = 3,
     patterns: str | pathlib.Path | None = None,
+    rig: ProcamRig | None = None,
     progress: Callable[[str], None] | None = None,
 ) -> CaptureManifest:
     """Render a projector–camera calibration capture set into ``out``.
@@ -106,6 +107,8 @@ def simulate_procam_capture(
     - ``noise``: camera noise σ in grey levels (≥ 0); ``supersample``: rays per pixel side (1 to 8).
     - ``patterns``: a folder with ``patterns.json`` and its images (as ``diffprocam patterns`` writes
       them) of the simulated projector's size, to render instead of the project's Gray code.
+    - ``rig``: the rig to render instead of the default one (e.g. one of
+      :func:`~diffprocam.sim.lens_procam_rig`'s, whose lenses have a real ``k3``); ``scale`` must then be 1.
     - ``progress``: called with one line per view (its distance and tilt).
 
     **Returns:** the :class:`~diffprocam.structured_light.CaptureManifest` written as
@@ -122,8 +125,10 @@ def simulate_procam_capture(
     _check_settings(scale, supersample, noise)
     if views < 1:
         raise SettingError("views", f"expected at least 1, got {views}")
+    if rig is not None and scale != 1.0:
+        raise SettingError("scale", f"a given rig is rendered at its own size: expected 1, got {scale}")
     out = pathlib.Path(out)
-    rig = default_procam_rig(scale)
+    rig = rig if rig is not None else default_procam_rig(scale)
     width, height = rig.projector.width, rig.projector.height
     if patterns is not None:
         images, manifest = _read_patterns(pathlib.Path(patterns), width, height)
