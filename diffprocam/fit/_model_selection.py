@@ -35,8 +35,16 @@ at most 0.75 σ per σ of the dropped term's true value). Terms nearly independe
 tangential pair of a centred lens, all of a distortion-free one's — can still be dropped; correlated
 radial terms stay free, with the σ the data support.
 
-The 8-term rational model (OpenCV's ``CALIB_RATIONAL_MODEL``) is not in the procam family: the rig's
-parameter vector, which calibration files store with its covariance, has five coefficients per device.
+The 8-term rational model (OpenCV's ``CALIB_RATIONAL_MODEL``, radial factor
+``(1 + k1 r² + k2 r⁴ + k3 r⁶) / (1 + k4 r² + k5 r⁴ + k6 r⁶)``) is not in the procam family. A board must
+lie inside both devices' images, so the views cover the camera only as far as the projector's frustum
+reaches; over that range of ``r²`` a cubic over a cubic has more coefficients than the radial curve has
+shape, and the numerator's and the denominator's terms trade off along directions the residuals cannot
+see. Even for a simulated 112° fisheye camera, whose curve no polynomial follows, the correlation
+matrix of the rational fit's parameters has eigenvalues near 10⁻¹⁰ on such views, and its coefficients
+wander to tens at the same residual: the fit reaches a lower cost but carries no usable covariance, and
+an honest σ is what this module selects for.
+Camera-only calibration, whose boards reach the image corners, offers it (``--rational``).
 """
 
 import dataclasses
