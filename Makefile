@@ -31,7 +31,7 @@ bench: $(STAMP)
 	$(PY) -m bench
 
 # The error-model and calibration studies: each rewrites its report experiments/NAME.md and the PNGs beside
-# it (about 25 minutes on 2 cores). QUICK=1 runs the CI-sized versions into out/experiments instead, so that
+# it (about 16 minutes on 2 cores). QUICK=1 runs the CI-sized versions into out/experiments instead, so that
 # the recorded reports stay as they are.
 EXPERIMENTS_OUT = $(if $(QUICK),out/experiments,experiments)
 experiments: $(STAMP)
