@@ -6,6 +6,11 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 # Idle OpenMP workers sleep instead of spinning, as in the runtime: torch, imported below, starts the
 # OpenMP runtime before the runtime could say so, and spinning workers starve the warp's threads.
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+# No persistent compilation cache in the tests or the processes they start (the CLI turns it on unless
+# this says ""): every run compiles what it runs, so a test cannot pass on programs a stale cache
+# holds, and jaxlib 0.10.2 crashes (SIGSEGV or SIGABRT in the CPU executable's serialisation) when it
+# writes cache entries in a process that has compiled a few thousand programs, as the suite's does.
+os.environ["JAX_COMPILATION_CACHE_DIR"] = ""
 
 import pathlib
 

@@ -1,14 +1,8 @@
 """Camera calibration against OpenCV on its own sample images, and against the truth on synthetic views."""
 
 import json
-import os
-
-os.environ.setdefault(
-    "JAX_COMPILATION_CACHE_DIR", os.path.join(os.path.dirname(__file__), "..", ".cache", "jax")
-)
 
 import cv2
-import jax
 import numpy as np
 import pytest
 
@@ -21,8 +15,6 @@ from diffprocam.fit import (
 )
 from diffprocam.fit._camera_calibration import board_homographies
 from diffprocam.fit._zhang import intrinsics_from_homographies, pose_from_homography
-
-jax.config.update("jax_compilation_cache_dir", os.environ["JAX_COMPILATION_CACHE_DIR"])
 
 SQUARE = 0.025
 

@@ -3,10 +3,6 @@
 import json
 import os
 
-os.environ.setdefault(
-    "JAX_COMPILATION_CACHE_DIR", os.path.join(os.path.dirname(__file__), "..", ".cache", "jax")
-)
-
 import cv2
 import numpy as np
 import pytest

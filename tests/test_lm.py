@@ -2,12 +2,6 @@
 masks, priors, padding, covariance and the stopping reason; the Schur step and covariance against a
 dense solve of the same equations; pytree parameters."""
 
-import os
-
-os.environ.setdefault(
-    "JAX_COMPILATION_CACHE_DIR", os.path.join(os.path.dirname(__file__), "..", ".cache", "jax")
-)
-
 import equinox as eqx
 import jax
 import jax.flatten_util
@@ -18,9 +12,6 @@ import pytest
 
 from diffprocam.fit import CauchyLoss, HuberLoss, TrivialLoss, make_block_problem, solve_block_least_squares
 from diffprocam.fit._lm import BlockDampedNewtonDescent, covariance, dense_jacobian, normal_equations
-
-jax.config.update("jax_compilation_cache_dir", os.environ["JAX_COMPILATION_CACHE_DIR"])
-
 
 # --- problems: module-level residual functions (they are part of the compiled program's identity) -----
 
