@@ -198,6 +198,8 @@ class LiveRefiner:
         if self._worker is not None:
             return
         ours, theirs = socket.socketpair()
+        for end in (ours, theirs):  # blocking whatever socket.setdefaulttimeout says (rospy sets one)
+            end.setblocking(True)
         code = "import json, sys; sys.path[:0] = json.loads(sys.argv[1]); import runtime.refine as r; r._serve(int(sys.argv[2]))"
         self._worker = subprocess.Popen([sys.executable, "-c", code, json.dumps(sys.path), str(theirs.fileno())],
                                         pass_fds=[theirs.fileno()])  # fmt: skip

@@ -4,6 +4,7 @@ calibration within 0.5 px of the true one within 10 s of frames (300 frames at 3
 the loop: 30 fps over the run, and no second below 27 fps where the machine runs the loop alone at
 30 fps in every second."""
 
+import socket
 import time
 
 import numpy as np
@@ -114,3 +115,17 @@ def test_the_loop_keeps_its_frame_rate_while_refining(run):
     if slowest_alone >= _FPS * _SLACK:
         assert slowest >= 0.9 * _FPS
     assert slowest >= 0.8 * _FPS
+
+
+def test_the_worker_answers_whatever_the_default_socket_timeout():
+    """A default socket timeout (rospy sets one) would make the socket pair to the worker non-blocking,
+    and the first answer a BlockingIOError."""
+    previous = socket.getdefaulttimeout()
+    socket.setdefaulttimeout(0.5)
+    try:
+        source = PhotometricSimSource(scale=0.5, fps=_FPS, bump_at=None, seed=0)
+        refiner = LiveRefiner(source.rig, Warper(source.rig, camera_size=source.camera_size))
+        refiner.warm_up()
+        refiner.stop()
+    finally:
+        socket.setdefaulttimeout(previous)
