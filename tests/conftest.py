@@ -7,11 +7,10 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 # OpenMP runtime before the runtime could say so, and spinning workers starve the warp's threads.
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 # No persistent compilation cache in the tests or the processes they start (the CLI turns it on unless
-# this says ""): every run compiles what it runs, so a test cannot pass on programs a stale cache
-# holds, and jaxlib 0.10.2 crashes (SIGSEGV or SIGABRT in the CPU executable's serialisation) when it
-# writes cache entries in a process that has compiled a few thousand programs, as the suite's does.
+# this says ""): every run compiles what it runs, so a test cannot pass on programs a stale cache holds.
 os.environ["JAX_COMPILATION_CACHE_DIR"] = ""
 
+import gc
 import pathlib
 
 import jax
@@ -34,6 +33,30 @@ except ImportError:  # the [torch] extra is optional
     pass
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
+
+
+def _memory_mappings() -> tuple[int, int] | None:
+    """This process's memory mappings and the kernel's limit on them, where Linux says."""
+    try:
+        with open("/proc/self/maps") as maps:
+            count = sum(1 for _ in maps)
+        return count, int(pathlib.Path("/proc/sys/vm/max_map_count").read_text())
+    except OSError:
+        return None
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _compiled_programs_stay_within_the_mapping_limit():
+    """Drops JAX's compiled programs after a test module once they hold a quarter of the process's memory
+    mappings. Each XLA CPU executable keeps about three mappings for as long as a cache holds it; the suite
+    compiles some 20 000 programs in one process, which is past the kernel's default limit of 65 530, and
+    XLA then dies of a failed ``mmap`` (a segmentation fault in whichever test compiles next). A program
+    the library still needs is compiled again on its next call."""
+    yield
+    mappings = _memory_mappings()
+    if mappings is not None and mappings[0] > mappings[1] // 4:
+        jax.clear_caches()
+        gc.collect()
 
 
 def data_dir() -> pathlib.Path:
