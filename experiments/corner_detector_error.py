@@ -37,10 +37,11 @@ error when that error is white. It is compared with the detector's RMS error aga
 ways: (1) on every blur level, the fit on the rendered views' camera corners with projector corners
 that are exact plus Gaussian noise of :data:`PROJECTOR_SIGMA_PX` per axis (the size the Gray-code
 pipeline's projector corners have on this rig, section 3 of the report), and for the default blur
-with larger projector noise, which leaks into the camera's estimate; (2) end to end, on a capture set
-of :func:`diffprocam.pipelines.simulate_procam_capture` (default blur and noise, Gray code, the board
-in front of a wall) calibrated by :func:`diffprocam.pipelines.calibrate_procam` with either detector,
-the detector's error measured on the same white images against ``truth.json``.
+with larger projector noise, from the unit-weight pass alone and from the calibration's noise-weighted
+passes (the unit-weight pass lets the projector's noise leak into the camera's); (2) end to end, on a
+capture set of :func:`diffprocam.pipelines.simulate_procam_capture` (default blur and noise, Gray code,
+the board in front of a wall) calibrated by :func:`diffprocam.pipelines.calibrate_procam` with either
+detector, the detector's error measured on the same white images against ``truth.json``.
 """
 
 import argparse
@@ -62,7 +63,12 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 from diffprocam.boards import detect_chessboard  # noqa: E402
-from diffprocam.fit import calibrate_procam, default_half_window, refine_chessboard_corners  # noqa: E402
+from diffprocam.fit import (  # noqa: E402
+    ProcamOptions,
+    calibrate_procam,
+    default_half_window,
+    refine_chessboard_corners,
+)
 from diffprocam.io import load  # noqa: E402
 from diffprocam.models import ProcamRig, RigidTransform  # noqa: E402
 from diffprocam.pipelines import calibrate_procam as calibrate_procam_capture  # noqa: E402
@@ -212,16 +218,19 @@ def calibration_sigma(
     camera_corners: np.ndarray,
     projector_sigma_px: float = PROJECTOR_SIGMA_PX,
     seed: int = 5,
+    reweight: bool = True,
 ) -> float:
     """The camera's noise level ``sigma_px["camera"]`` that :func:`diffprocam.fit.calibrate_procam`
     estimates from its residuals, fitted to ``camera_corners`` and the true projector corners plus
-    Gaussian noise of ``projector_sigma_px`` per axis."""
+    Gaussian noise of ``projector_sigma_px`` per axis (``reweight=False``: the unit-weight pass's
+    estimate alone)."""
     rng = np.random.default_rng(seed)
     projector = views.projector_truth + rng.normal(0.0, projector_sigma_px, views.projector_truth.shape)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # weak-geometry notes of the fit, not errors of the measure
         result = calibrate_procam([views.board] * len(camera_corners), list(camera_corners), list(projector),
-                                  views.rig.camera.size, views.rig.projector.size)  # fmt: skip
+                                  views.rig.camera.size, views.rig.projector.size,
+                                  options=ProcamOptions(reweight=reweight))  # fmt: skip
     return float(result.sigma_px["camera"])
 
 
@@ -277,7 +286,11 @@ def main(argv=None) -> int:
                     errors[blur_name, detector] = (corners[detector] - views.camera_truth).reshape(-1, 2)
                     sigmas[blur_name, detector] = calibration_sigma(views, corners[detector])
             if blur_name == "default" and noise == 1.0:
-                leak = {s: calibration_sigma(views, corners["xjunction"], s) for s in (0.0, 0.1, 0.2)}
+                leak = {
+                    (s, reweight): calibration_sigma(views, corners["xjunction"], s, reweight=reweight)
+                    for s in (0.0, PROJECTOR_SIGMA_PX, 0.1, 0.2)
+                    for reweight in (False, True)
+                }
     lighting = {
         (blur_name, light, detector): error_statistics(corners[detector], views.camera_truth)
         for blur_name in ("default", "defocused")
@@ -329,7 +342,7 @@ def main(argv=None) -> int:
     n = stats["default", 1.0, "xjunction"]["n"]
     lines = ["# Chessboard corner detectors against the simulator's truth", "",
              f"Recorded run of `python -m experiments.corner_detector_error{' --quick' if args.quick else ''}` "
-             f"(shared 2-core CPU under load from other jobs, {seconds:.0f} s). Method: the script's docstring. "
+             f"({os.cpu_count()}-core CPU, {seconds:.0f} s). Method: the script's docstring. "
              f"{n_views} views, {n} corners per row; errors `ĉ − c` in camera pixels of the 640×480 camera.", "",
              "## 1. Bias, phase dependence and spread", "",
              "| blur | noise (grey levels) | detector | bias (u, v) | ‖bias‖ | phase amplitude (u, v) | σ (u, v) | "
@@ -355,11 +368,14 @@ def main(argv=None) -> int:
         lines.append(_table_row([f"{blur_name} ({BLURS[blur_name]} px)", detector, f"{rms:.4f}", f"{sigma:.4f}",
                                  f"{rms / sigma:.2f}"]))  # fmt: skip
     rms_default = stats["default", 1.0, "xjunction"]["rms"]
-    lines += ["", "Projector noise leaks into the camera's estimate (default blur, X-junction corners, detector RMS "
-              f"{rms_default:.4f} px):", "", "| projector corner noise per axis, px | calibration `sigma_px[\"camera\"]` | ratio |",
-              "|---|---|---|"]  # fmt: skip
-    for s, sigma in sorted((leak | {PROJECTOR_SIGMA_PX: sigmas["default", "xjunction"]}).items()):
-        lines.append(_table_row([f"{s:g}", f"{sigma:.4f}", f"{rms_default / sigma:.2f}"]))
+    lines += ["", "Noisier projector corners and the camera's estimate (default blur, X-junction corners, detector RMS "
+              f"{rms_default:.4f} px): the unit-weight pass alone, and the calibration's weighted passes.", "",
+              "| projector corner noise per axis, px | unit-weight pass `sigma_px[\"camera\"]` | ratio | "
+              "calibration `sigma_px[\"camera\"]` | ratio |", "|---|---|---|---|---|"]  # fmt: skip
+    for s in sorted({s for s, _ in leak}):
+        alone, final = leak[s, False], leak[s, True]
+        lines.append(_table_row([f"{s:g}", f"{alone:.4f}", f"{rms_default / alone:.2f}", f"{final:.4f}",
+                                 f"{rms_default / final:.2f}"]))  # fmt: skip
     lines += ["", "## 3. End to end: the calibration pipeline on a simulated capture set", "",
               "`simulate_procam_capture(views=9, scale=0.5)` (default blur and noise, Gray code, board in front of "
               "a wall), `calibrate_procam(capture, corners=...)`; the detector's error on the same white images "
@@ -414,10 +430,11 @@ def main(argv=None) -> int:
               f"ratios {min(ratios):.2f}–{max(ratios):.2f} over both detectors and all blur levels, and "
               f"{min(r['detector']['rms'] / r['sigma_px']['camera'] for r in pipeline.values()):.2f}–"
               f"{max(r['detector']['rms'] / r['sigma_px']['camera'] for r in pipeline.values()):.2f} end to end. "
-              "It is estimated from the first, equally weighted fit, so the projector corners' noise leaks into it "
-              "through the shared poses when it is much larger than the camera's: with 0.2 px per axis on the "
-              f"projector corners the estimate is {leak[0.2] / rms_default:.1f}× the X-junction corners' error. "
-              "On the Gray-code pipeline's projector corners the leak is a few per cent."]  # fmt: skip
+              "From the unit-weight pass alone, the projector corners' noise would leak into it through the shared "
+              "poses when it is much larger than the camera's: with 0.2 px per axis on the projector corners that "
+              f"estimate is {leak[0.2, False] / rms_default:.2f}× the X-junction corners' error. The calibration "
+              "estimates it again from each noise-weighted pass until it settles, and lands at "
+              f"{leak[0.2, True] / rms_default:.2f}×."]  # fmt: skip
     if floor is not None:
         coarse, fine_floor = floor[SUPERSAMPLE]["rms"], floor[6]["rms"]
         lines += ["- Part of the X-junction fit's error is the renderer's: with 6×6 instead of 3×3 rays per pixel the "

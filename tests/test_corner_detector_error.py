@@ -21,10 +21,11 @@ shows, and far below what matters: 1/20 of cornerSubPix's RMS error, 1/100 of th
 for white detector errors that is the detector's 2-D RMS error against the truth: ratio 1. The ratio is
 not a comparison of two independent samples (both come from the same corners), so its sampling spread
 is only that of the share the fit absorbs (~4 % of the error energy, fluctuating by ~25 % of itself:
-~1 % on the ratio). Systematic departures are small and of known sign: the projector corners' noise
-leaks into the camera's residuals through the shared poses (ratio −2 % at 0.035 px per axis, the size
-of the Gray-code pipeline's projector corners; −11 % at 0.1 px), and error structured across the board
-is partly absorbed by the model (+6 % for cornerSubPix on defocused images). Measured: 0.97–1.06. The
+~1 % on the ratio). Systematic departures are small and of known sign: a little of the projector
+corners' noise reaches the camera's residuals through the shared poses (ratio −2 % at 0.035 px per axis,
+the size of the Gray-code pipeline's projector corners; the calibration's repeated weighted passes keep
+it from growing with the projector's noise), and error structured across the board is partly absorbed
+by the model (+6 % for cornerSubPix on defocused images). Measured: 0.97–1.06. The
 interval [0.8, 1.25], a factor 1.25 either way, holds those with room to spare and fails for an estimate
 a quarter off, which would state the parameters' variances 0.64× or 1.56× what they are.
 """

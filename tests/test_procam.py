@@ -330,3 +330,32 @@ def test_std_cross_validation_and_uncertainty_map_are_honest():
     umap = projector_uncertainty_map(result)
     centre = umap[umap.shape[0] // 3 : 2 * umap.shape[0] // 3, umap.shape[1] // 3 : 2 * umap.shape[1] // 3]
     assert np.nanmax(centre) < 0.2 and np.nanmax(umap) > np.nanmax(centre)
+
+
+def test_noise_estimates_stay_per_device_when_one_is_much_noisier():
+    """Projector corners eleven times noisier than the camera's: the unit-weight pass alone puts the camera's
+    noise at 1.4× its truth (the projector's error reaches the camera's residuals through the shared board
+    poses); the repeated weighted passes bring both estimates within 8 % of the noise drawn. The
+    Monte-Carlo repeats run the same passes: on the same draw they land where the calibration does."""
+    from diffprocam.fit import monte_carlo_procam
+
+    rig = default_procam_rig(0.5)
+    board = _board(RigidTransform.identity())
+    X = np.asarray(board.corners())
+    points = [T.apply(jnp.asarray(X)) for T in sample_board_poses(rig, board, N_VIEWS, seed=0)]
+    cam = np.stack([np.asarray(rig.camera.project(p)) for p in points])
+    proj = np.stack([np.asarray(rig.projector.project(rig.T_projector_camera.apply(p))) for p in points])
+    camera_sigma, projector_sigma = 0.018, 0.2  # per axis
+    rng = np.random.default_rng(1)
+    cams = cam + rng.normal(0, camera_sigma, cam.shape)
+    projs = proj + rng.normal(0, projector_sigma, proj.shape)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        result = calibrate_procam([X] * N_VIEWS, list(cams), list(projs), rig.camera.size, rig.projector.size)
+    for device, sigma in (("camera", camera_sigma), ("projector", projector_sigma)):
+        drawn = np.sqrt(2.0) * sigma  # RMS of the 2-D error
+        assert 0.92 < result.sigma_px[device] / drawn < 1.08, (device, result.sigma_px, drawn)
+    params, _ = monte_carlo_procam(result, [X] * N_VIEWS, cams[None], projs[None])
+    std = np.sqrt(np.diag(result.cov))
+    free = std > 0
+    assert np.all(np.abs(params[0] - result.params)[free] < 1e-3 * std[free])

@@ -17,24 +17,9 @@ import pytest
 from diffprocam.cli import main
 from diffprocam.io import load
 from diffprocam.structured_light import decode_gray
+from experiments.error_models_images import moreno_taubin_projector_corners
 
 SUBPIX = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 100, 1e-5)
-
-
-def _projector_corners(corners, decoded, radius=12):
-    u, v, valid = (np.asarray(a) for a in (decoded.u, decoded.v, decoded.valid))
-    out = []
-    for x, y in corners:
-        ys, xs = np.mgrid[
-            round(y) - radius : round(y) + radius + 1, round(x) - radius : round(x) + radius + 1
-        ]
-        keep = valid[ys, xs]
-        src = np.stack([xs[keep], ys[keep]], -1).astype(np.float64)
-        dst = np.stack([u[ys, xs][keep], v[ys, xs][keep]], -1).astype(np.float64)
-        H, _ = cv2.findHomography(src, dst, cv2.RANSAC, 2.0)
-        q = H @ np.array([x, y, 1.0])
-        out.append(q[:2] / q[2])
-    return np.asarray(out, np.float32)
 
 
 @pytest.fixture(scope="module")
@@ -53,7 +38,7 @@ def test_simulated_capture_calibrates_to_truth_with_opencv(capture_dir):
     objp = np.zeros((nx * ny, 3), np.float32)
     objp[:, :2] = np.mgrid[0:nx, 0:ny].T.reshape(-1, 2) * capture.board["square_m"]
     white = next(e.file for e in capture.patterns.images if e.role == "white")
-    camera_points, projector_points = [], []
+    objects, camera_points, projector_points = [], [], []
     for view in capture.views:
         images = np.stack(
             [
@@ -65,9 +50,12 @@ def test_simulated_capture_calibrates_to_truth_with_opencv(capture_dir):
         found, corners = cv2.findChessboardCorners(image, (nx, ny))
         assert found, view
         corners = cv2.cornerSubPix(image, corners, (5, 5), (-1, -1), SUBPIX).reshape(-1, 2)
-        camera_points.append(corners.astype(np.float32))
-        projector_points.append(_projector_corners(corners, decode_gray(images, capture.patterns)))
-    objects = [objp] * len(capture.views)
+        decoded = decode_gray(images, capture.patterns)
+        projector_map = np.stack([np.asarray(decoded.u), np.asarray(decoded.v)], -1)
+        found, kept = moreno_taubin_projector_corners(corners, projector_map, np.asarray(decoded.valid), 12)
+        objects.append(objp[kept])
+        camera_points.append(corners[kept].astype(np.float32))
+        projector_points.append(found.astype(np.float32))
     cam, proj = truth.camera, truth.projector
     rms_c, Kc, dc, _, _ = cv2.calibrateCamera(
         objects, camera_points, cam.size, None, None, flags=cv2.CALIB_FIX_K3

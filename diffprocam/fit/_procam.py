@@ -17,9 +17,13 @@ noisy corners without the constraint that every board pose is *the same* for bot
 where its focal length goes wrong. The joint fit uses that constraint.
 
 The two devices' residuals have different noise (camera corners: detector noise; projector corners:
-decoding + local fits), so the fit is run twice: once with unit weights, then with each device's
-residuals scaled by ``1/σ`` from the first pass (maximum likelihood under Gaussian noise, and the
-covariance ``(JᵀJ)⁻¹`` is then in honest units).
+decoding + local fits), so the fit is run once with unit weights, then with each device's residuals
+scaled by ``1/σ`` (maximum likelihood under Gaussian noise, and the covariance ``(JᵀJ)⁻¹`` is then in
+honest units). The unit-weight pass's residuals share the noisier device's error out to both through
+the board poses they have in common: with projector corners eleven times noisier than the camera's,
+its camera σ is 1.4× the camera's true noise. So σ is estimated again from each weighted pass, and the fit
+repeated with the new weights until they agree with its residuals to :data:`NOISE_TOLERANCE` (at most
+:data:`MAX_WEIGHTED_PASSES` passes); with comparable noise the first weighted pass already agrees.
 
 Initialisation: each device alone by Zhang's method with the principal point *free* (a projector's
 principal point lies at or beyond its bottom edge; the image centre is a bad guess), planar-PnP board
@@ -111,7 +115,7 @@ class ProcamOptions:
     - ``priors``: ``{name: (mean, std)}`` Gaussian priors on parameters named as in
       :data:`PARAMETER_NAMES` (``"projector.cy": (1240.0, 20.0)``), for weak geometry.
     - ``min_tilt_spread_deg``, ``min_views``: below these the geometry is called weak (warning).
-    - ``reweight``: the second, noise-weighted pass (see the module docstring).
+    - ``reweight``: the noise-weighted passes (see the module docstring).
     - ``dense_gate_px``: dense points whose error after the corners-only pass exceeds
       ``max(dense_gate_px, 4 σ)`` are dropped as decoding errors (σ: their RMS error there).
     - ``dense_huber``: Huber threshold of the dense points' residuals, in units of their σ.
@@ -179,8 +183,8 @@ class ProcamCalibration:
     - ``rms_px``: ``{"camera": …, "projector": …}`` reprojection RMS over all corners (unweighted).
     - ``view_rms``: ``(m, 2)`` per view, camera and projector.
     - ``residuals_camera``, ``residuals_projector``: ``(m, n, 2)`` errors (NaN where not observed).
-    - ``sigma_px``: noise estimates used for the weights (RMS of the 2-D error, corrected for the
-      degrees of freedom the fit takes, ``RMS / sqrt(1 − P/N)``): ``"camera"``, ``"projector"``
+    - ``sigma_px``: noise estimates the final pass was weighted with (RMS of the 2-D error, corrected
+      for the degrees of freedom the fit takes, ``RMS / sqrt(1 − P/N)``): ``"camera"``, ``"projector"``
       (corners) and, with dense points, ``"dense"``.
     - ``warnings``: plain-language warnings (weak geometry, outlier views, non-convergence).
     - ``converged``, ``iterations``.
@@ -460,7 +464,7 @@ def calibrate_procam(
     result = _solve(obs, shared0, constants, poses0, free, weights, options.priors, max_steps=max_steps)
     r_cam, r_proj = _split_residuals(result, obs, weights)
     dof = _dof_fraction(obs, free)
-    sigma = {"camera": float(_rms(r_cam)) / dof, "projector": float(_rms(r_proj)) / dof}
+    sigma = _corner_noise(r_cam, r_proj, dof)
     dense_used, rms_dense, dense_mask = None, float("nan"), None
     if dense is not None:
         if len(dense) != obs.m:
@@ -476,13 +480,16 @@ def calibrate_procam(
         free = options.free_mask(shared0, models)
     if options.reweight or dense is not None or selecting:
         keys = ("camera", "projector", "dense") if dense is not None else ("camera", "projector")
-        if not options.reweight:
-            sigma_w = np.ones(len(keys))
-        else:
-            sigma_w = np.array([sigma[k] for k in keys]) / np.sqrt(2.0)
-        weights = 1.0 / np.maximum(sigma_w, 1e-6)
-        result = _solve(obs, result.shared, constants, result.blocks, free, weights, options.priors,
-                        dense_mask=dense_mask, huber=options.dense_huber, max_steps=max_steps)  # fmt: skip
+        for weighted_pass in range(1, MAX_WEIGHTED_PASSES + 1):
+            weights = _noise_weights(sigma, keys) if options.reweight else np.ones(len(keys))
+            result = _solve(obs, result.shared, constants, result.blocks, free, weights, options.priors,
+                            dense_mask=dense_mask, huber=options.dense_huber, max_steps=max_steps)  # fmt: skip
+            if not options.reweight or weighted_pass == MAX_WEIGHTED_PASSES:
+                break
+            again = _corner_noise(*_split_residuals(result, obs, weights), dof)
+            if _noise_settled(np.array([sigma[k] for k in again]), np.array(list(again.values()))):
+                break
+            sigma |= again
     selection = None
     if selecting:
         n_residuals = int(2 * (obs.cam_mask.sum() + obs.proj_mask.sum()))
@@ -516,6 +523,28 @@ def calibrate_procam(
     if dense is None:
         return calibration
     return dataclasses.replace(calibration, dense_used=dense_used, rms_dense_px=rms_dense)
+
+
+NOISE_TOLERANCE = 0.05
+"""Relative change of a device's noise estimate below which the weighted passes stop."""
+MAX_WEIGHTED_PASSES = 3
+"""At most this many noise-weighted passes follow the unit-weight one."""
+
+
+def _corner_noise(r_cam, r_proj, dof: float) -> dict:
+    """Each device's noise estimate from its corner residuals: their 2-D RMS over ``dof``."""
+    return {"camera": float(_rms(r_cam)) / dof, "projector": float(_rms(r_proj)) / dof}
+
+
+def _noise_weights(sigma: dict, keys) -> np.ndarray:
+    """Residual weights ``1/σ`` per axis (``σ`` the 2-D RMS over ``√2``) of the residual groups ``keys``."""
+    return 1.0 / np.maximum(np.array([sigma[k] for k in keys]) / np.sqrt(2.0), 1e-6)
+
+
+def _noise_settled(used, estimated):
+    """Whether (numpy or JAX arrays) noise estimates ``estimated`` from a pass weighted with ``used`` agree with them (to
+    :data:`NOISE_TOLERANCE`, or to 1e-4 px for noise-free data)."""
+    return (abs(estimated - used) <= NOISE_TOLERANCE * used + 1e-4).all()
 
 
 def _dof_fraction(obs: _Observations, free: _RigParameters) -> float:
@@ -634,11 +663,8 @@ def _refit_setup(obs: _Observations, calibration: ProcamCalibration, options: Pr
     """What a refit of ``calibration`` on a subset of its views starts from: the noise weights of the
     final pass, the board poses (padded), the shared parameters and constants, the dense points' gate
     and the free mask of the calibration's lens models."""
-    s = calibration.sigma_px
     keys = ("camera", "projector", "dense") if dense is not None else ("camera", "projector")
-    weights = 1.0 / np.maximum(np.array([s[k] for k in keys]) / np.sqrt(2.0), 1e-6)
-    if not options.reweight:
-        weights = np.ones(len(keys))
+    weights = _noise_weights(calibration.sigma_px, keys) if options.reweight else np.ones(len(keys))
     poses = pad_blocks(PoseParameters.from_vector(calibration.T_camera_board), obs.m_pad)
     shared, constants = _calibrated_rig(calibration)
     rig = eqx.combine(shared, constants)

@@ -13,9 +13,9 @@ corners and depths they never covered.
 the noise model and the lens model. Over repeated calibrations of one simulated rig with fresh noise,
 the normalised squared error of each parameter, ``mean_r (θ̂_r − θ)² / σ̂_r²``, must average 1 (an
 inflated σ gives less, a deflated one more), and the stated 95 % regions must contain the truth about
-95 % of the time. The repeats are one ``jax.vmap`` of the calibration's bundle adjustment (both
-passes: unit weights, then each device's residuals weighted by ``1/σ`` estimated from its own
-residuals) over noise draws, started from the nominal calibration with its chosen lens models.
+95 % of the time. The repeats are one ``jax.vmap`` of the calibration's bundle adjustment (unit
+weights, then each device's residuals weighted by ``1/σ`` estimated from its own residuals until the
+estimate settles) over noise draws, started from the nominal calibration with its chosen lens models.
 """
 
 import dataclasses
@@ -30,6 +30,7 @@ from jaxtyping import Float
 from ._lm import make_block_problem, solve_block_least_squares
 from ._parameters import PoseParameters
 from ._procam import (
+    MAX_WEIGHTED_PASSES,
     ProcamCalibration,
     ProcamOptions,
     _as_views,
@@ -37,6 +38,7 @@ from ._procam import (
     _dof_fraction,
     _map_point,
     _mapping_std,
+    _noise_settled,
     _Observations,
     _procam_residuals,
     _refit_setup,
@@ -96,7 +98,8 @@ def mapping_uncertainty_maps(
 @eqx.filter_jit
 def _monte_carlo(board, cam, proj, point_mask, block_mask, shared, constants, poses, free, dof, counts,
                  reweight: bool, max_steps: int):  # fmt: skip
-    """The two-pass bundle adjustment of :func:`monte_carlo_procam`, vmapped over the noise draws."""
+    """The bundle adjustment of :func:`monte_carlo_procam`, vmapped over the noise draws: the unit-weight
+    pass, then the noise-weighted passes of :func:`~diffprocam.fit.calibrate_procam`."""
     n = board.shape[1]
 
     def fit(weights, cam_i, proj_i, start_shared, start_poses):
@@ -106,13 +109,27 @@ def _monte_carlo(board, cam, proj, point_mask, block_mask, shared, constants, po
                                      constants=constants)  # fmt: skip
         return solve_block_least_squares(problem, start_shared, start_poses, max_steps=max_steps)
 
+    def noise(result, weights):  # as _corner_noise: each device's 2-D RMS over the dof fraction
+        sq = jnp.sum(result.residuals**2, axis=-1)
+        return jnp.sqrt(jnp.stack([jnp.sum(sq[:, :n]), jnp.sum(sq[:, n:])]) / counts) / weights / dof
+
     def one(cam_i, proj_i):
         first = fit(jnp.ones(2), cam_i, proj_i, shared, poses)
-        sq = jnp.sum(first.residuals**2, axis=-1)
-        rms = jnp.sqrt(jnp.stack([jnp.sum(sq[:, :n]), jnp.sum(sq[:, n:])]) / counts) / dof
-        weights = jnp.sqrt(2.0) / jnp.maximum(rms, 1e-6) if reweight else jnp.ones(2)
-        second = fit(weights, cam_i, proj_i, first.shared, first.blocks)
-        return jax.flatten_util.ravel_pytree(second.shared)[0], second.shared_cov
+        if not reweight:
+            return jax.flatten_util.ravel_pytree(first.shared)[0], first.shared_cov
+
+        def weighted_pass(carry, _):
+            # A settled repeat keeps its weights: its pass restarts at its own solution and stays there.
+            sigma, settled, start = carry
+            weights = jnp.sqrt(2.0) / jnp.maximum(sigma, 1e-6)
+            result = fit(weights, cam_i, proj_i, start.shared, start.blocks)
+            again = noise(result, weights)
+            now_settled = settled | _noise_settled(sigma, again)
+            return (jnp.where(now_settled, sigma, again), now_settled, result), None
+
+        start = (noise(first, jnp.ones(2)), jnp.asarray(False), first)
+        (_, _, last), _ = jax.lax.scan(weighted_pass, start, None, length=MAX_WEIGHTED_PASSES)
+        return jax.flatten_util.ravel_pytree(last.shared)[0], last.shared_cov
 
     return jax.vmap(one)(cam, proj)
 
