@@ -52,6 +52,7 @@ from ._procam import ProcamCalibration as ProcamCalibration
 from ._procam import ProcamOptions as ProcamOptions
 from ._procam import WeakGeometryWarning as WeakGeometryWarning
 from ._procam import calibrate_procam as calibrate_procam
+from ._procam import check_procam_camera as check_procam_camera
 from ._procam import cross_validate as cross_validate
 from ._procam import projector_uncertainty_map as projector_uncertainty_map
 from ._procam_corners import ProjectorCorners as ProjectorCorners

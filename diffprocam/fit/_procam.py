@@ -263,8 +263,27 @@ def _average_pose(Rs: np.ndarray, ts: np.ndarray) -> tuple[np.ndarray, np.ndarra
     return U @ D @ Vt, ts.mean(axis=0)
 
 
+def check_procam_camera(camera: Camera) -> None:
+    """Raise ``ValueError`` unless ``camera`` is one the procam fit can start from or hold fixed: its
+    model has five distortion coefficients and no skew, and a camera with the rational model's
+    ``k4, k5, k6`` or a skew would lose them (the mapping through it would be wrong by as much as they
+    bend the image), not be fitted with them."""
+    dist = np.asarray(camera.dist, float)
+    if np.any(dist[5:] != 0):
+        raise ValueError(
+            f"camera: the procam fit models 5 distortion coefficients (k1, k2, p1, p2, k3), and this camera's "
+            f"rational terms k4, k5, k6 = {', '.join(f'{k:.6g}' for k in dist[5:])} would be dropped: "
+            "calibrate it without --rational to use it here"
+        )
+    if float(camera.skew) != 0:
+        raise ValueError(
+            f"camera: the procam fit's camera has no skew, and this camera's skew {float(camera.skew):.6g} "
+            "would be dropped: calibrate it with zero skew to use it here"
+        )
+
+
 def _camera_start(camera: Camera, size: tuple[int, int]) -> Camera:
-    """A calibrated camera as the fit's start: its first five coefficients, on the fit's skew-free model."""
+    """A calibrated camera (:func:`check_procam_camera`) as the fit's start, on the fit's model."""
     return Camera(camera.fx, camera.fy, camera.cx, camera.cy, *size, dist=np.asarray(camera.dist)[:5])
 
 
@@ -453,6 +472,8 @@ def calibrate_procam(
     """
     if camera is None and options.fix_camera:
         raise ValueError("fix_camera needs a calibrated camera (pass camera=, or --camera camera.json)")
+    if camera is not None:
+        check_procam_camera(camera)
     boards, cam_corners, proj_corners, proj_ok = _as_views(boards, camera_corners, projector_corners)
     shared0, constants, poses0 = _initial(
         boards, cam_corners, proj_corners, proj_ok, camera_size, projector_size, camera

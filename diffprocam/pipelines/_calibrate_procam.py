@@ -26,6 +26,7 @@ from ..boards import Board, BoardSpecError, chessboard_object_points, detect_che
 from ..fit import (
     PARAMETER_NAMES,
     ProcamOptions,
+    check_procam_camera,
     cross_validate,
     cross_validation_difference,
     default_half_window,
@@ -69,14 +70,19 @@ def _board(manifest: CaptureManifest) -> tuple[tuple[int, int], float]:
 
 
 def _given_camera(camera) -> Camera | None:
-    if camera is None or isinstance(camera, Camera):
-        return camera
-    source = camera
+    """The ``camera`` argument as the camera to hold fixed (:func:`~diffprocam.fit.check_procam_camera`)."""
+    if camera is None:
+        return None
+    source = "" if isinstance(camera, Camera) else f" {camera}"
     if isinstance(camera, str | pathlib.Path):
         camera = load(camera)
     camera = getattr(camera, "camera", camera)
     if not isinstance(camera, Camera):
-        raise CaptureError(f"--camera {source}: expected a camera calibration, got {type(camera).__name__}")
+        raise CaptureError(f"--camera{source}: expected a camera calibration, got {type(camera).__name__}")
+    try:
+        check_procam_camera(camera)
+    except ValueError as error:
+        raise CaptureError(f"--camera{source}: {str(error).removeprefix('camera: ')}") from None
     return camera
 
 
@@ -133,6 +139,7 @@ def calibrate_procam(
     if corners not in CORNER_METHODS:
         raise ValueError(f"corners: expected one of {', '.join(CORNER_METHODS)}, got {corners!r}")
     options = ProcamOptions(distortion=distortion, criterion=criterion, fix_camera=camera is not None)
+    camera = _given_camera(camera)  # before any decoding: a camera it cannot use is refused at once
     capture = pathlib.Path(capture)
     manifest = load(capture)
     if not isinstance(manifest, CaptureManifest):
@@ -142,7 +149,6 @@ def calibrate_procam(
     inner, square = _board(manifest)
     nx, ny = inner
     board_points = np.asarray(chessboard_object_points(inner, square), np.float64)
-    camera = _given_camera(camera)
     boards, cam_corners, proj_corners, views, names = [], [], [], [], []
     camera_size = None
     decoded = []
