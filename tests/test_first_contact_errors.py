@@ -363,24 +363,20 @@ def test_calibrate_procam_refuses_a_capture_whose_square_is_in_millimetres(tmp_p
     assert sorted(p.name for p in tmp_path.iterdir()) == ["capture", "rig.json"]  # no figures either
 
 
-@pytest.mark.parametrize(
-    ("dist", "skew", "message"),
-    [
-        ([0.1, -0.02, 0.0, 0.0, 0.001, 0.05, -0.01, 0.002], 0.0,
-         "rational terms k4, k5, k6 = 0.05, -0.01, 0.002 would be dropped: calibrate it without --rational"),
-        ([0.1, -0.02, 0.0, 0.0, 0.0], 0.8, "the procam fit's camera has no skew, and this camera's skew 0.8"),
-    ],
-)  # fmt: skip
-def test_calibrate_procam_refuses_a_camera_its_model_would_change(tmp_path, capsys, dist, skew, message):
-    """A rational or skewed camera cannot be held fixed in the procam fit without losing those terms:
-    refused before any decoding, not truncated to the fit's five coefficients."""
-    save(Calibration(Camera(500.0, 500.0, 320.0, 240.0, 640, 480, dist=np.asarray(dist), skew=skew)),
-         tmp_path / "camera.json")  # fmt: skip
+def test_calibrate_procam_refuses_a_skewed_camera(tmp_path, capsys):
+    """The procam fit's camera has no skew: a camera with one is refused before any decoding, not held
+    fixed without it."""
+    camera = Camera(
+        500.0, 500.0, 320.0, 240.0, 640, 480, dist=np.array([0.1, -0.02, 0.0, 0.0, 0.0]), skew=0.8
+    )
+    save(Calibration(camera), tmp_path / "camera.json")
     out = tmp_path / "rig.json"
     out.write_bytes(KEEP)
     argv = ["calibrate", "procam", str(tmp_path / "no-capture-needed"), "--camera", str(tmp_path / "camera.json"),
             "--out", str(out)]  # fmt: skip
     assert main(argv) == 2
-    assert message in error_line(capsys.readouterr().err)
+    assert "the procam fit's camera has no skew, and this camera's skew 0.8" in error_line(
+        capsys.readouterr().err
+    )
     assert out.read_bytes() == KEEP
     assert sorted(p.name for p in tmp_path.iterdir()) == ["camera.json", "rig.json"]

@@ -11,6 +11,7 @@ decoded maps, a ``cv2.findHomography`` RANSAC fit per corner, ``calibrateCamera`
 error of the mapping camera pixel + depth → projector pixel.
 """
 
+import dataclasses
 import json
 import shutil
 import warnings
@@ -27,7 +28,7 @@ from diffprocam.cli import main
 from diffprocam.fit._procam import ProcamOptions, WeakGeometryWarning, calibrate_procam
 from diffprocam.fit._procam_corners import projector_corners
 from diffprocam.io import load, save
-from diffprocam.models import Camera, Projector, RigidTransform
+from diffprocam.models import Camera, ProcamRig, Projector, RigidTransform
 from diffprocam.pipelines import decode_view
 from diffprocam.sim import (
     Chessboard,
@@ -359,3 +360,65 @@ def test_noise_estimates_stay_per_device_when_one_is_much_noisier():
     std = np.sqrt(np.diag(result.cov))
     free = std > 0
     assert np.all(np.abs(params[0] - result.params)[free] < 1e-3 * std[free])
+
+
+def test_a_fixed_rational_camera_is_used_whole(tmp_path):
+    """A camera with the rational model's k4, k5, k6 (calibrated alone, ``--rational``), held fixed by
+    ``--camera``: the procam calibration keeps all eight coefficients and maps to 0.14 / 0.61 px (mean /
+    p95 over the whole image at 0.5–1 m; 0.09 / 0.33 px on this rig without the rational terms, whose
+    stronger barrel shrinks the boards in the camera). Dropping the terms costs 4.8 / 12.9 px."""
+    base = default_procam_rig(0.4)
+    c = base.camera
+    dist = np.array([0.25, -0.08, 0.0005, -0.0003, 0.01, 0.2, -0.04, 0.006])
+    rig = ProcamRig(Camera(c.fx, c.fy, c.cx, c.cy, c.width, c.height, dist=dist), base.projector,
+                    base.T_projector_camera)  # fmt: skip
+    capture = tmp_path / "capture"
+    diffprocam.simulate_procam_capture(capture, rig=rig, views=6, seed=0)
+    save(diffprocam.io.Calibration(rig.camera), tmp_path / "camera.json")
+    assert main(["calibrate", "procam", str(capture), "--camera", str(tmp_path / "camera.json"),
+                 "--out", str(tmp_path / "rig.json")]) == 0  # fmt: skip
+    result = load(tmp_path / "rig.json")
+    np.testing.assert_array_equal(np.asarray(result.camera.dist), dist)
+    assert result.std["parameters"]["camera.k1"] == 0.0  # held: no variance
+    points = _scene_points(rig)
+    ours = _mapping_error(result.camera, result.projector, result.T_projector_camera, points)
+    c5 = result.camera
+    truncated = Camera(c5.fx, c5.fy, c5.cx, c5.cy, c5.width, c5.height, dist=dist[:5])
+    dropped = _mapping_error(truncated, result.projector, result.T_projector_camera, points)
+    assert ours[0] < 0.2 and ours[1] < 0.8, ours
+    assert dropped[0] > 10 * ours[0], (ours, dropped)
+
+
+def test_a_fixed_camera_keeps_its_coefficients_whatever_the_projector_model_chosen(monkeypatch):
+    """When the selection picks a smaller projector model and the fit is run again with it, the fixed
+    camera's own k3 and rational terms stay as given (only the chosen device's terms are restricted)."""
+    import diffprocam.fit._procam as procam
+
+    choose = procam.select_distortion
+    monkeypatch.setattr(procam, "select_distortion", lambda *args, **kwargs: dataclasses.replace(
+        choose(*args, **kwargs), chosen={"projector": "k1k2p1p2"}))  # fmt: skip
+    base = default_procam_rig(0.5)
+    c = base.camera
+    dist = np.array([0.1, -0.05, 0.0, 0.0, 0.03, 0.05, -0.01, 0.002])
+    camera = Camera(c.fx, c.fy, c.cx, c.cy, c.width, c.height, dist=dist)
+    rig = ProcamRig(camera, base.projector, base.T_projector_camera)
+    board = _board(RigidTransform.identity())
+    X = np.asarray(board.corners())
+    rng = np.random.default_rng(2)
+    cams, projs = [], []
+    for T in sample_board_poses(rig, board, N_VIEWS, seed=2):
+        p = T.apply(jnp.asarray(X))
+        cams.append(np.asarray(rig.camera.project(p)) + rng.normal(0, 0.02, (len(X), 2)))
+        projs.append(
+            np.asarray(rig.projector.project(rig.T_projector_camera.apply(p)))
+            + rng.normal(0, 0.05, (len(X), 2))
+        )
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        result = calibrate_procam([X] * N_VIEWS, cams, projs, rig.camera.size, rig.projector.size,
+                                  ProcamOptions(fix_camera=True), camera=camera)  # fmt: skip
+    assert result.distortion_models["projector"] == "k1k2p1p2"
+    np.testing.assert_array_equal(np.asarray(result.camera.dist), dist)
+    assert result.rms_px["camera"] < 0.04  # the 0.02 px per axis drawn: the camera model is the true one
+    with pytest.raises(ValueError, match="can only be held fixed"):
+        calibrate_procam([X] * N_VIEWS, cams, projs, rig.camera.size, rig.projector.size, camera=camera)

@@ -44,7 +44,8 @@ see. Even for a simulated 112° fisheye camera, whose curve no polynomial follow
 matrix of the rational fit's parameters has eigenvalues near 10⁻¹⁰ on such views, and its coefficients
 wander to tens at the same residual: the fit reaches a lower cost but carries no usable covariance, and
 an honest σ is what this module selects for.
-Camera-only calibration, whose boards reach the image corners, offers it (``--rational``).
+Camera-only calibration, whose boards reach the image corners, offers it (``--rational``), and a camera
+calibrated so is held fixed in a procam calibration with all eight coefficients (``--camera``).
 """
 
 import dataclasses

@@ -49,7 +49,7 @@ import jax
 import jax.flatten_util
 import jax.numpy as jnp
 import numpy as np
-from jaxtyping import Float
+from jaxtyping import Array, Float
 
 from ..models import Camera, Projector, RigidTransform, so3_exp, so3_log
 from ._camera_calibration import CameraModelOptions, initial_estimate
@@ -73,16 +73,35 @@ START_MODEL = "k1k2p1p2"
 
 class _RigParameters(eqx.Module):
     """The shared parameters of the fit: both devices (5 distortion coefficients each) and ``T``, the
-    pose ``T_projector_camera``; its field names are the prefixes of :data:`PARAMETER_NAMES`."""
+    pose ``T_projector_camera``; its field names are the prefixes of :data:`PARAMETER_NAMES`.
+    ``camera_rational``: a fixed camera's rational terms ``(k4, k5, k6)``, a constant (``None`` for
+    the five-coefficient model); :func:`_camera_model` is the camera they describe together."""
 
     camera: Camera
     projector: Projector
     T: PoseParameters
+    camera_rational: Float[Array, "3"] | None = None
 
 
 def _rig_parameters(camera: Camera, projector: Projector, T: PoseParameters):
-    """The fit's shared parameters and its constants, the devices' skews (:func:`split_skew`)."""
-    return split_skew(_RigParameters(camera, projector, T))
+    """The fit's shared parameters and its constants: the devices' skews (:func:`split_skew`) and an
+    8-coefficient camera's ``k4, k5, k6``, which the fit holds (:func:`check_procam_camera`)."""
+    dist = camera.dist
+    if dist.shape[-1] == 5:
+        return split_skew(_RigParameters(camera, projector, T))
+    head = Camera(camera.fx, camera.fy, camera.cx, camera.cy, camera.width, camera.height, dist=dist[:5],
+                  skew=camera.skew)  # fmt: skip
+    shared, constants = split_skew(_RigParameters(head, projector, T))
+    return shared, eqx.tree_at(lambda r: r.camera_rational, constants, dist[5:], is_leaf=lambda x: x is None)
+
+
+def _camera_model(rig: _RigParameters) -> Camera:
+    """The fit's camera with its rational terms, if it has any."""
+    if rig.camera_rational is None:
+        return rig.camera
+    c = rig.camera
+    return Camera(c.fx, c.fy, c.cx, c.cy, c.width, c.height, dist=jnp.concatenate([c.dist, rig.camera_rational]),
+                  skew=c.skew)  # fmt: skip
 
 
 PARAMETER_NAMES = parameter_names(
@@ -222,14 +241,14 @@ def _procam_residuals(rig: _RigParameters, pose: PoseParameters, data):
     scaled by its device weight."""
     board, cam_uv, proj_uv, weight = data
     points = pose.transform().apply(board)
-    r_cam = (rig.camera.project(points) - cam_uv) * weight[0]
+    r_cam = (_camera_model(rig).project(points) - cam_uv) * weight[0]
     r_proj = (rig.projector.project(rig.T.transform().apply(points)) - proj_uv) * weight[1]
     return jnp.concatenate([r_cam, r_proj], axis=0)
 
 
 def _dense_errors(rig: _RigParameters, pose: PoseParameters, cam_uv, proj_uv):
     """Projector errors ``(k, 2)`` of dense points: camera pixel ray ∩ board plane, into the projector."""
-    xy = rig.camera.normalized_from_pixel(cam_uv)
+    xy = _camera_model(rig).normalized_from_pixel(cam_uv)
     rays = jnp.concatenate([jnp.where(jnp.isfinite(xy), xy, 0.0), jnp.ones_like(xy[:, :1])], axis=1)
     T_camera_board = pose.transform()
     normal = T_camera_board.R[:, 2]
@@ -263,17 +282,18 @@ def _average_pose(Rs: np.ndarray, ts: np.ndarray) -> tuple[np.ndarray, np.ndarra
     return U @ D @ Vt, ts.mean(axis=0)
 
 
-def check_procam_camera(camera: Camera) -> None:
-    """Raise ``ValueError`` unless ``camera`` is one the procam fit can start from or hold fixed: its
-    model has five distortion coefficients and no skew, and a camera with the rational model's
-    ``k4, k5, k6`` or a skew would lose them (the mapping through it would be wrong by as much as they
-    bend the image), not be fitted with them."""
+def check_procam_camera(camera: Camera, fixed: bool) -> None:
+    """Raise ``ValueError`` unless the procam fit can start from ``camera`` (``fixed``: hold it fixed).
+    The fit estimates five distortion coefficients and no skew. A camera with the rational model's
+    ``k4, k5, k6`` (calibrated alone, where its boards reach the image corners) is used whole when held
+    fixed; as a start for a free fit its terms could be neither kept nor estimated. A skew would be
+    lost either way."""
     dist = np.asarray(camera.dist, float)
-    if np.any(dist[5:] != 0):
+    if not fixed and np.any(dist[5:] != 0):
         raise ValueError(
-            f"camera: the procam fit models 5 distortion coefficients (k1, k2, p1, p2, k3), and this camera's "
-            f"rational terms k4, k5, k6 = {', '.join(f'{k:.6g}' for k in dist[5:])} would be dropped: "
-            "calibrate it without --rational to use it here"
+            f"camera: the procam fit estimates 5 distortion coefficients (k1, k2, p1, p2, k3), so a camera with "
+            f"the rational model's k4, k5, k6 = {', '.join(f'{k:.6g}' for k in dist[5:])} can only be held "
+            "fixed (fix_camera)"
         )
     if float(camera.skew) != 0:
         raise ValueError(
@@ -283,8 +303,11 @@ def check_procam_camera(camera: Camera) -> None:
 
 
 def _camera_start(camera: Camera, size: tuple[int, int]) -> Camera:
-    """A calibrated camera (:func:`check_procam_camera`) as the fit's start, on the fit's model."""
-    return Camera(camera.fx, camera.fy, camera.cx, camera.cy, *size, dist=np.asarray(camera.dist)[:5])
+    """A calibrated camera (:func:`check_procam_camera`) as the fit's start, without its skew (zero)."""
+    dist = np.asarray(camera.dist)
+    return Camera(
+        camera.fx, camera.fy, camera.cx, camera.cy, *size, dist=dist[:5] if np.all(dist[5:] == 0) else dist
+    )
 
 
 def _calibrated_rig(calibration: "ProcamCalibration") -> tuple[_RigParameters, _RigParameters]:
@@ -473,7 +496,7 @@ def calibrate_procam(
     if camera is None and options.fix_camera:
         raise ValueError("fix_camera needs a calibrated camera (pass camera=, or --camera camera.json)")
     if camera is not None:
-        check_procam_camera(camera)
+        check_procam_camera(camera, options.fix_camera)
     boards, cam_corners, proj_corners, proj_ok = _as_views(boards, camera_corners, projector_corners)
     shared0, constants, poses0 = _initial(
         boards, cam_corners, proj_corners, proj_ok, camera_size, projector_size, camera
@@ -524,7 +547,7 @@ def calibrate_procam(
         if chosen != models:
             full_cost, full_sigma2 = float(result.cost), float(result.sigma2)
             free = options.free_mask(shared0, chosen)
-            start = _restrict_distortion(result.shared, chosen)
+            start = _restrict_distortion(result.shared, selection.chosen)
             result = _solve(obs, start, constants, result.blocks, free, weights, options.priors,
                             dense_mask=dense_mask, huber=options.dense_huber, max_steps=max_steps)  # fmt: skip
             delta = 2.0 * (float(result.cost) - full_cost) / full_sigma2
@@ -578,8 +601,10 @@ def _dof_fraction(obs: _Observations, free: _RigParameters) -> float:
 
 
 def _restrict_distortion(shared: _RigParameters, models: dict) -> _RigParameters:
-    """``shared`` with the distortion terms that ``models`` do not estimate set to zero."""
-    keep = {d: jnp.asarray(DISTORTION_MODELS[m], float) for d, m in models.items()}
+    """``shared`` with the distortion terms that ``models`` (``{device: model}``, the devices whose model
+    was chosen) do not estimate set to zero; a device not in ``models``, fixed or forced, keeps its own."""
+    keep = {d: jnp.asarray(DISTORTION_MODELS[models[d]], float) if d in models else 1.0
+            for d in ("camera", "projector")}  # fmt: skip
     return eqx.tree_at(lambda r: (r.camera.dist, r.projector.dist), shared,
                        (shared.camera.dist * keep["camera"], shared.projector.dist * keep["projector"]))  # fmt: skip
 
@@ -628,7 +653,8 @@ def _package(result, constants, obs, r_cam, r_proj, sigma, options) -> ProcamCal
     for note in notes:
         warnings.warn(note, WeakGeometryWarning, stacklevel=3)
     return ProcamCalibration(
-        camera=rig.camera, projector=rig.projector, T_projector_camera=rig.T.transform(), T_camera_board=poses,
+        camera=_camera_model(rig), projector=rig.projector, T_projector_camera=rig.T.transform(),
+        T_camera_board=poses,
         params=theta, cov=cov, std=std,
         rms_px={"camera": float(_rms(r_cam)), "projector": float(_rms(r_proj))}, view_rms=view_rms,
         residuals_camera=r_cam, residuals_projector=r_proj, sigma_px=sigma, warnings=notes,
@@ -702,7 +728,7 @@ def _projector_pixels(rig: _RigParameters, pose: PoseParameters, board):
 
 def _map_point(rig: _RigParameters, uv_c, depth):
     """Camera pixel + z-depth → projector pixel."""
-    return rig.projector.project(rig.T.transform().apply(rig.camera.unproject(uv_c, depth)))
+    return rig.projector.project(rig.T.transform().apply(_camera_model(rig).unproject(uv_c, depth)))
 
 
 @jax.jit

@@ -80,7 +80,7 @@ def _given_camera(camera) -> Camera | None:
     if not isinstance(camera, Camera):
         raise CaptureError(f"--camera{source}: expected a camera calibration, got {type(camera).__name__}")
     try:
-        check_procam_camera(camera)
+        check_procam_camera(camera, fixed=True)
     except ValueError as error:
         raise CaptureError(f"--camera{source}: {str(error).removeprefix('camera: ')}") from None
     return camera
